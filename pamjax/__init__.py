@@ -1,0 +1,40 @@
+"""pamjax: a differentiable JAX toolkit for PAM + spring antagonistic joints.
+
+Importing pamjax turns on JAX's float64 mode (`jax_enable_x64`), because its results are compared
+with finite differences and the paper's cost has flat steps that float32 blurs. Set the environment
+variable `PAMJAX_X64=0` before importing to keep JAX's default.
+"""
+
+import os as _os
+from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
+from importlib.metadata import version as _version
+
+import jax as _jax
+
+if _os.environ.get("PAMJAX_X64", "1") != "0":
+    _jax.config.update("jax_enable_x64", True)
+
+from ._controller import smc as smc
+from ._cost import INFEASIBLE_COST as INFEASIBLE_COST
+from ._cost import total_cost as total_cost
+from ._errors import InputError as InputError
+from ._errors import RunFailed as RunFailed
+from ._metrics import step_metrics as step_metrics
+from ._plant import State as State
+from ._plant import euler_step as euler_step
+from ._rollout import Trajectory as Trajectory
+from ._rollout import cost_rollout as cost_rollout
+from ._rollout import rollout as rollout
+from ._scenario import Muscle as Muscle
+from ._scenario import Scenario as Scenario
+from ._scenario import load_toml as load_toml
+from ._scenario import paper_scenario as paper_scenario
+from ._scenario import preset as preset
+from ._scenario import save_toml as save_toml
+from ._simulate import Simulation as Simulation
+from ._simulate import simulate as simulate
+
+try:
+    __version__ = _version("pamjax")
+except _PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0"

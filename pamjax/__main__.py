@@ -1,0 +1,3 @@
+from pamjax.cli import main
+
+raise SystemExit(main())

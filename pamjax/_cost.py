@@ -1,0 +1,28 @@
+"""The cost of eq 21: the step-response error of eq 20 summed over the horizon."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from ._rollout import cost_rollout
+from ._scenario import Scenario
+
+#: Eq 21's penalty for K <= 0. The paper prints "10e10"; read literally that is 1e11. Its only job
+#: is to dominate every reachable cost, which either reading does.
+INFEASIBLE_COST = 10e10
+
+
+@jax.jit
+def total_cost(k, scenario: Scenario):
+    """Eq 21: sum of eq 20 over x(0) ... x(S) for K > 0, and 10e10 + |K| for K <= 0.
+
+    `k` is the spring constant K_L in N/m (a scalar; vmap for batches). Returns a scalar in rad
+    (the paper's "total error"). jit-, vmap-, grad- and jvp-able in `k` and in every numeric field
+    of `scenario`. The penalty branch never sees the rollout, so its gradient is d|K|/dK.
+    """
+    k = jnp.asarray(k, jnp.result_type(k, float))
+    feasible = k > 0
+    # Roll out a harmless K where K <= 0 so the untaken branch cannot poison gradients.
+    k_safe = jnp.where(feasible, k, jnp.ones_like(k))
+    return jnp.where(feasible, cost_rollout(k_safe, scenario), INFEASIBLE_COST + jnp.abs(k))

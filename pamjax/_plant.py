@@ -1,0 +1,64 @@
+"""The PAM-spring joint, eqs 6-11, and its forward-Euler step, eq 19.
+
+State is `(x1, x2)`: angle (rad) and angular velocity (rad/s). All functions are pure and act on
+one example; batch them with `jax.vmap`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+
+from ._scenario import Muscle, Scenario
+
+
+class State(NamedTuple):
+    """Joint state: angle x1 (rad) and angular velocity x2 (rad/s)."""
+
+    x1: jnp.ndarray
+    x2: jnp.ndarray
+
+
+def drift_and_gain(state: State, k, scenario: Scenario, muscle: Muscle, b_a, b_b):
+    """f(x) and g(x) of eqs 8-9, with damping B(P) = b_a + b_b P (eq 2 or 3).
+
+    Returns `(f, g)` with x2' = f + g u (eq 11); f in rad/s^2, g in rad/s^2 per pressure unit.
+    `k` is the spring constant K_L (N/m).
+    """
+    s, mu = scenario, muscle
+    x1, x2 = state
+    f = (
+        2.0 * (mu.F0 - s.FL) / (s.m * s.r)
+        - 2.0 * (mu.K0 + k) * x1 / s.m
+        - 2.0 * b_a * x2 / s.m
+        - 2.0 * s.M * s.g0 * s.L * jnp.sin(x1) / (s.m * s.r**2)
+    )
+    g = 2.0 * (mu.F1 - mu.K1 * x1 * s.r - b_b * x2 * s.r) / (s.m * s.r)
+    return f, g
+
+
+def damping(scenario: Scenario, muscle: Muscle, deflating):
+    """(b_a, b_b) of B(P) = b_a + b_b P: eq 2 while inflating, eq 3 while deflating.
+
+    The paper gives B2, B3 < 0 and says the sign marks the direction of motion, so eq 3 enters as a
+    damping of magnitude -(B2 + B3 P). With `damping="inflation"` (the paper's eq 7) eq 2 is used
+    throughout and `deflating` is ignored.
+    """
+    if scenario.damping == "inflation":
+        return muscle.B0, muscle.B1
+    b_a = jnp.where(deflating, -muscle.B2, muscle.B0)
+    b_b = jnp.where(deflating, -muscle.B3, muscle.B1)
+    return b_a, b_b
+
+
+def euler_step(state: State, u, k, scenario: Scenario, deflating=False) -> State:
+    """One forward-Euler step of the plant, eq 19: x(i+1) = x(i) + T (A x + B u + C).
+
+    `u` is the applied pressure; `deflating` says the pressure is falling (for `damping="switching"`).
+    The plant always uses the scenario's own coefficients, never `scenario.model`.
+    """
+    plant = Muscle(**{n: getattr(scenario, n) for n in Muscle.__dataclass_fields__})
+    b_a, b_b = damping(scenario, plant, deflating)
+    f, g = drift_and_gain(state, k, scenario, plant, b_a, b_b)
+    return State(state.x1 + scenario.T * state.x2, state.x2 + scenario.T * (f + g * u))

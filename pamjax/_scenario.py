@@ -1,0 +1,358 @@
+"""The Scenario pytree: Table II, the SMC gains, the run settings and the unit reading.
+
+A `Scenario` is an immutable pytree. Its numeric fields (the PAM coefficients, the joint, the gains,
+the target, ...) are leaves, so `total_cost` can be differentiated and vmapped over them; its
+structural settings (time step, horizon, damping law, smoothing, unit reading) are static metadata,
+because they fix the shape of the rollout.
+
+Every field is named after the paper's symbol; those symbols are what the CLI's `--set NAME=VALUE`,
+the TOML files and `pamjax params` use.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jax
+
+from ._errors import InputError
+
+DAMPING_LAWS = ("inflation", "switching")
+UNIT_READINGS = ("paper", "si")
+
+#: Numeric fields, in the order `pamjax params` prints them, with their unit in each reading.
+NUMERIC_FIELDS: dict[str, tuple[str, str]] = {
+    # PAM three-element model, eqs 1-4 (P is the pressure u)
+    "F0": ("N", "N"),
+    "F1": ("N/kPa", "N/MPa"),
+    "K0": ("N/m", "N/m"),
+    "K1": ("N/(m kPa)", "N/(m MPa)"),
+    "B0": ("N s/m", "N s/m"),
+    "B1": ("N s/(m kPa)", "N s/(m MPa)"),
+    "B2": ("N s/m", "N s/m"),
+    "B3": ("N s/(m kPa)", "N s/(m MPa)"),
+    # joint, eqs 6-9
+    "m": ("g (used as printed)", "kg"),
+    "r": ("mm (used as printed)", "m"),
+    "FL": ("N", "N"),
+    "M": ("kg", "kg"),
+    "L": ("cm (used as printed)", "m"),
+    "g0": ("m/s^2", "m/s^2"),
+    # sliding-mode controller, eq 14
+    "C1": ("1/s", "1/s"),
+    "C2": ("rad/s^2", "rad/s^2"),
+    "C3": ("1/s", "1/s"),
+    # run settings
+    "xd": ("rad", "rad"),
+    "alpha": ("-", "-"),
+    "u_max": ("kPa", "MPa"),
+    "x1_0": ("rad", "rad"),
+    "x2_0": ("rad/s", "rad/s"),
+}
+
+#: Static (structural) fields and their types.
+STATIC_FIELDS: dict[str, type] = {
+    "T": float,
+    "horizon": float,
+    "damping": str,
+    "smoothing": float,
+    "units": str,
+    "g_min": float,
+}
+
+MUSCLE_FIELDS = ("F0", "F1", "K0", "K1", "B0", "B1", "B2", "B3")
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Muscle:
+    """The PAM coefficients of eqs 1-4, as the controller's model of the muscle (eq 14).
+
+    Used as `Scenario.model` when the controller's model differs from the plant (the `mismatch`
+    sensitivity mode). Units as in `Scenario`.
+    """
+
+    F0: Any
+    F1: Any
+    K0: Any
+    K1: Any
+    B0: Any
+    B1: Any
+    B2: Any
+    B3: Any
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """One PAM-spring joint, its controller and its step-response experiment.
+
+    Numeric fields (pytree leaves; scalars, or arrays when batched by hand):
+
+    - F0, F1, K0, K1, B0, B1, B2, B3: PAM coefficients, eqs 1-4 (Table II).
+    - m (pulley mass), r (pulley radius), FL (spring pre-tension), M (load), L (arm), g0 (gravity):
+      the joint of eqs 6-9. The spring constant K_L is not a field: it is the design variable `k`
+      passed beside the scenario.
+    - C1, C2, C3: sliding-mode gains of eq 14 (c1 = C1, see DESIGN.md section 1).
+    - xd: step target (rad); alpha: overshoot weight of eq 20; u_max: valve limit, u in [0, u_max];
+      x1_0, x2_0: initial angle (rad) and velocity (rad/s).
+
+    Static fields (pytree metadata; changing them recompiles):
+
+    - T: Euler step (s), eq 19. horizon: simulated time (s); the cost sums eq 20 over the
+      `n_steps + 1` samples x(0) ... x(n_steps), with n_steps = round(horizon / T).
+    - damping: "inflation" (eq 7: B0 + B1 P always) or "switching" (eq 3 while the pressure falls).
+    - smoothing: 0 for the paper's exact cost; eps > 0 replaces sgn, the valve clip and the branch of
+      eq 20 by smooth functions of width eps (see `pamjax._smooth`).
+    - units: "paper" (Table II's numbers used as printed) or "si"; documentation only, no conversion
+      is done on the fly.
+    - g_min: the controller treats |g(x)| < g_min as singular and saturates instead of dividing.
+
+    `model` is the controller's model of the muscle; None means it is the plant's own coefficients.
+    """
+
+    F0: Any
+    F1: Any
+    K0: Any
+    K1: Any
+    B0: Any
+    B1: Any
+    B2: Any
+    B3: Any
+    m: Any
+    r: Any
+    FL: Any
+    M: Any
+    L: Any
+    g0: Any
+    C1: Any
+    C2: Any
+    C3: Any
+    xd: Any
+    alpha: Any
+    u_max: Any
+    x1_0: Any
+    x2_0: Any
+    T: float = dataclasses.field(default=0.035, metadata=dict(static=True))
+    horizon: float = dataclasses.field(default=4.0, metadata=dict(static=True))
+    damping: str = dataclasses.field(default="inflation", metadata=dict(static=True))
+    smoothing: float = dataclasses.field(default=0.0, metadata=dict(static=True))
+    units: str = dataclasses.field(default="paper", metadata=dict(static=True))
+    g_min: float = dataclasses.field(default=1e-6, metadata=dict(static=True))
+    model: Muscle | None = None
+
+    @property
+    def n_steps(self) -> int:
+        """Number of Euler steps in the horizon (the paper's S)."""
+        return max(1, round(self.horizon / self.T))
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A new scenario with `changes` applied and validated (symbols as field names)."""
+        unknown = sorted(set(changes) - set(_ALL_FIELDS))
+        if unknown:
+            raise InputError(f"unknown scenario field(s): {', '.join(unknown)}")
+        new = dataclasses.replace(self, **changes)
+        validate(new)
+        return new
+
+    def controller_muscle(self) -> Muscle:
+        """The muscle coefficients the controller designs with (eq 14): `model` or the plant's."""
+        if self.model is not None:
+            return self.model
+        return Muscle(**{name: getattr(self, name) for name in MUSCLE_FIELDS})
+
+    def with_mismatched_model(self) -> Scenario:
+        """This scenario with the controller's model frozen at the current plant coefficients."""
+        return dataclasses.replace(self, model=self.controller_muscle())
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python view: every field under its symbol (floats, strings), `model` nested."""
+        out: dict[str, Any] = {name: _as_float(getattr(self, name)) for name in NUMERIC_FIELDS}
+        out.update({name: getattr(self, name) for name in STATIC_FIELDS})
+        if self.model is not None:
+            out["model"] = {n: _as_float(getattr(self.model, n)) for n in MUSCLE_FIELDS}
+        return out
+
+
+_ALL_FIELDS = (*NUMERIC_FIELDS, *STATIC_FIELDS, "model")
+
+
+def _as_float(value: Any) -> Any:
+    try:
+        return float(value)
+    except TypeError:  # a batched (array) field
+        return [float(v) for v in value.ravel()]
+
+
+def validate(scenario: Scenario) -> Scenario:
+    """Check a scenario for values no rollout can use; raise `InputError` naming the field.
+
+    Skipped for traced values (inside jit/vmap/grad), where the checks cannot be made.
+    """
+    for name in NUMERIC_FIELDS:
+        value = getattr(scenario, name)
+        if isinstance(value, jax.core.Tracer):
+            return scenario
+        if isinstance(value, bool) or not _is_real(value):
+            raise InputError(f"{name} must be a real number, got {value!r}")
+        if not all(math.isfinite(v) for v in _flat(value)):
+            raise InputError(f"{name} must be finite, got {value!r}")
+    for name in ("m", "r", "u_max"):
+        if any(v <= 0 for v in _flat(getattr(scenario, name))):
+            raise InputError(f"{name} must be > 0, got {getattr(scenario, name)!r}")
+    for name, kind in STATIC_FIELDS.items():
+        value = getattr(scenario, name)
+        if kind is float and (isinstance(value, bool) or not isinstance(value, int | float)):
+            raise InputError(f"{name} must be a number, got {value!r}")
+        if kind is str and not isinstance(value, str):
+            raise InputError(f"{name} must be a string, got {value!r}")
+    for name in ("T", "horizon", "smoothing", "g_min"):
+        if not math.isfinite(getattr(scenario, name)):
+            raise InputError(f"{name} must be finite, got {getattr(scenario, name)!r}")
+    if scenario.T <= 0:
+        raise InputError(f"T must be > 0, got {scenario.T!r}")
+    if scenario.horizon < scenario.T:
+        raise InputError(
+            f"horizon must cover at least one step (>= T = {scenario.T} s), got {scenario.horizon!r}"
+        )
+    if scenario.smoothing < 0:
+        raise InputError(f"smoothing must be >= 0, got {scenario.smoothing!r}")
+    if scenario.g_min <= 0:
+        raise InputError(f"g_min must be > 0, got {scenario.g_min!r}")
+    if scenario.damping not in DAMPING_LAWS:
+        raise InputError(f"damping must be one of {DAMPING_LAWS}, got {scenario.damping!r}")
+    if scenario.units not in UNIT_READINGS:
+        raise InputError(f"units must be one of {UNIT_READINGS}, got {scenario.units!r}")
+    return scenario
+
+
+def _is_real(value: Any) -> bool:
+    try:
+        _flat(value)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _flat(value: Any) -> list[float]:
+    if isinstance(value, int | float):
+        return [float(value)]
+    import numpy as np
+
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise TypeError(value)
+    return [float(v) for v in arr.ravel()]
+
+
+# ---------------------------------------------------------------------------------------------
+# Presets and TOML
+
+
+PRESETS = ("paper", "si")
+
+
+def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenario:
+    """A scenario from a flat mapping of symbols (as in TOML), on top of `base` if given."""
+    values = dict(values)
+    model = values.pop("model", None)
+    unknown = sorted(set(values) - set(NUMERIC_FIELDS) - set(STATIC_FIELDS))
+    if unknown:
+        raise InputError(f"unknown scenario field(s): {', '.join(unknown)}")
+    if model is not None:
+        if not isinstance(model, Mapping) or set(model) != set(MUSCLE_FIELDS):
+            raise InputError(f"model must give exactly {', '.join(MUSCLE_FIELDS)}")
+        values["model"] = Muscle(**{k: _number("model." + k, v) for k, v in model.items()})
+    for name in NUMERIC_FIELDS:
+        if name in values:
+            values[name] = _number(name, values[name])
+    if base is None:
+        missing = sorted(set(NUMERIC_FIELDS) - set(values))
+        if missing:
+            raise InputError(f"missing scenario field(s): {', '.join(missing)}")
+        return validate(Scenario(**values))
+    return validate(dataclasses.replace(base, **values))
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(f"{name} must be a number, got {value!r}")
+    return float(value)
+
+
+def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
+    """Read a scenario TOML file (flat `symbol = value` pairs, optional `[model]` table)."""
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise InputError(f"config file not found: {path}") from None
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"cannot read config file {path}: {exc}") from None
+    data.pop("meta", None)  # provenance notes, not fields
+    return from_dict(data, base)
+
+
+def dumps_toml(scenario: Scenario) -> str:
+    """The scenario as TOML text that `load_toml` reads back to an equal scenario."""
+    lines = []
+    for name, value in scenario.to_dict().items():
+        if name == "model":
+            continue
+        lines.append(f"{name} = {_toml_value(value)}")
+    if scenario.model is not None:
+        lines.append("\n[model]")
+        for name in MUSCLE_FIELDS:
+            lines.append(f"{name} = {_toml_value(float(getattr(scenario.model, name)))}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, float):
+        return repr(value)
+    raise InputError(f"cannot write {value!r} to TOML (batched scenarios are not saved)")
+
+
+def save_toml(scenario: Scenario, path: str | Path) -> None:
+    """Write `scenario` to `path` as TOML."""
+    Path(path).write_text(dumps_toml(scenario))
+
+
+def preset(name: str) -> Scenario:
+    """A built-in scenario: `paper` (Table II as printed, calibrated gains) or `si`."""
+    if name not in PRESETS:
+        raise InputError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
+    text = resources.files("pamjax").joinpath("presets", f"{name}.toml").read_text()
+    data = tomllib.loads(text)
+    data.pop("meta", None)
+    return from_dict(data)
+
+
+def paper_scenario() -> Scenario:
+    """The `paper` preset: Table II read as printed (m = 15, r = 5, u in kPa), calibrated gains."""
+    return preset("paper")
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """Parse one `--set NAME=VALUE` into (name, value); numbers for numeric fields."""
+    name, sep, raw = text.partition("=")
+    name, raw = name.strip(), raw.strip()
+    if not sep or not name:
+        raise InputError(f"--set expects NAME=VALUE, got {text!r}")
+    if name not in NUMERIC_FIELDS and name not in STATIC_FIELDS:
+        raise InputError(f"unknown scenario field: {name}")
+    if name in NUMERIC_FIELDS or STATIC_FIELDS[name] is float:
+        try:
+            value = float(raw)
+        except ValueError:
+            raise InputError(f"{name} must be a number, got {raw!r}") from None
+        return name, value
+    return name, raw

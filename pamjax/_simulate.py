@@ -1,0 +1,55 @@
+"""`simulate`: one step response with its Table IV metrics, for plots, reports and the CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import numpy as np
+
+from ._metrics import step_metrics
+from ._rollout import Trajectory, rollout
+from ._scenario import Scenario
+
+_rollout = jax.jit(rollout)
+
+
+@dataclasses.dataclass(frozen=True)
+class Simulation:
+    """A simulated step response (numpy arrays) and its metrics (plain floats, see `step_metrics`)."""
+
+    k: float
+    trajectory: Trajectory
+    metrics: dict[str, float | None]
+
+    @property
+    def saturated_fraction(self) -> float:
+        """Share of samples where eq 14 asked for a pressure outside [0, u_max]."""
+        return float(np.mean(self.trajectory.saturated))
+
+    @property
+    def singular_samples(self) -> int:
+        """Samples where |g(x)| < g_min and the controller saturated instead of dividing."""
+        return int(np.sum(self.trajectory.singular))
+
+    def to_dict(self) -> dict:
+        """The CLI's `simulate --json` object (DESIGN.md section 4)."""
+        tr = self.trajectory
+        return {
+            "k": self.k,
+            "metrics": self.metrics,
+            "t": tr.t.tolist(),
+            "angle": tr.angle.tolist(),
+            "pressure_kpa": tr.pressure.tolist(),
+            "saturated_fraction": self.saturated_fraction,
+            "singular_samples": self.singular_samples,
+        }
+
+
+def simulate(k: float, scenario: Scenario) -> Simulation:
+    """Simulate the step response for spring constant `k` (N/m, > 0) and measure it (Table IV)."""
+    if not k > 0:
+        raise ValueError(f"k must be > 0 to simulate, got {k!r}")
+    traj = Trajectory(*(np.asarray(a) for a in _rollout(k, scenario)))
+    metrics = step_metrics(traj.t, traj.angle, float(scenario.xd), float(scenario.alpha))
+    return Simulation(float(k), traj, metrics)

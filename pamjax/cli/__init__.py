@@ -1,0 +1,3 @@
+"""The `pamjax` command line (DESIGN.md section 4). Entry point: `main`."""
+
+from ._main import main as main

@@ -1,0 +1,5 @@
+"""`pamjax calibrate` (filled in with the calibration)."""
+
+
+def register(sub, common) -> None:
+    pass
