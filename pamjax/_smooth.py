@@ -20,15 +20,19 @@ def relu(x, eps: float):
     """max(x, 0); eps * softplus(x / eps) when smoothed."""
     if eps == 0:
         return jnp.maximum(x, 0.0)
-    return eps * nn.softplus(x / eps)
+    return _soft_relu(x, eps)
+
+
+def _soft_relu(x, width):
+    return width * nn.softplus(x / width)
 
 
 def clip(u, upper, eps: float):
     """Clip u to [0, upper] (the valve); a softplus-rounded clip of width eps * upper when smoothed."""
     if eps == 0:
         return jnp.clip(u, 0.0, upper)
-    width = eps * upper
-    return upper - relu(upper - relu(u, width), width)
+    width = eps * upper  # traced when u_max is: no Python branching on it
+    return upper - _soft_relu(upper - _soft_relu(u, width), width)
 
 
 def step_error(x, xd, alpha, eps: float):

@@ -1,5 +1,77 @@
-"""`pamjax calibrate` (filled in with the calibration)."""
+"""`pamjax calibrate`: fit C1, C2, C3 and the horizon to Table V's simulation column."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+from .._calibrate import HORIZONS, CalibrationResult, calibrate
+from .._scenario import Scenario, dumps_toml
+from ._args import positive_float, positive_int
+
+_HEADER = """\
+# The `{name}` preset: Table II read as printed (m = 15 g, r = 5 mm, L = 1 cm, u in kPa) -- see
+# DESIGN.md section 2 and docs/model.md. C1, C2, C3 and the horizon are not in the paper: they were
+# fitted to Table V's simulation column by the command in [meta] (its residual per K is there too).
+"""
 
 
 def register(sub, common) -> None:
-    pass
+    p = sub.add_parser(
+        "calibrate", parents=[common], help="fit the SMC gains and horizon to Table V (simulation)"
+    )
+    p.add_argument("--horizons", nargs="+", type=positive_float, default=list(HORIZONS),
+                   metavar="S", help="candidate horizons in seconds (default: %(default)s)")
+    p.add_argument("--samples", type=positive_int, default=20000, help="global-stage draws")
+    p.add_argument("--refine", type=positive_int, default=16, help="candidates refined by Adam")
+    p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per candidate")
+    p.add_argument("--seed", type=int, default=0, help="PRNG seed of the global stage")
+    p.add_argument("--write", metavar="FILE.toml", help="save the calibrated scenario as a preset")
+    p.set_defaults(handler=run)
+
+
+def preset_text(scenario: Scenario, result: CalibrationResult, command: str, name: str) -> str:
+    """A preset TOML: the calibrated scenario plus a [meta] table recording the fit."""
+    meta = [
+        "[meta]",
+        f"command = {command!r}".replace("'", '"'),
+        f"ks = {list(result.ks)}",
+        f"targets = {list(result.targets)}",
+        f"fitted = {[round(v, 6) for v in result.fitted]}",
+        f"relative_residuals = {[round(v, 6) for v in result.relative_residuals]}",
+        f"loss = {result.loss!r}",
+        f"horizons = {list(result.per_horizon)}",
+        f"horizon_losses = {list(result.per_horizon.values())}",
+    ]
+    return _HEADER.format(name=name) + dumps_toml(scenario) + "\n" + "\n".join(meta) + "\n"
+
+
+def run(args, scenario: Scenario):
+    result = calibrate(
+        scenario,
+        horizons=args.horizons,
+        samples=args.samples,
+        refine=args.refine,
+        steps=args.steps,
+        seed=args.seed,
+        show_progress=not args.json,
+    )
+    fitted = result.apply(scenario)
+    data = result.to_dict()
+    lines = [
+        f"C1 = {result.C1:.6g}  C2 = {result.C2:.6g}  C3 = {result.C3:.6g}  "
+        f"horizon = {result.horizon:g} s  (rms relative error {result.loss ** 0.5:.2%})",
+        f"{'K (N/m)':>8} {'Table V':>9} {'fitted':>9} {'residual':>9}",
+    ]
+    for p in data["points"]:
+        lines.append(
+            f"{p['k']:>8g} {p['target']:>9.3f} {p['fitted']:>9.3f} {p['relative_residual']:>9.2%}"
+        )
+    if args.write:
+        command = "pamjax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+        path = Path(args.write)
+        path.write_text(preset_text(fitted, result, command, path.stem))
+        data["written"] = str(path)
+        lines.append(f"preset written to {path}")
+    return data, "\n".join(lines)
