@@ -22,6 +22,8 @@ from ._errors import RunFailed as RunFailed
 from ._metrics import step_metrics as step_metrics
 from ._plant import State as State
 from ._plant import euler_step as euler_step
+from ._report import readme_table as readme_table
+from ._report import reproduce as reproduce
 from ._rollout import Trajectory as Trajectory
 from ._rollout import cost_rollout as cost_rollout
 from ._rollout import rollout as rollout

@@ -1,0 +1,195 @@
+"""Figures of the reproduction report (matplotlib, Agg backend), drawn from plain arrays.
+
+Every figure has labelled axes with units, and is written as a PNG at 120 dpi. The functions take
+numbers, not pamjax objects (except a `Scenario` for the target and the pressure unit), so the
+notebooks can call them on anything they compute.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ._plots import pressure_unit
+from ._scenario import Scenario
+
+DPI = 120
+
+
+def _save(fig, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _draw_response(ax_angle, ax_u, curves, scenario: Scenario) -> None:
+    for label, tr in curves:
+        ax_angle.plot(tr.t, tr.angle, label=label)
+        ax_u.step(tr.t, tr.pressure, where="post", lw=1, alpha=0.8)
+    ax_angle.axhline(float(scenario.xd), color="k", ls="--", lw=1, label="target")
+    ax_angle.set_ylabel("angle (rad)")
+    ax_angle.grid(alpha=0.3)
+    ax_u.axhline(float(scenario.u_max), color="grey", ls=":", lw=1)
+    ax_u.set_ylabel(f"pressure ({pressure_unit(scenario)})")
+    ax_u.set_xlabel("time (s)")
+    ax_u.set_xlim(0, float(np.max(curves[0][1].t)))
+    ax_u.grid(alpha=0.3)
+
+
+def plot_step_responses(curves, scenario: Scenario, path, title: str = "") -> Path:
+    """Angle and pressure against time; `curves` is [(label, Trajectory)] (Fig 5 style)."""
+    fig, (ax_angle, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(7, 6), constrained_layout=True)
+    _draw_response(ax_angle, ax_u, curves, scenario)
+    ax_angle.legend(loc="lower right", fontsize=8)
+    if title:
+        ax_angle.set_title(title)
+    return _save(fig, path)
+
+
+def plot_panels(panels, path) -> Path:
+    """One column per experiment; `panels` is [(title, scenario, [(label, Trajectory)])]."""
+    n = len(panels)
+    fig, axes = plt.subplots(
+        2, n, sharex="col", figsize=(4.2 * n, 6), constrained_layout=True, squeeze=False
+    )
+    for j, (title, scenario, curves) in enumerate(panels):
+        _draw_response(axes[0, j], axes[1, j], curves, scenario)
+        axes[0, j].set_title(title, fontsize=10)
+    axes[0, 0].legend(loc="lower right", fontsize=8)
+    return _save(fig, path)
+
+
+def plot_landscape(
+    ks,
+    costs,
+    path,
+    optimum: tuple[float, float] | None = None,
+    paper_points: tuple[Sequence[float], Sequence[float]] | None = None,
+    paper_optimum: tuple[float, float] | None = None,
+    paths: Sequence[tuple[str, Sequence[float], Sequence[float]]] = (),
+) -> Path:
+    """Eq 21 against K (log axis), the grid optimum, the paper's Table V points and any runs."""
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    ax.plot(ks, costs, lw=1, color="C0", label="pamjax, eq 21 on the grid")
+    if optimum is not None:
+        ax.plot(*optimum, "o", color="C0", ms=7, label=f"grid optimum K = {optimum[0]:.0f} N/m")
+    if paper_points is not None:
+        ax.plot(*paper_points, "s", color="C3", mfc="none", label="paper, Table V (simulation)")
+    if paper_optimum is not None:
+        ax.plot(*paper_optimum, "*", color="C3", ms=12, label="paper optimum (Table III)")
+    for i, (label, path_k, path_c) in enumerate(paths):
+        ax.plot(path_k, path_c, ".-", lw=0.6, ms=2, color=f"C{(i + 4) % 10}", label=label)
+    ax.set_xscale("log")
+    ax.set_xlabel("spring constant K (N/m)")
+    ax.set_ylabel("total error f(K) (rad)")
+    ax.set_title("Cost landscape, eq 21")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_landscapes(curves, path, title: str = "", y_max: float | None = None) -> Path:
+    """Several landscapes on one log-K axis; `curves` is [(label, ks, costs)].
+
+    With `y_max`, costs above it (diverged rollouts) are drawn at `y_max` as crosses.
+    """
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    for i, (label, ks, costs) in enumerate(curves):
+        ks, costs = np.asarray(ks), np.asarray(costs)
+        if y_max is None:
+            ax.plot(ks, costs, lw=1.2, color=f"C{i}", label=label)
+            continue
+        high = costs > y_max
+        ax.plot(ks, np.where(high, np.nan, costs), lw=1.2, color=f"C{i}", label=label)
+        if high.any():
+            ax.plot(
+                ks[high],
+                np.full(high.sum(), y_max),
+                "x",
+                ms=3,
+                color=f"C{i}",
+                label=f"{label}: cost > {y_max:g} rad (diverged)",
+            )
+    ax.set_xscale("log")
+    ax.set_xlabel("spring constant K (N/m)")
+    ax.set_ylabel("total error f(K) (rad)")
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_convergence(runs, path, paper_k: float | None = None, title: str = "") -> Path:
+    """Fig 4: K and f(K) against the iteration; `runs` is [(label, ks, costs)]."""
+    fig, (ax_k, ax_c) = plt.subplots(2, 1, sharex=True, figsize=(7, 6), constrained_layout=True)
+    for label, ks, costs in runs:
+        it = np.arange(len(ks))
+        ax_k.plot(it, ks, lw=1.2, label=label)
+        ax_c.plot(it, costs, lw=1.2)
+    if paper_k is not None:
+        ax_k.axhline(paper_k, color="C3", ls="--", lw=1, label=f"paper optimum {paper_k:g} N/m")
+    ax_k.set_yscale("log")
+    ax_k.set_ylabel("spring constant K (N/m)")
+    ax_k.grid(alpha=0.3, which="both")
+    ax_k.legend(fontsize=8)
+    ax_c.set_ylabel("total error f(K) (rad)")
+    ax_c.set_xlabel("iteration")
+    ax_c.grid(alpha=0.3)
+    if title:
+        ax_k.set_title(title)
+    return _save(fig, path)
+
+
+def plot_grad_check(ks, autodiff, fdm, flagged, path) -> Path:
+    """Autodiff against the FDM of eq 22 over K, and their relative difference; kinks marked."""
+    ks, autodiff, fdm = (np.asarray(a, dtype=float) for a in (ks, autodiff, fdm))
+    flagged = np.asarray(flagged, dtype=bool)
+    fig, (ax_g, ax_r) = plt.subplots(2, 1, sharex=True, figsize=(7, 6), constrained_layout=True)
+    ax_g.plot(ks, fdm, "s", mfc="none", ms=5, color="C1", label="FDM, eq 22")
+    ax_g.plot(ks, autodiff, ".", ms=4, color="C0", label="autodiff")
+    ax_g.set_yscale("symlog", linthresh=1e-4)
+    ax_g.set_ylabel("df/dK (rad m/N)")
+    ax_g.legend(fontsize=8)
+    ax_g.grid(alpha=0.3, which="both")
+    scale = np.maximum(np.maximum(np.abs(autodiff), np.abs(fdm)), 1e-300)
+    rel = np.abs(autodiff - fdm) / scale
+    rel = np.maximum(rel, 1e-17)  # exact agreement drawn at the floor of the log axis
+    ax_r.plot(ks[~flagged], rel[~flagged], ".", color="C0", label="smooth points")
+    ax_r.plot(ks[flagged], rel[flagged], "x", color="C3", label="flagged (kink or plateau)")
+    ax_r.set_yscale("log")
+    ax_r.set_xscale("log")
+    ax_r.set_xlabel("spring constant K (N/m)")
+    ax_r.set_ylabel("relative difference (-)")
+    ax_r.legend(fontsize=8)
+    ax_r.grid(alpha=0.3, which="both")
+    ax_g.set_title("Autodiff vs finite differences")
+    return _save(fig, path)
+
+
+def plot_sensitivity(params, paper, modes: dict[str, Sequence[float | None]], path) -> Path:
+    """Table VII as bars: the paper's S beside each pamjax mode (N/m per unit of the parameter)."""
+    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    n = 1 + len(modes)
+    width = 0.8 / n
+    x = np.arange(len(params))
+    ax.bar(x, paper, width, label="paper, Table VII", color="C3")
+    for i, (mode, values) in enumerate(modes.items(), start=1):
+        vals = [np.nan if v is None else v for v in values]
+        ax.bar(x + i * width, vals, width, label=f"pamjax, {mode}")
+    ax.set_xticks(x + 0.4 - width / 2, params)
+    ax.set_yscale("log")
+    ax.set_ylabel("sensitivity S (N/m per unit)")
+    ax.set_xlabel("PAM coefficient")
+    ax.set_title("Table VII: sensitivity of the optimal K")
+    ax.grid(alpha=0.3, axis="y", which="both")
+    ax.legend(fontsize=8)
+    return _save(fig, path)

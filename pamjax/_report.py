@@ -1,0 +1,189 @@
+"""`pamjax reproduce`: the paper's tables and figures recomputed, side by side with its numbers.
+
+`reproduce(out_dir, scenario)` runs every section (Tables III-VII, Figs 4-5, the cost landscape,
+autodiff vs FDM, the calibration, the additional experiments, the unit reading), writes
+`REPORT.md`, `report.json` (every number of the report) and the PNGs into `out_dir`, and returns
+the report as a dict. Progress goes to stderr, one line per section.
+
+`python -m pamjax._report --readme-table DIR/report.json` prints the README's comparison table
+(markdown), generated from a report so that no number in the README is typed by hand.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from . import _report_core as core
+from . import _report_markdown as markdown
+from . import _report_optional as optional
+from ._errors import InputError
+from ._report_markdown import readme_table as readme_table
+from ._scenario import Scenario, preset
+
+#: Section names, in the order they run and appear in REPORT.md.
+SECTIONS = (
+    "calibration",
+    "table_iii",
+    "grid",
+    "tables_iv_v",
+    "fig5",
+    "grad_check",
+    "sensitivity",
+    "additional",
+    "units",
+)
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _finite_json(value: Any) -> Any:
+    """Strict JSON: non-finite floats become None (the report says "never" for them)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {str(k): _finite_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite_json(v) for v in value]
+    if hasattr(value, "item") and callable(value.item):  # numpy / jax scalars
+        return _finite_json(value.item())
+    return value
+
+
+def _run_section(name: str, scenario: Scenario, preset_name, opts, out: Path, sections: dict):
+    if name == "calibration":
+        return optional.section_calibration(scenario, preset_name)
+    if name == "table_iii":
+        return optional.section_gdm(scenario, opts, out)
+    if name == "grid":
+        runs = sections.get("table_iii", {}).get("_paths")
+        return core.section_grid(scenario, opts, out, paths=runs)
+    if name == "tables_iv_v":
+        return core.section_tables_iv_v(scenario, out)
+    if name == "fig5":
+        return core.section_fig5(scenario, out)
+    if name == "grad_check":
+        return optional.section_grad_check(scenario, opts, out)
+    if name == "sensitivity":
+        return optional.section_sensitivity(scenario, opts, out)
+    if name == "additional":
+        return core.section_additional(scenario, out)
+    if name == "units":
+        return core.section_units(opts, out)
+    raise ValueError(f"unknown section {name!r}")
+
+
+def reproduce(
+    out_dir: str | Path,
+    scenario: Scenario | None = None,
+    *,
+    preset_name: str | None = "paper",
+    quick: bool = False,
+    log: Callable[[str], None] | None = _stderr,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Run every section of the report and write REPORT.md, report.json and the PNGs to `out_dir`.
+
+    `scenario` defaults to the preset `preset_name`; `preset_name` (None for a custom scenario)
+    also names the calibration record to quote. `quick` coarsens the grids (for tests; the numbers
+    are then close to, not equal to, the full run's). `log` receives one progress line per section
+    (default: stderr; None for silence). A section that raises is recorded with its error and the
+    rest still runs; the returned report's `"failed"` lists such sections.
+    """
+    if scenario is None:
+        if preset_name is None:
+            raise InputError("reproduce needs a scenario or a preset name")
+        scenario = preset(preset_name)
+    out = Path(out_dir)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create output directory {out}: {exc}") from None
+    opts = core.ReportOptions.make(quick)
+    say = log or (lambda _msg: None)
+    sections: dict[str, dict[str, Any]] = {}
+    timings: dict[str, float] = {}
+    failed = []
+    start = time.perf_counter()
+    for i, name in enumerate(SECTIONS, start=1):
+        say(f"reproduce [{i}/{len(SECTIONS)}] {markdown.TITLES[name]} ...")
+        t0 = time.perf_counter()
+        try:
+            data = _run_section(name, scenario, preset_name, opts, out, sections)
+        except Exception as exc:  # recorded in the report, and reported as a failed run
+            data = {
+                "available": False,
+                "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc(),
+            }
+            failed.append(name)
+        data.setdefault("available", True)
+        sections[name] = data
+        timings[name] = time.perf_counter() - t0
+        status = "done" if data["available"] else ("FAILED" if name in failed else "not available")
+        say(f"reproduce [{i}/{len(SECTIONS)}] {status} in {timings[name]:.1f} s")
+    from . import __version__
+
+    report = {
+        "pamjax_version": __version__,
+        "preset": preset_name,
+        "quick": quick,
+        "command": command or f"pamjax reproduce --out {out}" + (" --quick" if quick else ""),
+        "scenario": scenario.to_dict(),
+        "sections": {
+            k: {n: v for n, v in d.items() if not n.startswith("_")} for k, d in sections.items()
+        },
+        "failed": failed,
+        "timings_s": timings,
+        "total_s": time.perf_counter() - start,
+    }
+    report["figures"] = figures(report)
+    report = _finite_json(report)
+    (out / "report.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+    (out / "REPORT.md").write_text(markdown.render_report(report))
+    say(f"reproduce: wrote {out / 'REPORT.md'} in {report['total_s']:.1f} s")
+    return report
+
+
+def figures(report: dict[str, Any]) -> list[str]:
+    """Every figure file the report names (relative to its directory), in section order."""
+    names = []
+    for data in report["sections"].values():
+        names.extend(data.get("figures", []) if data.get("available") else [])
+    return names
+
+
+def load_report(path: str | Path) -> dict[str, Any]:
+    """Read a `report.json` written by `reproduce`."""
+    try:
+        return json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError(f"report not found: {path}") from None
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(f"cannot read report {path}: {exc}") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m pamjax._report --readme-table DIR/report.json`: print the README's table."""
+    parser = argparse.ArgumentParser(prog="python -m pamjax._report")
+    parser.add_argument("--readme-table", metavar="REPORT.json", required=True)
+    args = parser.parse_args(argv)
+    try:
+        print(markdown.readme_table(load_report(args.readme_table)))
+    except InputError as exc:
+        print(f"pamjax: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,255 @@
+"""Report sections that need only the core: Tables IV-V, Fig 5, the landscape, units, extras.
+
+Each `section_*` function computes one part of the reproduction report, draws its figures into
+`out` and returns a JSON-ready dict: plain floats, None for "never" (a response that never settles)
+and `"figures": [file names]`. Figures are drawn by `pamjax._plots_report`; the numbers quoted from
+the paper come from `pamjax._paper_values`, so every comparison here reads `paper` beside `pamjax`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import _paper_values as pv
+from ._cost import total_cost
+from ._scenario import Scenario, preset
+from ._simulate import simulate
+from .optimize._grid import grid_search
+
+
+def _plots():
+    """The figure module, imported on first use so `import pamjax` does not load matplotlib."""
+    from . import _plots_report
+
+    return _plots_report
+
+
+@dataclasses.dataclass(frozen=True)
+class ReportOptions:
+    """How fine the report's searches are. `quick` (for tests) coarsens every grid."""
+
+    grid_n: int = 4001
+    quick: bool = False
+
+    @classmethod
+    def make(cls, quick: bool = False) -> ReportOptions:
+        return cls(grid_n=301 if quick else 4001, quick=quick)
+
+
+def diff(ours: float | None, paper: float | None) -> float | None:
+    """pamjax - paper, or None where either side is missing or infinite (never settles)."""
+    if ours is None or paper is None or not (math.isfinite(ours) and math.isfinite(paper)):
+        return None
+    return ours - paper
+
+
+def _costs(ks, scenario: Scenario) -> list[float]:
+    """Eq 21 at each K, batched with vmap (one compiled rollout for all of them)."""
+    costs = jax.vmap(total_cost, in_axes=(0, None))(jnp.asarray(ks, dtype=float), scenario)
+    return [float(c) for c in np.asarray(costs)]
+
+
+def _ms(seconds: float | None) -> float | None:
+    return None if seconds is None else 1000.0 * seconds
+
+
+def section_grid(
+    scenario: Scenario, opts: ReportOptions, out: Path, paths: list | None = None
+) -> dict[str, Any]:
+    """The dense-grid optimum of eq 21 over the paper's range, and the landscape figure.
+
+    `paths`: optional optimiser runs [(label, ks, costs)] drawn on the landscape (Fig 4's runs).
+    """
+    result = grid_search(scenario, n=opts.grid_n)
+    _plots().plot_landscape(
+        result.ks,
+        result.costs,
+        out / "landscape.png",
+        optimum=(result.k_opt, result.cost),
+        paper_points=(pv.TABLE_KS, pv.TABLE_V_SIM),
+        paper_optimum=(pv.K_OPT_TEXT, pv.TABLE_III_COST),
+        paths=paths or [],
+    )
+    return {
+        "n": opts.grid_n,
+        "k_min": float(result.ks[0]),
+        "k_max": float(result.ks[-1]),
+        "k_opt": result.k_opt,
+        "cost": result.cost,
+        "paper_k_opt": pv.K_OPT_TEXT,
+        "paper_cost": pv.TABLE_III_COST,
+        "diff_k_opt": result.k_opt - pv.K_OPT_TEXT,
+        "diff_cost": result.cost - pv.TABLE_III_COST,
+        "figures": ["landscape.png"],
+    }
+
+
+def section_tables_iv_v(scenario: Scenario, out: Path) -> dict[str, Any]:
+    """Table IV (simulation column) and Table V (simulation column) at the tables' five springs."""
+    sims = [simulate(k, scenario) for k in pv.TABLE_KS]
+    costs = _costs(pv.TABLE_KS, scenario)
+    rows_iv = []
+    for i, (k, sim) in enumerate(zip(pv.TABLE_KS, sims, strict=True)):
+        m = sim.metrics
+        ours = {
+            "overshoot_rad": m["overshoot_rad"],
+            "settling_time_ms": _ms(m["settling_time_s"]),
+            "delay_time_ms": _ms(m["delay_time_s"]),
+            "steady_state_error_rad": m["steady_state_error_rad"],
+        }
+        row: dict[str, Any] = {"k": k}
+        for name, value in ours.items():
+            paper = pv.TABLE_IV_SIM[name][i]
+            row[name] = {
+                "pamjax": value,
+                "paper": None if math.isinf(paper) else paper,
+                "paper_never": math.isinf(paper),
+                "diff": diff(value, paper),
+            }
+        row["rise_time_ms"] = _ms(m["rise_time_s"])
+        row["saturated_fraction"] = sim.saturated_fraction
+        rows_iv.append(row)
+    rows_v = [
+        {
+            "k": k,
+            "pamjax": c,
+            "paper": p,
+            "diff": c - p,
+            "rel_diff": (c - p) / p,
+            "prototype": proto,
+        }
+        for k, c, p, proto in zip(
+            pv.TABLE_KS, costs, pv.TABLE_V_SIM, pv.TABLE_V_PROTOTYPE, strict=True
+        )
+    ]
+    paper_best = pv.TABLE_KS[int(np.argmin(pv.TABLE_V_SIM))]
+    ours_best = pv.TABLE_KS[int(np.argmin(costs))]
+    return {
+        "table_iv": {"rows": rows_iv},
+        "table_v": {
+            "rows": rows_v,
+            "best_k_paper": paper_best,
+            "best_k_pamjax": ours_best,
+            "same_best": paper_best == ours_best,
+            "rms_rel_diff": float(np.sqrt(np.mean([r["rel_diff"] ** 2 for r in rows_v]))),
+        },
+    }
+
+
+def section_fig5(scenario: Scenario, out: Path) -> dict[str, Any]:
+    """Fig 5: step responses (angle and pressure) for K = 60, 320, 600, 2000, 8000."""
+    sims = [simulate(k, scenario) for k in pv.FIG5_KS]
+    _plots().plot_step_responses(
+        [(f"K = {s.k:g} N/m", s.trajectory) for s in sims],
+        scenario,
+        out / "fig5_step_responses.png",
+        title="Fig 5: simulated step responses",
+    )
+    return {
+        "ks": list(pv.FIG5_KS),
+        "total_error_rad": [s.metrics["total_error_rad"] for s in sims],
+        "figures": ["fig5_step_responses.png"],
+    }
+
+
+def _experiment(name: str, label: str, scenario: Scenario) -> tuple[dict[str, Any], list]:
+    costs = _costs(pv.ADDITIONAL_KS, scenario)
+    sims = [simulate(k, scenario) for k in pv.ADDITIONAL_KS]
+    best = pv.ADDITIONAL_KS[int(np.argmin(costs))]
+    data = {
+        "name": name,
+        "label": label,
+        "xd": float(scenario.xd),
+        "M": float(scenario.M),
+        "rows": [
+            {
+                "k": k,
+                "total_error_rad": c,
+                "overshoot_rad": s.metrics["overshoot_rad"],
+                "settling_time_ms": _ms(s.metrics["settling_time_s"]),
+                "steady_state_error_rad": s.metrics["steady_state_error_rad"],
+                "saturated_fraction": s.saturated_fraction,
+            }
+            for k, c, s in zip(pv.ADDITIONAL_KS, costs, sims, strict=True)
+        ],
+        "best_k_pamjax": best,
+        "best_k_paper": pv.ADDITIONAL_BEST_K,
+        "agrees": best == pv.ADDITIONAL_BEST_K,
+    }
+    return data, sims
+
+
+def section_additional(scenario: Scenario, out: Path) -> dict[str, Any]:
+    """Section V-C (Figs 7-8): xd = 0.698 and 1.047 rad, and a 250 g load at 0.877 rad.
+
+    The paper shows these on the prototype only; here they are simulated with the same scenario,
+    and the best of its springs 60, 300, 600, 2000 N/m is the one with the smallest eq 21 cost.
+    """
+    cases = [
+        (f"xd_{xd:g}", f"xd = {xd:g} rad", scenario.replace(xd=xd)) for xd in pv.ADDITIONAL_XDS
+    ]
+    cases.append(
+        (
+            "load_250g",
+            f"M = {pv.ADDITIONAL_LOAD_KG:g} kg at xd = {pv.ADDITIONAL_LOAD_XD:g} rad",
+            scenario.replace(M=pv.ADDITIONAL_LOAD_KG, xd=pv.ADDITIONAL_LOAD_XD),
+        )
+    )
+    experiments, panels = [], []
+    for name, label, s in cases:
+        data, sims = _experiment(name, label, s)
+        experiments.append(data)
+        panels.append((label, s, [(f"K = {sim.k:g} N/m", sim.trajectory) for sim in sims]))
+    _plots().plot_panels(panels, out / "additional_experiments.png")
+    return {
+        "experiments": experiments,
+        "all_agree": all(e["agrees"] for e in experiments),
+        "figures": ["additional_experiments.png"],
+    }
+
+
+#: Eq 21 sums at most a few hundred errors of a few rad; far above this the Euler rollout diverged.
+DIVERGED_COST = 1e6  # rad
+
+
+def section_units(opts: ReportOptions, out: Path) -> dict[str, Any]:
+    """The unit reading: the `paper` preset (Table II as printed) against the SI-consistent `si`.
+
+    Over the grid's K below 9000 N/m: `diverged_fraction` is the share of K whose forward-Euler
+    rollout blew up (cost > DIVERGED_COST), `flat_spread_rad` is max - min of eq 21 over the rest.
+    A spread near zero means the cost no longer tells springs apart (DESIGN.md section 2).
+    """
+    readings = {}
+    curves = []
+    for name in ("paper", "si"):
+        s = preset(name)
+        result = grid_search(s, n=opts.grid_n)
+        below = result.ks < 9000.0
+        stable = below & (result.costs < DIVERGED_COST)
+        readings[name] = {
+            "k_opt": result.k_opt,
+            "cost": result.cost,
+            "table_v_costs": _costs(pv.TABLE_KS, s),
+            "diverged_fraction": float(1.0 - np.sum(stable) / np.sum(below)),
+            "flat_spread_rad": float(np.ptp(result.costs[stable])) if stable.any() else None,
+            "m": float(s.m),
+            "r": float(s.r),
+            "u_max": float(s.u_max),
+        }
+        curves.append((f"{name} preset", result.ks, result.costs))
+    _plots().plot_landscapes(
+        curves, out / "units_landscape.png", title="Unit reading: eq 21 vs K", y_max=60.0
+    )
+    return {
+        "table_ks": list(pv.TABLE_KS),
+        "paper_table_v": list(pv.TABLE_V_SIM),
+        "readings": readings,
+        "figures": ["units_landscape.png"],
+    }

@@ -1,0 +1,152 @@
+"""`pamjax reproduce`: the report's files, its numbers against independent computations, the CLI."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pamjax
+from pamjax import _paper_values as pv
+from pamjax._report import SECTIONS, figures, load_report, main, reproduce
+from pamjax.cli import main as cli_main
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def report_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    lines = []
+    report = reproduce(out, quick=True, log=lines.append)
+    return out, report, lines
+
+
+def test_every_figure_the_report_names_is_a_nonempty_png(report_dir):
+    out, report, _ = report_dir
+    named = figures(report)
+    assert "fig5_step_responses.png" in named and "landscape.png" in named
+    markdown = (out / "REPORT.md").read_text()
+    for name in named:
+        data = (out / name).read_bytes()
+        assert data[:8] == PNG_SIGNATURE, name
+        assert len(data) > 10_000, name  # a real figure, not an empty canvas
+        assert f"]({name})" in markdown, name
+
+
+def test_report_json_is_strict_and_matches_the_returned_report(report_dir):
+    out, report, _ = report_dir
+    text = (out / "report.json").read_text()
+    loaded = json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert loaded == report
+    assert list(loaded["sections"]) == list(SECTIONS)
+    assert loaded["failed"] == []
+    assert loaded["quick"] is True
+
+
+def test_missing_apis_are_reported_not_faked(report_dir):
+    out, report, _ = report_dir
+    markdown = (out / "REPORT.md").read_text()
+    for name, data in report["sections"].items():
+        if not data["available"]:
+            assert "reason" in data and "not available" in data["reason"], name
+            assert "figures" not in data or not data["figures"], name
+            assert data["reason"] in markdown
+
+
+def test_progress_goes_to_the_log_one_line_per_section_start_and_end(report_dir):
+    _, _, lines = report_dir
+    assert sum(line.endswith("...") for line in lines) == len(SECTIONS)
+    assert lines[-1].startswith("reproduce: wrote")
+
+
+def test_table_v_numbers_are_eq21_at_the_papers_springs(report_dir, paper):
+    _, report, _ = report_dir
+    rows = report["sections"]["tables_iv_v"]["table_v"]["rows"]
+    ks = jnp.asarray(pv.TABLE_KS)
+    expected = np.asarray(jax.vmap(pamjax.total_cost, in_axes=(0, None))(ks, paper))
+    ours = np.array([r["pamjax"] for r in rows])
+    np.testing.assert_allclose(ours, expected, rtol=1e-12)
+    np.testing.assert_allclose([r["paper"] for r in rows], pv.TABLE_V_SIM)
+    np.testing.assert_allclose([r["diff"] for r in rows], ours - np.asarray(pv.TABLE_V_SIM))
+
+
+def test_table_iv_metrics_come_from_simulate(report_dir, paper):
+    _, report, _ = report_dir
+    row = report["sections"]["tables_iv_v"]["table_iv"]["rows"][1]
+    sim = pamjax.simulate(row["k"], paper)
+    assert row["k"] == pv.TABLE_KS[1]
+    assert row["overshoot_rad"]["pamjax"] == pytest.approx(sim.metrics["overshoot_rad"])
+    assert row["delay_time_ms"]["pamjax"] == pytest.approx(1000 * sim.metrics["delay_time_s"])
+    # The paper's K = 8000 never settles: kept as a flag, not as an infinite number in the JSON.
+    last = report["sections"]["tables_iv_v"]["table_iv"]["rows"][-1]["settling_time_ms"]
+    assert last["paper_never"] is True and last["paper"] is None and last["diff"] is None
+
+
+def test_additional_experiments_pick_the_cheapest_spring(report_dir, paper):
+    _, report, _ = report_dir
+    experiments = report["sections"]["additional"]["experiments"]
+    assert [e["xd"] for e in experiments] == [*pv.ADDITIONAL_XDS, pv.ADDITIONAL_LOAD_XD]
+    assert experiments[-1]["M"] == pv.ADDITIONAL_LOAD_KG
+    loaded = paper.replace(M=pv.ADDITIONAL_LOAD_KG, xd=pv.ADDITIONAL_LOAD_XD)
+    costs = [float(pamjax.total_cost(k, loaded)) for k in pv.ADDITIONAL_KS]
+    assert experiments[-1]["best_k_pamjax"] == pv.ADDITIONAL_KS[int(np.argmin(costs))]
+    assert [r["total_error_rad"] for r in experiments[-1]["rows"]] == pytest.approx(costs)
+
+
+def test_units_section_compares_both_presets(report_dir):
+    _, report, _ = report_dir
+    readings = report["sections"]["units"]["readings"]
+    assert readings["paper"]["m"] == pamjax.preset("paper").m
+    assert readings["si"]["m"] == pamjax.preset("si").m
+    si_costs = [float(pamjax.total_cost(k, pamjax.preset("si"))) for k in pv.TABLE_KS]
+    assert readings["si"]["table_v_costs"] == pytest.approx(si_costs, rel=1e-12)
+
+
+def test_calibration_section_quotes_the_presets_record(report_dir):
+    _, report, _ = report_dir
+    cal = report["sections"]["calibration"]
+    paper = pamjax.preset("paper")
+    assert cal["used"]["C2"] == paper.C2 and cal["used"]["horizon_s"] == paper.horizon
+    if cal["available"]:
+        assert cal["record"]  # non-empty provenance
+
+
+def test_readme_table_is_generated_from_the_report(report_dir, capsys):
+    out, report, _ = report_dir
+    grid = report["sections"]["grid"]
+    table = pamjax.readme_table(report)
+    assert f"{grid['k_opt']:.1f}" in table
+    for row in report["sections"]["tables_iv_v"]["table_v"]["rows"]:
+        assert f"{row['pamjax']:.3f}" in table
+    assert main(["--readme-table", str(out / "report.json")]) == 0
+    assert capsys.readouterr().out.strip() == table
+
+
+def test_readme_table_missing_file_exits_2(tmp_path, capsys):
+    assert main(["--readme-table", str(tmp_path / "nope.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nope.json" in err
+
+
+def test_paper_values_are_self_consistent():
+    # Eq 23 on Table VI's B0 column gives Table VII's B0 entry.
+    assert pv.table_vi_sensitivity_b0() == pytest.approx(pv.TABLE_VII["B0"], abs=5e-4)
+    assert len(pv.TABLE_V_SIM) == len(pv.TABLE_KS) == len(pv.TABLE_V_PROTOTYPE)
+    assert all(len(v) == len(pv.TABLE_KS) for v in pv.TABLE_IV_SIM.values())
+    assert len(pv.TABLE_III_STARTS) == len(pv.TABLE_III_K_OPT)
+
+
+def test_cli_reproduce_json_and_bad_output_dir(tmp_path, capsys):
+    out = tmp_path / "cli"
+    assert cli_main(["reproduce", "--out", str(out), "--quick", "--json"]) == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)  # stdout is exactly one JSON object; progress is on stderr
+    assert data["figures"] == figures(load_report(out / "report.json"))
+    assert "reproduce [1/" in captured.err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert cli_main(["reproduce", "--out", str(blocker / "sub"), "--quick"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "output directory" in err
