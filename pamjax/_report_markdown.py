@@ -40,6 +40,15 @@ def fmt(value: Any, digits: int = 3, never: str = "n/a") -> str:
     return str(value)
 
 
+def _short(value: Any) -> str:
+    """Integers as integers, other numbers to 3 significant digits, the rest as text."""
+    if isinstance(value, float) and not value.is_integer():
+        return f"{value:.3g}"
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        return f"{value:g}"
+    return fmt(value)
+
+
 def signed(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:+.{digits}f}"
 
@@ -101,7 +110,8 @@ def _table_iii(d: dict[str, Any]) -> list[str]:
     ]
     lines = _table(header, rows)
     lines += ["", f"The paper: converged within {d['paper_max_iterations']} iterations."]
-    lines += [line for line in d.get("notes", [])]
+    if d.get("note"):
+        lines += ["", d["note"]]
     return lines
 
 
@@ -155,10 +165,11 @@ def _fig5(d: dict[str, Any]) -> list[str]:
 
 
 def _grad_check(d: dict[str, Any]) -> list[str]:
-    lines = [line for line in d.get("notes", [])]
+    lines = [d["note"]] if d.get("note") else []
     summary = d.get("summary", {})
     if summary:
-        lines += ["", *_table(["summary", "value"], [[k, fmt(v, 6)] for k, v in summary.items()])]
+        rows = [[k, _short(v)] for k, v in summary.items()]
+        lines += ["", *_table(["summary", "value"], rows)]
     return lines
 
 
@@ -175,11 +186,17 @@ def _sensitivity(d: dict[str, Any]) -> list[str]:
     lines = ["Table VII (S = mean |dK*/d theta|, eq 23):", "", *_table(header, rows)]
     t6 = d.get("table_vi")
     if t6:
-        lines += ["", f"Table VI: shifts of K* (N/m) when B0 is perturbed by {t6['deltas']}:", ""]
+        lines += [
+            "",
+            "Table VI: shifts of K* (N/m) when B0 is perturbed by "
+            f"{', '.join(f'{x:+g}' for x in t6['deltas'])} N s/m:",
+            "",
+        ]
         rows = [["paper", *[fmt(v, 0) for v in t6["paper"]]]]
         rows += [[f"pamjax ({m})", *[fmt(v, 1) for v in t6["pamjax"][m]]] for m in modes]
         lines += _table(["", *[f"dB0 = {x:+g}" for x in t6["deltas"]]], rows)
-    lines += [line for line in d.get("notes", [])]
+    if d.get("note"):
+        lines += ["", d["note"]]
     return lines
 
 

@@ -68,16 +68,87 @@ def section_gdm(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
 
 
 def section_grad_check(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
-    """Autodiff against the FDM of eq 22 over K: filled in when `pamjax.grad_check` lands."""
+    """Autodiff vs eq 22's central FDM over a log K grid (`pamjax.grad_check`), and its plot."""
     check = _api("pamjax", "grad_check")
     if check is None:
         return unavailable("pamjax.grad_check")
-    raise NotImplementedError("grad-check section")
+    result = check(scenario, n=25 if opts.quick else 61)
+    points = result["points"]
+    _plots().plot_grad_check(
+        [p["k"] for p in points],
+        [p["autodiff"] for p in points],
+        [p["fdm"] for p in points],
+        [p["kink"] for p in points],
+        out / "grad_check.png",
+    )
+    return {
+        "summary": result["summary"],
+        "points": points,
+        "note": (
+            "Autodiff differentiates the smooth piece of eq 21 that K lies on; the FDM of eq 22 "
+            "takes the secant across its stencil. Where an event (the sign of Delta flipping, the "
+            "valve saturating, eq 20 switching branch) falls inside the stencil the two differ: "
+            "those points are flagged. On plateaus both are ~0 and their ratio means nothing."
+        ),
+        "figures": ["grad_check.png"],
+    }
+
+
+def _plots():
+    from . import _plots_report
+
+    return _plots_report
 
 
 def section_sensitivity(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
-    """Tables VI-VII in both modes: filled in when `pamjax.sensitivity_table` lands."""
+    """Tables VI-VII (eq 23) in both modes, `matched` and `mismatch`, by the dense grid."""
     table = _api("pamjax", "sensitivity_table")
     if table is None:
         return unavailable("pamjax.sensitivity_table")
-    raise NotImplementedError("sensitivity section")
+    from . import _paper_values as pv
+    from .optimize._grid import k_grid
+
+    ks = k_grid(opts.grid_n)
+    modes = {
+        m: table(scenario, mode=m, method="grid", ks=ks).to_dict() for m in ("matched", "mismatch")
+    }
+    rows = []
+    for param, paper in pv.TABLE_VII.items():
+        ours = {m: _row(d, param)["sensitivity"] for m, d in modes.items()}
+        rows.append(
+            {
+                "param": param,
+                "paper": paper,
+                "pamjax": ours,
+                "diff": {m: v - paper for m, v in ours.items()},
+            }
+        )
+    table_vi = {
+        "deltas": list(pv.TABLE_VI_DELTAS),
+        "paper": list(pv.TABLE_VI_K_SHIFTS_B0),
+        "pamjax": {m: _row(d, "B0")["k_shifts"] for m, d in modes.items()},
+    }
+    _plots().plot_sensitivity(
+        [r["param"] for r in rows],
+        [r["paper"] for r in rows],
+        {m: [r["pamjax"][m] for r in rows] for m in modes},
+        out / "sensitivity.png",
+    )
+    return {
+        "modes": {
+            m: {"k_opt": d["k_opt"], "cost": d["cost"], "rows": d["rows"]} for m, d in modes.items()
+        },
+        "table_vii": rows,
+        "table_vi": table_vi,
+        "note": (
+            "matched: the controller's model moves with the perturbed muscle (design "
+            "sensitivity); mismatch: the controller keeps the nominal model (robustness). The "
+            "paper does not say which it used. K* is re-found on the dense grid (refined) for each "
+            "of the 24 perturbations, all in one batched call per mode."
+        ),
+        "figures": ["sensitivity.png"],
+    }
+
+
+def _row(result: dict[str, Any], param: str) -> dict[str, Any]:
+    return next(r for r in result["rows"] if r["param"] == param)
