@@ -17,13 +17,17 @@ if _os.environ.get("PAMJAX_X64", "1") != "0":
 from ._controller import smc as smc
 from ._cost import INFEASIBLE_COST as INFEASIBLE_COST
 from ._cost import total_cost as total_cost
+from ._distributions import Dist as Dist
 from ._errors import InputError as InputError
 from ._errors import RunFailed as RunFailed
+from ._implicit import implicit_sensitivity as implicit_sensitivity
 from ._metrics import step_metrics as step_metrics
 from ._plant import State as State
 from ._plant import euler_step as euler_step
 from ._report import readme_table as readme_table
 from ._report import reproduce as reproduce
+from ._robust import RobustResult as RobustResult
+from ._robust import robust_optimum as robust_optimum
 from ._rollout import Trajectory as Trajectory
 from ._rollout import cost_rollout as cost_rollout
 from ._rollout import rollout as rollout
@@ -33,8 +37,12 @@ from ._scenario import load_toml as load_toml
 from ._scenario import paper_scenario as paper_scenario
 from ._scenario import preset as preset
 from ._scenario import save_toml as save_toml
+from ._sensitivity import SensitivityResult as SensitivityResult
+from ._sensitivity import sensitivity_table as sensitivity_table
 from ._simulate import Simulation as Simulation
 from ._simulate import simulate as simulate
+from ._sweep import SweepResult as SweepResult
+from ._sweep import sweep as sweep
 
 try:
     __version__ = _version("pamjax")

@@ -1,0 +1,121 @@
+"""Tolerance distributions for Monte Carlo sweeps: which fields vary, how, and the sampler.
+
+A distribution spec is a tuple of `Dist` entries, one per scenario field. Each sample i is drawn
+from its own key `fold_in(key, i)`, so sample i is the same number whatever the chunk size, the
+number of devices or the number of processes that compute it (the sweep's reproducibility rests
+on this).
+
+Text form (CLI `--dist`, repeatable): `NAME=uniform:W` or `NAME=normal:W`, where W is in the
+field's own unit, or `W%` for a share of the nominal value. `uniform:10%` draws
+theta0 * (1 + U(-0.1, 0.1)); `normal:0.5` draws theta0 + 0.5 N(0, 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable, Sequence
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from ._errors import InputError
+from ._scenario import NUMERIC_FIELDS, Scenario
+
+KINDS = ("uniform", "normal")
+
+
+class Dist(NamedTuple):
+    """One varying field: uniform half-width or normal sigma `width`, absolute or % of nominal."""
+
+    name: str
+    kind: str
+    width: float
+    relative: bool = True
+
+    def __str__(self) -> str:
+        return f"{self.name}={self.kind}:{self.width:g}{'%' if self.relative else ''}"
+
+
+#: Default spec: the six coefficients of Table VII, each uniform within +-10 % of nominal (a
+#: typical spread between PAMs of one batch; the paper gives no tolerance).
+DEFAULT_SPEC: tuple[Dist, ...] = tuple(
+    Dist(name, "uniform", 10.0) for name in ("K0", "K1", "B0", "B1", "F0", "F1")
+)
+
+
+def parse_dist(text: str) -> Dist:
+    """Parse `NAME=KIND:WIDTH[%]`; raise `InputError` naming the bad part."""
+    name, sep, rest = text.partition("=")
+    name = name.strip()
+    kind, sep2, width_text = rest.partition(":")
+    kind, width_text = kind.strip().lower(), width_text.strip()
+    if not sep or not sep2 or not name:
+        raise InputError(f"--dist expects NAME=uniform:W[%] or NAME=normal:W[%], got {text!r}")
+    if name not in NUMERIC_FIELDS:
+        raise InputError(f"--dist: unknown scenario field {name!r}")
+    if kind not in KINDS:
+        raise InputError(f"--dist: kind must be uniform or normal, got {kind!r}")
+    relative = width_text.endswith("%")
+    try:
+        width = float(width_text.rstrip("%"))
+    except ValueError:
+        raise InputError(f"--dist: width must be a number, got {width_text!r}") from None
+    if not width >= 0 or width == float("inf"):
+        raise InputError(f"--dist: width must be finite and >= 0, got {width_text!r}")
+    return Dist(name, kind, width, relative)
+
+
+def parse_spec(texts: Iterable[str]) -> tuple[Dist, ...]:
+    """A spec from `--dist` texts (DEFAULT_SPEC when empty); a field named twice is an error."""
+    spec = tuple(parse_dist(t) for t in texts)
+    if not spec:
+        return DEFAULT_SPEC
+    return check_spec(spec)
+
+
+def check_spec(spec: Sequence[Dist]) -> tuple[Dist, ...]:
+    """Validate a spec given as `Dist`s (names known, kinds known, widths >= 0, no duplicates)."""
+    spec = tuple(Dist(*d) for d in spec)
+    names = [d.name for d in spec]
+    for d in spec:
+        if d.name not in NUMERIC_FIELDS:
+            raise InputError(f"unknown scenario field in spec: {d.name!r}")
+        if d.kind not in KINDS:
+            raise InputError(f"spec kind must be uniform or normal, got {d.kind!r} for {d.name}")
+        if not 0 <= d.width < float("inf"):
+            raise InputError(f"spec width must be finite and >= 0, got {d.width!r} for {d.name}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InputError(f"field(s) given twice in spec: {', '.join(dup)}")
+    if not spec:
+        raise InputError("spec must name at least one field")
+    return spec
+
+
+def sample_scenario(scenario: Scenario, spec: tuple[Dist, ...], key, index) -> Scenario:
+    """Sample `index` of the sweep: `scenario` with each field of `spec` drawn (one example).
+
+    `key` is a PRNG key, `index` an integer scalar (traced is fine; vmap over it). Fields not in
+    `spec` keep their values; `scenario.model` (the controller's model) is left alone, so with a
+    frozen model only the plant varies.
+    """
+    k = jax.random.fold_in(key, index)
+    k_u, k_n = jax.random.split(k)
+    n = len(spec)
+    # Draw both kinds for every field so the stream of one field does not depend on the others'
+    # kinds; the unused draws cost nothing next to a rollout.
+    u = jax.random.uniform(k_u, (n,), minval=-1.0, maxval=1.0, dtype=float)
+    z = jax.random.normal(k_n, (n,), dtype=float)
+    changes = {}
+    for j, d in enumerate(spec):
+        draw = u[j] if d.kind == "uniform" else z[j]
+        nominal = jnp.asarray(getattr(scenario, d.name), float)
+        step = nominal * (d.width / 100.0) if d.relative else d.width
+        changes[d.name] = nominal + step * draw
+    return dataclasses.replace(scenario, **changes)
+
+
+def spec_to_list(spec: Sequence[Dist]) -> list[dict]:
+    """JSON view of a spec."""
+    return [d._asdict() for d in spec]

@@ -1,0 +1,131 @@
+"""Local sensitivity of the optimal spring by the implicit function theorem, on the smoothed cost.
+
+At a minimum K* of f(K, theta), df/dK = 0. Differentiating that identity in theta gives
+
+    dK*/dtheta = -(d2f / dK dtheta) / (d2f / dK2),
+
+for every coefficient theta at once from autodiff: one Hessian-vector product in K and one
+Jacobian of df/dK in theta. The exact cost (eq 21) is piecewise smooth with kinks from sgn, the
+valve clip and the branch of eq 20, so its second derivatives say nothing about where the minimum
+moves; the derivative is taken on the smoothed cost (`Scenario.smoothing = eps > 0`), whose
+minimum is first polished by Newton's method from the K given.
+
+This is the limit d -> 0 of eq 23's finite perturbations *of the smoothed cost*; it differs from
+Table VII's finite +-10, +-20 perturbations of the exact cost where K* moves non-linearly over
+that range or jumps between local minima (see docs/sensitivity.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+
+from ._cost import total_cost
+from ._errors import InputError
+from ._scenario import Scenario
+from ._sensitivity import PARAMS, mode_scenario, perturb
+
+#: Smoothing width used when the scenario's own is 0 (the exact cost): narrow enough that K*
+#: stays near the exact cost's, wide enough that the curvature is resolved in float64.
+DEFAULT_SMOOTHING = 0.01
+
+
+def _grad_k(k, thetas, scenario: Scenario, params: tuple[str, ...], matched: bool):
+    """df/dK at `k` with the coefficients `params` set to `thetas` (shape (len(params),))."""
+
+    def cost(kk):
+        s = scenario
+        for j, p in enumerate(params):
+            s = perturb(s, p, thetas[j] - getattr(scenario, p), matched)
+        return total_cost(kk, s)
+
+    return jax.grad(cost)(k)
+
+
+def polish_minimum(scenario: Scenario, k, steps: int = 30, matched: bool = True):
+    """Newton's method on df/dK = 0 from `k` (N/m): returns (k, df/dK, d2f/dK2) at the end.
+
+    A step is limited to +-10 % of K, and where the curvature is not positive it is replaced by a
+    5 % step downhill, so the iteration cannot run to a maximum. Pure; vmappable over k.
+    """
+    thetas = jnp.zeros(0)
+
+    def g(kk):
+        return _grad_k(kk, thetas, scenario, (), matched)
+
+    def body(_, kk):
+        grad, curv = jax.jvp(g, (kk,), (jnp.ones_like(kk),))
+        newton = -grad / jnp.where(curv > 0, curv, 1.0)
+        step = jnp.where(curv > 0, newton, -0.05 * kk * jnp.sign(grad))
+        return kk + jnp.clip(step, -0.1 * kk, 0.1 * kk)
+
+    k = jax.lax.fori_loop(0, steps, body, jnp.asarray(k, float))
+    grad, curv = jax.jvp(g, (k,), (jnp.ones_like(k),))
+    return k, grad, curv
+
+
+@functools.partial(jax.jit, static_argnames=("params", "matched", "steps", "polish"))
+def _implicit(scenario, k, params, matched, steps, polish):
+    if polish:
+        k, grad, curv = polish_minimum(scenario, k, steps, matched)
+    else:
+        k = jnp.asarray(k, float)
+        grad, curv = jax.jvp(
+            lambda kk: _grad_k(kk, jnp.zeros(0), scenario, (), matched), (k,), (jnp.ones_like(k),)
+        )
+    thetas = jnp.stack([jnp.asarray(getattr(scenario, p), float) for p in params])
+    cross = jax.jacfwd(_grad_k, argnums=1)(k, thetas, scenario, params, matched)
+    return k, grad, curv, -cross / curv
+
+
+def implicit_sensitivity(
+    scenario: Scenario,
+    k: float,
+    params: Sequence[str] = PARAMS,
+    *,
+    mode: str = "matched",
+    smoothing: float | None = None,
+    polish: bool = True,
+    steps: int = 30,
+) -> dict:
+    """dK*/dtheta for every coefficient in `params`, by the implicit function theorem.
+
+    `k` (N/m) is a starting point near a minimum (e.g. the grid optimum); with `polish` it is
+    moved to the nearby stationary point of the smoothed cost by Newton's method first.
+    `smoothing` is the width eps of the smoothed cost (default: the scenario's, or
+    `DEFAULT_SMOOTHING` if that is 0). `mode` as in `sensitivity_table`.
+
+    Returns a plain dict: `k_start`, `k_opt` (N/m), `grad` (df/dK at k_opt, rad per N/m, ~0 at a
+    stationary point), `curvature` (d2f/dK2, > 0 at a minimum), `minimum` (bool), `smoothing`,
+    `mode`, `dk_dtheta` ({param: dK*/dtheta in N/m per unit of theta}) and `sensitivity`
+    ({param: |dK*/dtheta|}, comparable with eq 23's S).
+    """
+    params = tuple(params)
+    if not params:
+        raise InputError("need at least one parameter")
+    if not float(k) > 0:
+        raise InputError(f"k must be > 0, got {k!r}")
+    eps = smoothing if smoothing is not None else (scenario.smoothing or DEFAULT_SMOOTHING)
+    if not eps > 0:
+        raise InputError(f"smoothing must be > 0 for the implicit sensitivity, got {eps!r}")
+    base = dataclasses.replace(mode_scenario(scenario, mode), smoothing=float(eps))
+    bad = [p for p in params if not hasattr(base, p) or p == "model"]
+    if bad:
+        raise InputError(f"unknown parameter(s): {', '.join(bad)}")
+    k_opt, grad, curv, dk = _implicit(base, float(k), params, mode == "matched", steps, polish)
+    dk = [float(v) for v in dk]
+    return {
+        "mode": mode,
+        "smoothing": float(eps),
+        "k_start": float(k),
+        "k_opt": float(k_opt),
+        "grad": float(grad),
+        "curvature": float(curv),
+        "minimum": bool(curv > 0),
+        "dk_dtheta": dict(zip(params, dk, strict=True)),
+        "sensitivity": {p: abs(v) for p, v in zip(params, dk, strict=True)},
+    }

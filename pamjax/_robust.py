@@ -1,0 +1,179 @@
+"""Robust spring design: the K that minimises the expected cost (or a quantile) over tolerances.
+
+The nominal optimum K* minimises eq 21 for the nominal muscle. A muscle off the shelf differs from
+its data sheet, so `robust_optimum` instead minimises, over K,
+
+    J(K) = E_theta[f(K, theta)]        or        J(K) = Q_q[f(K, theta)]  (the q-quantile),
+
+with theta drawn from a tolerance spec (`pamjax._distributions`, the same samples as `sweep` for
+the same seed). J is estimated on the same `samples` draws for every K (common random numbers, so
+differences between Ks are not blurred by sampling noise), first on a log grid over the design
+range, then on a linear grid between the best point's neighbours.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._cost import total_cost
+from ._distributions import DEFAULT_SPEC, Dist, check_spec, sample_scenario, spec_to_list
+from ._errors import InputError
+from ._scenario import Scenario
+from ._sensitivity import mode_scenario
+from ._sharding import map_chunks, sample_mesh
+from ._sweep import nominal_optimum
+from .optimize._grid import k_grid
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustResult:
+    """The robust K (N/m), its objective J (rad), and the nominal optimum judged by the same J."""
+
+    k_robust: float
+    objective: float
+    objective_name: str
+    k_nominal: float
+    nominal_cost: float  # f(k_nominal) for the nominal muscle
+    objective_at_nominal: float  # J(k_nominal)
+    nominal_cost_at_robust: float  # f(k_robust) for the nominal muscle
+    samples: int
+    seed: int
+    devices: int
+    mode: str
+    spec: tuple[Dist, ...]
+    ks: np.ndarray
+    objectives: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {
+            "k_robust": self.k_robust,
+            "objective": self.objective,
+            "objective_name": self.objective_name,
+            "k_nominal": self.k_nominal,
+            "nominal_cost": self.nominal_cost,
+            "objective_at_nominal": self.objective_at_nominal,
+            "nominal_cost_at_robust": self.nominal_cost_at_robust,
+            "k_shift": self.k_robust - self.k_nominal,
+            "objective_gain": self.objective_at_nominal - self.objective,
+            "samples": self.samples,
+            "seed": self.seed,
+            "devices": self.devices,
+            "mode": self.mode,
+            "spec": spec_to_list(self.spec),
+            "landscape": {"k": self.ks.tolist(), "objective": self.objectives.tolist()},
+        }
+
+    def text(self) -> str:
+        j = self.objective_name
+        return "\n".join(
+            [
+                f"robust K = {self.k_robust:.2f} N/m: {j} cost {self.objective:.4f} rad"
+                f" over {self.samples} samples (seed {self.seed}, {self.mode} mode)",
+                f"nominal K* = {self.k_nominal:.2f} N/m: {j} cost {self.objective_at_nominal:.4f}"
+                f" rad (robust K is {self.objective_at_nominal - self.objective:+.4f} rad better)",
+                f"nominal muscle: cost {self.nominal_cost:.4f} rad at K*, "
+                f"{self.nominal_cost_at_robust:.4f} rad at the robust K",
+                f"K shift {self.k_robust - self.k_nominal:+.2f} N/m;"
+                f" spec {', '.join(str(d) for d in self.spec)}",
+            ]
+        )
+
+
+def _objective(costs: np.ndarray, quantile: float | None) -> np.ndarray:
+    """J per column of `costs` (samples x Ks): the mean or the q-quantile over samples."""
+    if quantile is None:
+        return np.mean(costs, axis=0)
+    return np.quantile(costs, quantile, axis=0)
+
+
+def _costs_over(base, spec, key, ks, samples, chunk, mesh, progress, label) -> np.ndarray:
+    """The samples x len(ks) cost matrix, chunked and sharded over the sample axis."""
+
+    def one(index):
+        s = sample_scenario(base, spec, key, index)
+        return jax.vmap(total_cost, in_axes=(0, None))(ks, s)
+
+    out = np.empty((samples, ks.shape[0]))
+    for start, stop, block in map_chunks(
+        one, samples, chunk=chunk, mesh=mesh, progress=progress, label=label
+    ):
+        out[start:stop] = block
+    return out
+
+
+def robust_optimum(
+    scenario: Scenario,
+    samples: int,
+    seed: int = 0,
+    quantile: float | None = None,
+    spec: Sequence[Dist] = DEFAULT_SPEC,
+    *,
+    mode: str = "mismatch",
+    grid_points: int = 201,
+    n_fine: int = 41,
+    chunk: int = 1024,
+    progress: bool = False,
+    mesh=None,
+) -> RobustResult:
+    """The K (N/m) minimising the mean (or `quantile`, in (0, 1)) of eq 21 over `samples` draws.
+
+    The grid is `grid_points` log-spaced K over 10 ... 10000 N/m plus the nominal K*, refined by
+    `n_fine` linear points between the best grid point's neighbours. Memory on the host is
+    samples x (grid_points + 1) floats; `mode` and `spec` as in `pamjax.sweep`.
+    """
+    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
+        raise InputError(f"samples must be a positive integer, got {samples!r}")
+    if quantile is not None and not 0 < quantile < 1:
+        raise InputError(f"quantile must be in (0, 1), got {quantile!r}")
+    spec = check_spec(spec)
+    base = mode_scenario(scenario, mode)
+    if mode == "matched":
+        base = dataclasses.replace(base, model=None)
+    mesh = sample_mesh() if mesh is None else mesh
+    key = jax.random.key(int(seed))
+    k_nom, c_nom = nominal_optimum(base)
+
+    coarse = np.sort(np.append(np.asarray(k_grid(grid_points)), k_nom))
+    costs = _costs_over(
+        base, spec, key, jnp.asarray(coarse), samples, chunk, mesh, progress, "robust"
+    )
+    j_coarse = _objective(costs, quantile)
+    j_nom = float(j_coarse[np.searchsorted(coarse, k_nom)])
+    i = int(np.argmin(j_coarse))
+    ks, js = coarse, j_coarse
+    if n_fine > 0:
+        lo, hi = coarse[max(i - 1, 0)], coarse[min(i + 1, coarse.size - 1)]
+        fine = np.linspace(lo, hi, n_fine)
+        j_fine = _objective(
+            _costs_over(
+                base, spec, key, jnp.asarray(fine), samples, chunk, mesh, progress, "refine"
+            ),
+            quantile,
+        )
+        ks = np.concatenate([coarse, fine])
+        js = np.concatenate([j_coarse, j_fine])
+        order = np.argsort(ks, kind="stable")
+        ks, js = ks[order], js[order]
+    best = int(np.argmin(js))
+    k_rob = float(ks[best])
+    return RobustResult(
+        k_robust=k_rob,
+        objective=float(js[best]),
+        objective_name="mean" if quantile is None else f"q{quantile:g}",
+        k_nominal=k_nom,
+        nominal_cost=c_nom,
+        objective_at_nominal=j_nom,
+        nominal_cost_at_robust=float(total_cost(k_rob, base)),
+        samples=int(samples),
+        seed=int(seed),
+        devices=int(mesh.devices.size),
+        mode=mode,
+        spec=spec,
+        ks=ks,
+        objectives=js,
+    )

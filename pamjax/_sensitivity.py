@@ -1,0 +1,221 @@
+"""Tables VI-VII: perturb one PAM coefficient at a time, re-find K*, average |dK*/dtheta| (eq 23).
+
+All re-optimisations (the nominal one plus len(params) x len(deltas) perturbed ones, 25 for the
+paper's table) run as one vmapped call over a batch of scenarios.
+
+Two readings of "perturb the model" (DESIGN.md section 2):
+
+- `matched`: the controller's model moves with the plant (design sensitivity: the controller is
+  designed for the perturbed muscle);
+- `mismatch`: the controller keeps the nominal model and only the plant moves (robustness to a
+  muscle that differs from its model).
+
+Re-finding K* by `method="grid"`: the cost at every K of a log grid (4001 points, 10 ... 10000
+N/m), then a linear grid of `n_fine` points between the best point's neighbours, so K* is
+resolved to about 1e-4 of itself instead of the coarse step (0.17 %). For the K0 row the grid is
+laid in K0 + K (it moves by -dK0): K0 and the spring K enter eq 8 only as their sum, so in
+matched mode K*(K0 + d) = K*(K0) - d holds on that grid to rounding, and the row reads 1.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._cost import total_cost
+from ._errors import InputError
+from ._scenario import MUSCLE_FIELDS, Scenario
+from .optimize._grid import k_grid
+
+#: The coefficients of Table VII, in its order.
+PARAMS = ("K0", "K1", "B0", "B1", "F0", "F1")
+#: Eq 23's perturbations (Table VI), in the coefficient's own unit, applied to every coefficient.
+DELTAS = (20.0, 10.0, -10.0, -20.0)
+MODES = ("matched", "mismatch")
+METHODS = ("grid", "gdm")
+
+#: Table VII as printed, and Table VI's shifts of K* for B0 (N/m), for side-by-side reports.
+PAPER_TABLE_VII = {"K0": 1.000, "K1": 5.612, "B0": 4.175, "B1": 17.062, "F0": 0.686, "F1": 1.088}
+PAPER_TABLE_VI_B0 = (74.0, 40.0, -80.0, -20.0)
+
+
+def refined_optimum(scenario: Scenario, ks: jnp.ndarray, n_fine: int = 101):
+    """(k_opt, cost) on the grid `ks`, refined by `n_fine` linear points between the best one's
+    neighbours (`n_fine = 0`: no refinement). Pure; vmappable over scenarios and grids.
+    """
+    costs = jax.vmap(total_cost, in_axes=(0, None))(ks, scenario)
+    i = jnp.argmin(costs)
+    k_best, c_best = ks[i], costs[i]
+    if n_fine == 0:
+        return k_best, c_best
+    lo = ks[jnp.maximum(i - 1, 0)]
+    hi = ks[jnp.minimum(i + 1, ks.shape[0] - 1)]
+    fine = lo + (hi - lo) * jnp.linspace(0.0, 1.0, n_fine)
+    fine_costs = jax.vmap(total_cost, in_axes=(0, None))(fine, scenario)
+    j = jnp.argmin(fine_costs)
+    # The fine grid need not contain the coarse point itself (log vs linear spacing): keep it
+    # if it is still the best, so refining can never make K* worse.
+    better = fine_costs[j] < c_best
+    return jnp.where(better, fine[j], k_best), jnp.where(better, fine_costs[j], c_best)
+
+
+@dataclasses.dataclass(frozen=True)
+class SensitivityRow:
+    """One coefficient: its perturbations, the shifts of K* they cause (N/m), and eq 23's S."""
+
+    param: str
+    deltas: tuple[float, ...]
+    k_shifts: tuple[float, ...]
+    sensitivity: float
+
+    def to_dict(self) -> dict:
+        return {
+            "param": self.param,
+            "deltas": list(self.deltas),
+            "k_shifts": list(self.k_shifts),
+            "sensitivity": self.sensitivity,
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class SensitivityResult:
+    """Eq 23 for every coefficient: `rows` in the order asked, `k_opt` the nominal optimum."""
+
+    mode: str
+    method: str
+    k_opt: float
+    cost: float
+    relative: bool
+    rows: tuple[SensitivityRow, ...]
+
+    def to_dict(self) -> dict:
+        """The `pamjax sensitivity --json` object (DESIGN.md section 4), plus the paper's S."""
+        return {
+            "mode": self.mode,
+            "method": self.method,
+            "k_opt": self.k_opt,
+            "cost": self.cost,
+            "relative_deltas": self.relative,
+            "rows": [row.to_dict() for row in self.rows],
+            "paper": {"table_vii": PAPER_TABLE_VII, "table_vi_b0_k_shifts": PAPER_TABLE_VI_B0},
+        }
+
+    def text(self) -> str:
+        """The table beside the paper's Table VII (and Table VI for B0)."""
+        unit = "%" if self.relative else ""
+        lines = [
+            f"sensitivity ({self.mode} mode, {self.method}): nominal K* = {self.k_opt:.2f} N/m,"
+            f" cost {self.cost:.4f} rad",
+            f"{'param':>6} {'S (eq 23)':>10} {'paper':>8} {'diff':>9}   dK* (N/m) for d"
+            f" = {', '.join(f'{d:+g}{unit}' for d in self.rows[0].deltas) if self.rows else ''}",
+        ]
+        for row in self.rows:
+            paper = PAPER_TABLE_VII.get(row.param)
+            paper_text = f"{paper:8.3f} {row.sensitivity - paper:+9.3f}" if paper else " " * 18
+            shifts = ", ".join(f"{s:+.1f}" for s in row.k_shifts)
+            lines.append(f"{row.param:>6} {row.sensitivity:10.3f} {paper_text}   {shifts}")
+            if row.param == "B0" and not self.relative and row.deltas == DELTAS:
+                paper_b0 = ", ".join(f"{s:+.0f}" for s in PAPER_TABLE_VI_B0)
+                lines.append(f"{'':>6} {'':>10} {'':>18}   paper Table VI: {paper_b0}")
+        return "\n".join(lines)
+
+
+def perturb(scenario: Scenario, name: str, delta, matched: bool) -> Scenario:
+    """`scenario` with field `name` moved by `delta`: the plant's value, and in matched mode the
+    controller's model too when it has its own (`scenario.model`). jit/vmap-safe (no validation).
+    """
+    changes = {name: getattr(scenario, name) + delta}
+    if matched and scenario.model is not None and name in MUSCLE_FIELDS:
+        model = dataclasses.replace(scenario.model, **{name: getattr(scenario.model, name) + delta})
+        changes["model"] = model
+    return dataclasses.replace(scenario, **changes)
+
+
+def mode_scenario(scenario: Scenario, mode: str) -> Scenario:
+    """The base scenario of a mode: as given for `matched`, model frozen for `mismatch`."""
+    if mode not in MODES:
+        raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+    return scenario.with_mismatched_model() if mode == "mismatch" else scenario
+
+
+def _stack(scenarios: Sequence[Scenario]) -> Scenario:
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, float) for x in xs]), *scenarios)
+
+
+@functools.partial(jax.jit, static_argnames="n_fine")
+def _batched_grid(scenarios: Scenario, grids: jnp.ndarray, n_fine: int):
+    return jax.vmap(refined_optimum, in_axes=(0, 0, None))(scenarios, grids, n_fine)
+
+
+def sensitivity_table(
+    scenario: Scenario,
+    mode: str = "matched",
+    method: str = "grid",
+    deltas: Sequence[float] = DELTAS,
+    params: Sequence[str] = PARAMS,
+    *,
+    relative: bool = False,
+    ks: jnp.ndarray | None = None,
+    n_fine: int = 101,
+    shift_k0: bool = True,
+    gdm_options: dict | None = None,
+) -> SensitivityResult:
+    """Eq 23 / Tables VI-VII: S = mean_m |dK*_m / d_m| for each coefficient in `params`.
+
+    `deltas` are in each coefficient's unit (the paper's +20, +10, -10, -20), or in % of its
+    nominal value with `relative=True`. `mode` is "matched" or "mismatch" (module docstring).
+    `method="grid"` re-finds K* on `ks` (default `k_grid(4001)`, N/m) refined by `n_fine`
+    points; `method="gdm"` runs the paper's GDM from the nominal K* (`gdm_options` are passed to
+    `pamjax.optimize.gdm_optimum`). All re-optimisations run in one batched call.
+    """
+    if method not in METHODS:
+        raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    params, deltas = tuple(params), tuple(float(d) for d in deltas)
+    if not params or not deltas:
+        raise InputError("need at least one parameter and one delta")
+    unknown = sorted(set(params) - set(MUSCLE_FIELDS) - {"m", "r", "FL", "M", "L"})
+    if unknown:
+        raise InputError(f"cannot perturb {', '.join(unknown)} (PAM or joint fields only)")
+    if any(d == 0 for d in deltas):
+        raise InputError("deltas must be non-zero (eq 23 divides by them)")
+    base = mode_scenario(scenario, mode)
+    matched = mode == "matched"
+    ks = k_grid(4001) if ks is None else jnp.asarray(ks, float)
+
+    steps = []  # (param, absolute delta), in row-major order of the table
+    for p in params:
+        nominal = float(getattr(base, p))
+        steps += [(p, nominal * d / 100.0 if relative else d) for d in deltas]
+    scenarios = [base] + [perturb(base, p, d, matched) for p, d in steps]
+    shifts = [0.0] + [d if (p == "K0" and shift_k0) else 0.0 for p, d in steps]
+    grids = jnp.stack([ks - s for s in shifts])
+
+    if method == "grid":
+        k_opts, costs = _batched_grid(_stack(scenarios), grids, n_fine)
+    else:
+        k_opts, costs = _batched_gdm(_stack(scenarios), gdm_options or {})
+    k_opts, costs = np.asarray(k_opts), np.asarray(costs)
+
+    k0 = float(k_opts[0])
+    rows = []
+    for r, p in enumerate(params):
+        block = slice(r * len(deltas), (r + 1) * len(deltas))
+        absolute = [d for _, d in steps[block]]
+        k_shift = [float(k - k0) for k in k_opts[1:][block]]
+        s = float(np.mean([abs(dk / d) for dk, d in zip(k_shift, absolute, strict=True)]))
+        rows.append(SensitivityRow(p, deltas, tuple(k_shift), s))
+    return SensitivityResult(mode, method, k0, float(costs[0]), relative, tuple(rows))
+
+
+def _batched_gdm(scenarios: Scenario, options: dict):
+    """Re-find K* for every scenario with the paper's GDM (+ random walk), one vmapped call."""
+    try:
+        from .optimize._gdm import gdm_optimum
+    except ImportError:  # the GDM lives in another module that may not be installed yet
+        raise InputError("method 'gdm' needs pamjax.optimize.gdm_optimum, not available") from None
+    raise InputError(f"method 'gdm' is not wired yet ({gdm_optimum.__name__})")

@@ -1,0 +1,120 @@
+"""Chunked, sharded evaluation of a per-sample function over a long sample axis.
+
+Every Monte Carlo computation in pamjax (sweeps, robust design) is `fn(index) -> outputs` for
+sample indices 0 ... n-1. `map_chunks` evaluates it `chunk` indices at a time, each chunk laid
+on a 1-D `jax.sharding.Mesh` over every device JAX sees (axis "samples"), and hands the results
+back to the host chunk by chunk. So:
+
+- device memory is bounded by the chunk, whatever n is;
+- the chunk boundaries depend only on `chunk`, not on the device count: a chunk is padded up to a
+  multiple of the device count and the padding is dropped, so the host sees the same arrays in
+  the same order on 1 device or on 4 (the per-sample function must not reduce over samples);
+- with several processes (`jax.distributed.initialize`), each process feeds its addressable
+  shards and every process receives the whole chunk (`process_allgather`).
+
+The next chunk is dispatched before the current one is copied back, so host bookkeeping overlaps
+device work.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable, Iterator
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+AXIS = "samples"
+
+
+def sample_mesh(devices=None) -> Mesh:
+    """A 1-D mesh over `devices` (default: every device of every process), axis "samples"."""
+    devices = jax.devices() if devices is None else list(devices)
+    return Mesh(np.asarray(devices), (AXIS,))
+
+
+class Progress:
+    """A one-line progress bar on stderr (never stdout, so --json output stays clean)."""
+
+    def __init__(self, total: int, label: str, enabled: bool, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        self.enabled = enabled and total > 0
+        self.total, self.label, self.done = total, label, 0
+        self.start = time.perf_counter()
+        self._last = -1.0
+
+    def update(self, n: int) -> None:
+        self.done = min(self.total, self.done + n)
+        now = time.perf_counter()
+        if not self.enabled or (now - self._last < 0.2 and self.done < self.total):
+            return
+        self._last = now
+        frac = self.done / self.total
+        elapsed = now - self.start
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        self.stream.write(
+            f"\r{self.label} [{'#' * int(30 * frac):<30}] {self.done}/{self.total}"
+            f" {elapsed:6.1f}s {rate:,.0f}/s"
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def map_chunks(
+    fn: Callable,
+    n: int,
+    *,
+    chunk: int = 16384,
+    mesh: Mesh | None = None,
+    progress: bool = False,
+    label: str = "samples",
+) -> Iterator[tuple[int, int, object]]:
+    """Yield `(start, stop, outputs)` for consecutive chunks of the indices 0 ... n-1.
+
+    `fn` maps one int64 index (scalar) to a pytree of arrays; it is vmapped, jitted once, and
+    sharded over `mesh` (default `sample_mesh()`). `outputs` is the pytree as numpy arrays with a
+    leading axis of `stop - start`.
+    """
+    if n < 1:
+        raise ValueError(f"need at least one sample, got {n}")
+    if chunk < 1:
+        raise ValueError(f"chunk must be >= 1, got {chunk}")
+    mesh = sample_mesh() if mesh is None else mesh
+    n_dev = mesh.devices.size
+    chunk = min(chunk, n)
+    padded = math.ceil(chunk / n_dev) * n_dev
+    sharding = NamedSharding(mesh, PartitionSpec(AXIS))
+    run = jax.jit(jax.vmap(fn), in_shardings=sharding, out_shardings=sharding)
+    bar = Progress(n, label, progress)
+
+    def dispatch(start: int):
+        # Padding indices run past n: harmless extra samples, dropped on the host.
+        idx = np.arange(start, start + padded, dtype=np.int64)
+        arr = jax.make_array_from_callback((padded,), sharding, lambda s: idx[s])
+        return start, min(start + chunk, n), run(arr)
+
+    pending = dispatch(0)
+    try:
+        while pending is not None:
+            start, stop, out = pending
+            pending = dispatch(stop) if stop < n else None
+            host = jax.tree.map(lambda a, m=stop - start: _to_host(a)[:m], out)
+            bar.update(stop - start)
+            yield start, stop, host
+    finally:
+        bar.close()
+
+
+def _to_host(array) -> np.ndarray:
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return np.asarray(multihost_utils.process_allgather(array, tiled=True))
+    return np.asarray(array)

@@ -1,0 +1,218 @@
+"""Monte Carlo tolerance sweeps: the cost at a fixed K and the optimal K, per sampled muscle.
+
+Sample i draws the fields of a spec (`pamjax._distributions`) from `fold_in(seed key, i)`, rolls
+out the cost-only path at K and (optionally) re-finds its own K* on a grid. Samples are evaluated
+in chunks sharded over every device (`pamjax._sharding`); statistics are accumulated on the host
+in a fixed order, so the same seed gives the same numbers on any number of devices.
+
+Memory: the device holds one chunk. The host keeps running moments and a 50-bin histogram (its
+range fixed by the first chunk, with under/overflow counts), plus, with `keep_samples=True`
+(default), the per-sample results (8 bytes per sample per quantity) for exact quantiles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._cost import total_cost
+from ._distributions import DEFAULT_SPEC, Dist, check_spec, sample_scenario, spec_to_list
+from ._errors import InputError
+from ._scenario import Scenario
+from ._sensitivity import mode_scenario, refined_optimum
+from ._sharding import map_chunks, sample_mesh
+from .optimize._grid import k_grid
+
+QUANTILES = (0.05, 0.5, 0.95)
+N_BINS = 50
+
+
+class _Stats:
+    """Streaming count, mean, M2 (Chan et al.'s merge), min, max and a fixed-range histogram."""
+
+    def __init__(self):
+        self.n, self.mean, self.m2 = 0, 0.0, 0.0
+        self.lo, self.hi = np.inf, -np.inf
+        self.edges: np.ndarray | None = None
+        self.counts = np.zeros(N_BINS, np.int64)
+        self.under = self.over = self.nonfinite = 0
+
+    def add(self, x: np.ndarray) -> None:
+        finite = np.isfinite(x)
+        self.nonfinite += int(np.sum(~finite))
+        x = x[finite]
+        if x.size == 0:
+            return
+        if self.edges is None:
+            lo, hi = float(np.min(x)), float(np.max(x))
+            pad = 0.5 * (hi - lo) if hi > lo else max(abs(lo) * 0.1, 1e-12)
+            self.edges = np.linspace(lo - pad, hi + pad, N_BINS + 1)
+        n_b, mean_b = x.size, float(np.mean(x))
+        m2_b = float(np.sum((x - mean_b) ** 2))
+        n = self.n + n_b
+        d = mean_b - self.mean
+        self.mean += d * n_b / n
+        self.m2 += m2_b + d * d * self.n * n_b / n
+        self.n = n
+        self.lo, self.hi = min(self.lo, float(np.min(x))), max(self.hi, float(np.max(x)))
+        self.counts += np.histogram(x, self.edges)[0]
+        self.under += int(np.sum(x < self.edges[0]))
+        self.over += int(np.sum(x > self.edges[-1]))
+
+    def summary(self) -> dict:
+        std = float(np.sqrt(self.m2 / (self.n - 1))) if self.n > 1 else 0.0
+        return {
+            "mean": self.mean if self.n else None,
+            "std": std if self.n else None,
+            "min": self.lo if self.n else None,
+            "max": self.hi if self.n else None,
+            "nonfinite": self.nonfinite,
+            "histogram": {
+                "edges": [] if self.edges is None else self.edges.tolist(),
+                "counts": self.counts.tolist(),
+                "underflow": self.under,
+                "overflow": self.over,
+            },
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepResult:
+    """A sweep's statistics; `costs`/`k_opts` hold the per-sample values when they were kept."""
+
+    samples: int
+    seed: int
+    devices: int
+    k: float
+    mode: str
+    spec: tuple[Dist, ...]
+    cost: dict
+    k_opt: dict | None
+    costs: np.ndarray | None
+    k_opts: np.ndarray | None
+
+    def to_dict(self) -> dict:
+        """The `pamjax sweep --json` object (DESIGN.md section 4)."""
+        k_opt = self.k_opt or {}
+        return {
+            "samples": self.samples,
+            "seed": self.seed,
+            "devices": self.devices,
+            "k": self.k,
+            "mode": self.mode,
+            "spec": spec_to_list(self.spec),
+            "cost_mean": self.cost["mean"],
+            "cost_std": self.cost["std"],
+            "k_opt_mean": k_opt.get("mean"),
+            "k_opt_std": k_opt.get("std"),
+            "cost": self.cost,
+            "k_opt": self.k_opt,
+        }
+
+    def text(self) -> str:
+        spec = ", ".join(str(d) for d in self.spec)
+        lines = [
+            f"{self.samples} samples (seed {self.seed}, {self.devices} device(s), {self.mode}"
+            f" mode): {spec}",
+            _describe(f"cost at K = {self.k:.4g} N/m (rad)", self.cost),
+        ]
+        if self.k_opt is not None:
+            lines.append(_describe("optimal K (N/m)", self.k_opt))
+        return "\n".join(lines)
+
+
+def _describe(label: str, stats: dict) -> str:
+    text = f"  {label}: mean {stats['mean']:.6g}, std {stats['std']:.4g}"
+    text += f", min {stats['min']:.6g}, max {stats['max']:.6g}"
+    if "quantiles" in stats:
+        q = stats["quantiles"]
+        text += f", 5/50/95 % {q['0.05']:.6g} / {q['0.5']:.6g} / {q['0.95']:.6g}"
+    return text
+
+
+def nominal_optimum(scenario: Scenario, ks: jnp.ndarray | None = None, n_fine: int = 101):
+    """The nominal K* (N/m) and its cost, by the refined grid of `sensitivity_table`."""
+    ks = k_grid(4001) if ks is None else ks
+    k, c = jax.jit(refined_optimum, static_argnums=2)(scenario, ks, n_fine)
+    return float(k), float(c)
+
+
+def sweep(
+    scenario: Scenario,
+    samples: int,
+    seed: int = 0,
+    k: float | None = None,
+    spec: Sequence[Dist] = DEFAULT_SPEC,
+    chunk: int = 16384,
+    *,
+    mode: str = "mismatch",
+    optimum: bool | None = None,
+    grid_points: int = 201,
+    n_fine: int = 21,
+    keep_samples: bool = True,
+    progress: bool = False,
+    mesh=None,
+) -> SweepResult:
+    """Monte Carlo over `samples` draws of `spec`: cost at `k` and, with `optimum`, K* per sample.
+
+    `k` (N/m) defaults to the nominal optimum. `optimum` (default: True when `k` is None) re-finds
+    each sample's K* on a `grid_points` log grid over 10 ... 10000 N/m refined by `n_fine` points
+    (about 0.2 % of K*). `mode="mismatch"` (default) keeps the controller's model at the nominal
+    muscle, as a controller tuned once on a data sheet would; `"matched"` redesigns it for each
+    sample. Sharded over every device of `mesh` (default: all), `chunk` samples at a time.
+    """
+    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
+        raise InputError(f"samples must be a positive integer, got {samples!r}")
+    spec = check_spec(spec)
+    # matched: the controller is redesigned for every sampled muscle (its model is the plant's)
+    base = mode_scenario(scenario, mode)
+    if mode == "matched":
+        base = dataclasses.replace(base, model=None)
+    optimum = bool(k is None if optimum is None else optimum)
+    k = nominal_optimum(base)[0] if k is None else k
+    if not float(k) > 0:
+        raise InputError(f"k must be > 0, got {k!r}")
+    k = float(k)
+    key = jax.random.key(int(seed))
+    ks = k_grid(grid_points)
+    names = ("cost", "k_opt") if optimum else ("cost",)
+
+    def one(index):
+        s = sample_scenario(base, spec, key, index)
+        out = {"cost": total_cost(k, s)}
+        if optimum:
+            out["k_opt"] = refined_optimum(s, ks, n_fine)[0]
+        return out
+
+    mesh = sample_mesh() if mesh is None else mesh
+    stats = {name: _Stats() for name in names}
+    kept = {name: np.empty(samples) for name in stats} if keep_samples else None
+    for start, stop, out in map_chunks(
+        one, samples, chunk=chunk, mesh=mesh, progress=progress, label="sweep"
+    ):
+        for name, values in out.items():
+            stats[name].add(values)
+            if kept is not None:
+                kept[name][start:stop] = values
+    summaries = {name: st.summary() for name, st in stats.items()}
+    if kept is not None:
+        for name in names:
+            q = np.quantile(kept[name], QUANTILES)
+            pairs = zip(QUANTILES, q, strict=True)
+            summaries[name]["quantiles"] = {str(p): float(v) for p, v in pairs}
+    return SweepResult(
+        samples=int(samples),
+        seed=int(seed),
+        devices=int(mesh.devices.size),
+        k=k,
+        mode=mode,
+        spec=spec,
+        cost=summaries["cost"],
+        k_opt=summaries.get("k_opt"),
+        costs=kept["cost"] if kept is not None else None,
+        k_opts=kept["k_opt"] if (kept is not None and optimum) else None,
+    )

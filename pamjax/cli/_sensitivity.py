@@ -1,0 +1,94 @@
+"""`pamjax sensitivity`: Tables VI-VII (eq 23), optionally with the implicit-function result."""
+
+from __future__ import annotations
+
+from .._errors import InputError
+from .._implicit import implicit_sensitivity
+from .._scenario import Scenario
+from .._sensitivity import DELTAS, METHODS, MODES, PARAMS, sensitivity_table
+from ..optimize._grid import k_grid
+from ._args import finite_float, positive_int
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser(
+        "sensitivity",
+        parents=[common],
+        help="eq 23 / Tables VI-VII: shift of the optimal K per PAM coefficient",
+    )
+    p.add_argument(
+        "--mode",
+        choices=MODES,
+        default="matched",
+        help="controller model moves with"
+        " the plant (matched) or stays nominal (mismatch); default matched",
+    )
+    p.add_argument("--method", choices=METHODS, default="grid", help="how K* is re-found")
+    p.add_argument(
+        "--params",
+        nargs="+",
+        default=list(PARAMS),
+        metavar="NAME",
+        help=f"coefficients to perturb (default {' '.join(PARAMS)})",
+    )
+    p.add_argument(
+        "--deltas",
+        nargs="+",
+        type=finite_float,
+        default=list(DELTAS),
+        metavar="D",
+        help="perturbations in the coefficient's unit (default 20 10 -10 -20)",
+    )
+    p.add_argument("--relative", action="store_true", help="read --deltas as % of nominal")
+    p.add_argument(
+        "--grid-points",
+        type=positive_int,
+        default=4001,
+        metavar="N",
+        help="log grid over 10..10000 N/m for method grid (default 4001)",
+    )
+    p.add_argument(
+        "--implicit",
+        action="store_true",
+        help="add dK*/dtheta by the implicit function theorem (smoothed cost)",
+    )
+    p.add_argument(
+        "--smoothing",
+        type=finite_float,
+        default=None,
+        metavar="EPS",
+        help="smoothing width for --implicit (default: scenario's, else 0.01)",
+    )
+    p.set_defaults(handler=run_sensitivity)
+
+
+def run_sensitivity(args, scenario: Scenario):
+    if args.grid_points < 3:
+        raise InputError(f"--grid-points must be >= 3, got {args.grid_points}")
+    result = sensitivity_table(
+        scenario,
+        mode=args.mode,
+        method=args.method,
+        deltas=args.deltas,
+        params=args.params,
+        relative=args.relative,
+        ks=k_grid(args.grid_points),
+    )
+    data, text = result.to_dict(), result.text()
+    if args.implicit:
+        imp = implicit_sensitivity(
+            scenario, result.k_opt, args.params, mode=args.mode, smoothing=args.smoothing
+        )
+        data["implicit"] = imp
+        lines = [
+            f"implicit function theorem (smoothing {imp['smoothing']:g}): K* = {imp['k_opt']:.2f}"
+            f" N/m on the smoothed cost{'' if imp['minimum'] else ' (NOT a minimum)'}",
+        ]
+        for row in result.rows:
+            d = imp["dk_dtheta"][row.param]
+            lines.append(
+                f"{row.param:>6} dK*/dtheta {d:+10.3f}   |.| {abs(d):8.3f}"
+                f"   eq 23 S {row.sensitivity:8.3f}"
+            )
+        text += "\n" + "\n".join(lines)
+    return data, text

@@ -1,0 +1,94 @@
+"""`pamjax sweep`: Monte Carlo tolerance sweep, sharded over every device JAX sees."""
+
+from __future__ import annotations
+
+import sys
+
+from .._distributions import parse_spec
+from .._errors import InputError
+from .._scenario import Scenario
+from .._sensitivity import MODES
+from .._sweep import sweep
+from ._args import positive_float, positive_int
+
+
+def add_dist_arguments(p) -> None:
+    """--dist and --mode, shared by `sweep` and `optimize --robust`."""
+    p.add_argument(
+        "--dist",
+        action="append",
+        default=[],
+        metavar="NAME=KIND:W[%]",
+        help="vary a field: uniform half-width or normal sigma, in its unit or %% of nominal"
+        " (repeatable; default K0 K1 B0 B1 F0 F1 each uniform:10%%)",
+    )
+    p.add_argument(
+        "--tolerance-mode",
+        dest="tolerance_mode",
+        choices=MODES,
+        default="mismatch",
+        help="controller keeps the nominal model (mismatch, default) or is redesigned per sample",
+    )
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser(
+        "sweep", parents=[common], help="Monte Carlo over muscle tolerances: cost at K, optimal K"
+    )
+    p.add_argument("--samples", type=positive_int, required=True, metavar="N")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="PRNG seed (default 0)")
+    p.add_argument(
+        "--k",
+        type=positive_float,
+        metavar="K",
+        help="spring constant (N/m) to judge; default the nominal optimum",
+    )
+    add_dist_arguments(p)
+    p.add_argument(
+        "--optimum",
+        action="store_true",
+        default=None,
+        help="also re-find K* per sample (default only when --k is not given)",
+    )
+    p.add_argument(
+        "--no-optimum", dest="optimum", action="store_false", help="skip the per-sample K*"
+    )
+    p.add_argument(
+        "--chunk",
+        type=positive_int,
+        default=16384,
+        metavar="N",
+        help="samples per device batch (bounds memory; default 16384)",
+    )
+    p.add_argument(
+        "--no-keep-samples",
+        dest="keep_samples",
+        action="store_false",
+        help="streaming statistics only (no quantiles; host memory independent of N)",
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="histograms of the cost and of K*")
+    p.set_defaults(handler=run_sweep)
+
+
+def run_sweep(args, scenario: Scenario):
+    if args.seed < 0:
+        raise InputError(f"--seed must be >= 0, got {args.seed}")
+    result = sweep(
+        scenario,
+        args.samples,
+        args.seed,
+        k=args.k,
+        spec=parse_spec(args.dist),
+        chunk=args.chunk,
+        mode=args.tolerance_mode,
+        optimum=args.optimum,
+        keep_samples=args.keep_samples,
+        progress=sys.stderr.isatty(),
+    )
+    text = result.text()
+    if args.plot:
+        from .._plots_sweep import plot_sweep
+
+        plot_sweep(result, args.plot)
+        text += f"\nplot written to {args.plot}"
+    return result.to_dict(), text
