@@ -10,8 +10,9 @@ the scan length), in two stages:
 
 1. a global stage: `samples` gain triples drawn log-uniformly from `GAIN_BOX` (PRNG-keyed), all
    evaluated in one vmapped call per chunk;
-2. a local stage: the best `refine` triples are refined by Adam (optax) on the exact cost's autodiff
-   gradient, all candidates at once (vmap) with `lax.scan` over the steps, keeping the best loss seen.
+2. a local stage: the best `refine` triples are refined by Adam (optax) on the exact cost's
+   autodiff gradient, all candidates at once (vmap) with `lax.scan` over the steps, keeping the
+   best loss seen.
 
 The exact cost is piecewise smooth in the gains (the sign of eq 14 and the valve clip switch), so
 its gradient only sees the local piece; the global stage is what finds the right basin, and the

@@ -13,15 +13,22 @@ from ._scenario import Scenario
 INFEASIBLE_COST = 10e10
 
 
-@jax.jit
 def total_cost(k, scenario: Scenario):
     """Eq 21: sum of eq 20 over x(0) ... x(S) for K > 0, and 10e10 + |K| for K <= 0.
 
     `k` is the spring constant K_L in N/m (a scalar; vmap for batches). Returns a scalar in rad
     (the paper's "total error"). jit-, vmap-, grad- and jvp-able in `k` and in every numeric field
     of `scenario`. The penalty branch never sees the rollout, so its gradient is d|K|/dK.
+
+    `k` is made a strongly typed array before the jitted call, so a Python float and a 0-d array
+    hit the same compiled program. Far above the paper's range (K > ~2e4 N/m in the `paper`
+    preset) the forward-Euler step itself diverges and the cost grows without bound.
     """
-    k = jnp.asarray(k, jnp.result_type(k, float))
+    return _total_cost(jnp.asarray(k, jnp.result_type(k, float)), scenario)
+
+
+@jax.jit
+def _total_cost(k, scenario: Scenario):
     feasible = k > 0
     # Roll out a harmless K where K <= 0 so the untaken branch cannot poison gradients.
     k_safe = jnp.where(feasible, k, jnp.ones_like(k))

@@ -55,7 +55,8 @@ def damping(scenario: Scenario, muscle: Muscle, deflating):
 def euler_step(state: State, u, k, scenario: Scenario, deflating=False) -> State:
     """One forward-Euler step of the plant, eq 19: x(i+1) = x(i) + T (A x + B u + C).
 
-    `u` is the applied pressure; `deflating` says the pressure is falling (for `damping="switching"`).
+    `u` is the applied pressure; `deflating` says the pressure is falling (used by
+    `damping="switching"`).
     The plant always uses the scenario's own coefficients, never `scenario.model`.
     """
     plant = Muscle(**{n: getattr(scenario, n) for n in Muscle.__dataclass_fields__})

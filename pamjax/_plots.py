@@ -8,11 +8,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ._scenario import Scenario  # noqa: E402
-from ._simulate import Simulation  # noqa: E402
+from ._scenario import Scenario
+from ._simulate import Simulation
 
 
 def pressure_unit(scenario: Scenario) -> str:
@@ -20,7 +20,7 @@ def pressure_unit(scenario: Scenario) -> str:
 
 
 def plot_step_response(sims: Sequence[Simulation], scenario: Scenario, path: str | Path) -> Path:
-    """Angle and pressure against time for one or more simulations, with the target (Fig 5 style)."""
+    """Angle and pressure against time for one or more simulations and the target (Fig 5)."""
     fig, (ax_angle, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(7, 6), constrained_layout=True)
     for sim in sims:
         tr = sim.trajectory

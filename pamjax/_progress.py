@@ -1,4 +1,4 @@
-"""A minimal progress bar on stderr (only when stderr is a terminal, so logs and --json stay clean)."""
+"""A minimal progress bar on stderr, drawn only when stderr is a terminal (logs stay clean)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import sys
 import time
 
 
-class progress:  # noqa: N801 - used like a function
-    """`bar = progress(total, "label"); bar.update(); bar.close()`; silent unless stderr is a tty."""
+class progress:
+    """`bar = progress(total, "label"); bar.update(); bar.close()`; silent off a terminal."""
 
     def __init__(self, total: int, label: str, enabled: bool = True, stream=None):
         self.stream = stream or sys.stderr

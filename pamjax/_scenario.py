@@ -108,8 +108,8 @@ class Scenario:
     - T: Euler step (s), eq 19. horizon: simulated time (s); the cost sums eq 20 over the
       `n_steps + 1` samples x(0) ... x(n_steps), with n_steps = round(horizon / T).
     - damping: "inflation" (eq 7: B0 + B1 P always) or "switching" (eq 3 while the pressure falls).
-    - smoothing: 0 for the paper's exact cost; eps > 0 replaces sgn, the valve clip and the branch of
-      eq 20 by smooth functions of width eps (see `pamjax._smooth`).
+    - smoothing: 0 for the paper's exact cost; eps > 0 replaces sgn, the valve clip and the
+      branch of eq 20 by smooth functions of width eps (see `pamjax._smooth`).
     - units: "paper" (Table II's numbers used as printed) or "si"; documentation only, no conversion
       is done on the fly.
     - g_min: the controller treats |g(x)| < g_min as singular and saturates instead of dividing.
@@ -219,7 +219,8 @@ def validate(scenario: Scenario) -> Scenario:
         raise InputError(f"T must be > 0, got {scenario.T!r}")
     if scenario.horizon < scenario.T:
         raise InputError(
-            f"horizon must cover at least one step (>= T = {scenario.T} s), got {scenario.horizon!r}"
+            f"horizon must cover at least one step (>= T = {scenario.T} s), "
+            f"got {scenario.horizon!r}"
         )
     if scenario.smoothing < 0:
         raise InputError(f"smoothing must be >= 0, got {scenario.smoothing!r}")

@@ -16,7 +16,7 @@ _rollout = jax.jit(rollout)
 
 @dataclasses.dataclass(frozen=True)
 class Simulation:
-    """A simulated step response (numpy arrays) and its metrics (plain floats, see `step_metrics`)."""
+    """A simulated step response (numpy arrays) and its metrics (plain floats, `step_metrics`)."""
 
     k: float
     trajectory: Trajectory

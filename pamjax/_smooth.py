@@ -28,7 +28,7 @@ def _soft_relu(x, width):
 
 
 def clip(u, upper, eps: float):
-    """Clip u to [0, upper] (the valve); a softplus-rounded clip of width eps * upper when smoothed."""
+    """Clip u to [0, upper] (the valve); softplus-rounded, of width eps * upper, when smoothed."""
     if eps == 0:
         return jnp.clip(u, 0.0, upper)
     width = eps * upper  # traced when u_max is: no Python branching on it

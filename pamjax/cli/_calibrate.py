@@ -21,8 +21,14 @@ def register(sub, common) -> None:
     p = sub.add_parser(
         "calibrate", parents=[common], help="fit the SMC gains and horizon to Table V (simulation)"
     )
-    p.add_argument("--horizons", nargs="+", type=positive_float, default=list(HORIZONS),
-                   metavar="S", help="candidate horizons in seconds (default: %(default)s)")
+    p.add_argument(
+        "--horizons",
+        nargs="+",
+        type=positive_float,
+        default=list(HORIZONS),
+        metavar="S",
+        help="candidate horizons in seconds (default: %(default)s)",
+    )
     p.add_argument("--samples", type=positive_int, default=20000, help="global-stage draws")
     p.add_argument("--refine", type=positive_int, default=16, help="candidates refined by Adam")
     p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per candidate")
@@ -61,7 +67,7 @@ def run(args, scenario: Scenario):
     data = result.to_dict()
     lines = [
         f"C1 = {result.C1:.6g}  C2 = {result.C2:.6g}  C3 = {result.C3:.6g}  "
-        f"horizon = {result.horizon:g} s  (rms relative error {result.loss ** 0.5:.2%})",
+        f"horizon = {result.horizon:g} s  (rms relative error {result.loss**0.5:.2%})",
         f"{'K (N/m)':>8} {'Table V':>9} {'fitted':>9} {'residual':>9}",
     ]
     for p in data["points"]:

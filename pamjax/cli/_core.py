@@ -31,7 +31,9 @@ def run_params(args, scenario: Scenario):
     if args.toml:
         return data, dumps_toml(scenario).rstrip()
     units = 0 if scenario.units == "paper" else 1
-    lines = [f"{name:>8} = {data[name]!r:<12} {NUMERIC_FIELDS[name][units]}" for name in NUMERIC_FIELDS]
+    lines = [
+        f"{name:>8} = {data[name]!r:<12} {NUMERIC_FIELDS[name][units]}" for name in NUMERIC_FIELDS
+    ]
     lines += [f"{name:>8} = {data[name]!r}" for name in data if name not in NUMERIC_FIELDS]
     return data, "\n".join(lines)
 
@@ -54,7 +56,9 @@ def run_simulate(args, scenario: Scenario):
     for name, value in sim.metrics.items():
         lines.append(f"  {name:<24} {'never' if value is None else f'{value:.4g}'}")
     if sim.singular_samples:
-        lines.append(f"  g(x) ~ 0 at {sim.singular_samples} samples: the controller saturated there")
+        lines.append(
+            f"  g(x) ~ 0 at {sim.singular_samples} samples: the controller saturated there"
+        )
     if args.plot:
         lines.append(f"plot written to {args.plot}")
     return sim.to_dict(), "\n".join(lines)

@@ -34,7 +34,9 @@ class _Parser(argparse.ArgumentParser):
 def _common_options() -> argparse.ArgumentParser:
     common = _Parser(add_help=False)
     group = common.add_argument_group("scenario and output")
-    group.add_argument("--preset", default="paper", help=f"built-in scenario ({', '.join(PRESETS)})")
+    group.add_argument(
+        "--preset", default="paper", help=f"built-in scenario ({', '.join(PRESETS)})"
+    )
     group.add_argument("--config", metavar="FILE.toml", help="scenario TOML applied on the preset")
     group.add_argument(
         "--set",
