@@ -2,7 +2,9 @@
 
 Every figure has labelled axes with units, and is written as a PNG at 120 dpi. The functions take
 numbers, not pamjax objects (except a `Scenario` for the target and the pressure unit), so the
-notebooks can call them on anything they compute.
+notebooks can call them on anything they compute. They build `matplotlib.figure.Figure` objects
+directly instead of going through pyplot, so they never change the caller's backend (a notebook
+keeps its inline plots) and leave no open figures behind.
 """
 
 from __future__ import annotations
@@ -10,23 +12,27 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
-from ._plots import pressure_unit
 from ._scenario import Scenario
 
 DPI = 120
 
 
-def _save(fig, path: str | Path) -> Path:
+def pressure_unit(scenario: Scenario) -> str:
+    return "kPa" if scenario.units == "paper" else "MPa"
+
+
+def _subplots(nrows: int, ncols: int, figsize, **kw):
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.subplots(nrows, ncols, **kw)
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
-    plt.close(fig)
     return path
 
 
@@ -46,7 +52,7 @@ def _draw_response(ax_angle, ax_u, curves, scenario: Scenario) -> None:
 
 def plot_step_responses(curves, scenario: Scenario, path, title: str = "") -> Path:
     """Angle and pressure against time; `curves` is [(label, Trajectory)] (Fig 5 style)."""
-    fig, (ax_angle, ax_u) = plt.subplots(2, 1, sharex=True, figsize=(7, 6), constrained_layout=True)
+    fig, (ax_angle, ax_u) = _subplots(2, 1, (7, 6), sharex=True)
     _draw_response(ax_angle, ax_u, curves, scenario)
     ax_angle.legend(loc="lower right", fontsize=8)
     if title:
@@ -57,9 +63,7 @@ def plot_step_responses(curves, scenario: Scenario, path, title: str = "") -> Pa
 def plot_panels(panels, path) -> Path:
     """One column per experiment; `panels` is [(title, scenario, [(label, Trajectory)])]."""
     n = len(panels)
-    fig, axes = plt.subplots(
-        2, n, sharex="col", figsize=(4.2 * n, 6), constrained_layout=True, squeeze=False
-    )
+    fig, axes = _subplots(2, n, (4.2 * n, 6), sharex="col", squeeze=False)
     for j, (title, scenario, curves) in enumerate(panels):
         _draw_response(axes[0, j], axes[1, j], curves, scenario)
         axes[0, j].set_title(title, fontsize=10)
@@ -77,7 +81,7 @@ def plot_landscape(
     paths: Sequence[tuple[str, Sequence[float], Sequence[float]]] = (),
 ) -> Path:
     """Eq 21 against K (log axis), the grid optimum, the paper's Table V points and any runs."""
-    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    fig, ax = _subplots(1, 1, (7, 4.5))
     ax.plot(ks, costs, lw=1, color="C0", label="pamjax, eq 21 on the grid")
     if optimum is not None:
         ax.plot(*optimum, "o", color="C0", ms=7, label=f"grid optimum K = {optimum[0]:.0f} N/m")
@@ -101,7 +105,7 @@ def plot_landscapes(curves, path, title: str = "", y_max: float | None = None) -
 
     With `y_max`, costs above it (diverged rollouts) are drawn at `y_max` as crosses.
     """
-    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    fig, ax = _subplots(1, 1, (7, 4.5))
     for i, (label, ks, costs) in enumerate(curves):
         ks, costs = np.asarray(ks), np.asarray(costs)
         if y_max is None:
@@ -130,7 +134,7 @@ def plot_landscapes(curves, path, title: str = "", y_max: float | None = None) -
 
 def plot_convergence(runs, path, paper_k: float | None = None, title: str = "") -> Path:
     """Fig 4: K and f(K) against the iteration; `runs` is [(label, ks, costs)]."""
-    fig, (ax_k, ax_c) = plt.subplots(2, 1, sharex=True, figsize=(7, 6), constrained_layout=True)
+    fig, (ax_k, ax_c) = _subplots(2, 1, (7, 6), sharex=True)
     for label, ks, costs in runs:
         it = np.arange(len(ks))
         ax_k.plot(it, ks, lw=1.2, label=label)
@@ -153,7 +157,7 @@ def plot_grad_check(ks, autodiff, fdm, flagged, path) -> Path:
     """Autodiff against the FDM of eq 22 over K, and their relative difference; kinks marked."""
     ks, autodiff, fdm = (np.asarray(a, dtype=float) for a in (ks, autodiff, fdm))
     flagged = np.asarray(flagged, dtype=bool)
-    fig, (ax_g, ax_r) = plt.subplots(2, 1, sharex=True, figsize=(7, 6), constrained_layout=True)
+    fig, (ax_g, ax_r) = _subplots(2, 1, (7, 6), sharex=True)
     ax_g.plot(ks, fdm, "s", mfc="none", ms=5, color="C1", label="FDM, eq 22")
     ax_g.plot(ks, autodiff, ".", ms=4, color="C0", label="autodiff")
     ax_g.set_yscale("symlog", linthresh=1e-4)
@@ -177,7 +181,7 @@ def plot_grad_check(ks, autodiff, fdm, flagged, path) -> Path:
 
 def plot_sensitivity(params, paper, modes: dict[str, Sequence[float | None]], path) -> Path:
     """Table VII as bars: the paper's S beside each pamjax mode (N/m per unit of the parameter)."""
-    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    fig, ax = _subplots(1, 1, (7, 4))
     n = 1 + len(modes)
     width = 0.8 / n
     x = np.arange(len(params))
