@@ -28,6 +28,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 AXIS = "samples"
+LANES = 64
 
 
 def sample_mesh(devices=None) -> Mesh:
@@ -89,7 +90,11 @@ def map_chunks(
     mesh = sample_mesh() if mesh is None else mesh
     n_dev = mesh.devices.size
     chunk = min(chunk, n)
-    padded = math.ceil(chunk / n_dev) * n_dev
+    # Each device's shard is a multiple of LANES, so XLA's vectorised loops never reach a scalar
+    # remainder loop, whose arithmetic can differ in the last bit (FMA contraction, libm vs
+    # polynomial transcendentals): without it the same sample gives different bits when it sits
+    # at the end of a shard on 4 devices and mid-array on 1.
+    padded = math.ceil(chunk / (n_dev * LANES)) * n_dev * LANES
     sharding = NamedSharding(mesh, PartitionSpec(AXIS))
     run = jax.jit(jax.vmap(fn), in_shardings=sharding, out_shardings=sharding)
     bar = Progress(n, label, progress)
