@@ -117,7 +117,113 @@ display(Markdown(pamjax.readme_table(report)))
 ]
 
 
-NOTEBOOKS = {"01_reproduce_paper": NB01}
+NB03 = [
+    md("""
+# 03 — Sensitivity of the optimal spring, and a spring that tolerates a spread of muscles
+
+Section V-D of the paper perturbs one PAM coefficient at a time by +20, +10, -10, -20, re-finds
+the optimal K and averages |dK*/dtheta| (eq 23, Tables VI-VII). The paper does not say whether the
+controller's model moves with the perturbed muscle, so pamjax offers both readings:
+
+- `matched`: the controller is designed for the perturbed muscle (design sensitivity);
+- `mismatch`: the controller keeps the nominal model (robustness to a muscle unlike its model).
+
+Then: the local sensitivity by the implicit function theorem, a Monte Carlo tolerance sweep, and a
+*robust* spring that minimises the expected cost over that spread. Grids are small here so the
+notebook runs in seconds; `pamjax sensitivity` and `pamjax reproduce` use the dense ones.
+"""),
+    code("""
+%matplotlib inline
+import matplotlib.pyplot as plt
+import numpy as np
+
+import pamjax
+from pamjax import _paper_values as paper
+from pamjax.optimize import k_grid
+
+scenario = pamjax.paper_scenario()
+ks = k_grid(801)  # log-spaced 10 ... 10000 N/m; every re-optimisation is refined between points
+"""),
+    md("## Tables VI-VII, both modes (24 re-optimisations per mode, one batched call each)"),
+    code("""
+tables = {mode: pamjax.sensitivity_table(scenario, mode=mode, method="grid", ks=ks)
+          for mode in ("matched", "mismatch")}
+for result in tables.values():
+    print(result.text(), end="\\n\\n")
+"""),
+    code("""
+params = list(paper.TABLE_VII)
+x = np.arange(len(params))
+fig, ax = plt.subplots(figsize=(7, 3.5))
+ax.bar(x - 0.27, [paper.TABLE_VII[p] for p in params], 0.27, label="paper, Table VII")
+for i, (mode, result) in enumerate(tables.items()):
+    s = {row.param: row.sensitivity for row in result.rows}
+    ax.bar(x + 0.27 * i, [s[p] for p in params], 0.27, label=f"pamjax, {mode}")
+ax.set_xticks(x, params)
+ax.set_yscale("symlog", linthresh=0.1)
+ax.set_ylabel("S (N/m per unit)")
+ax.legend()
+plt.show()
+"""),
+    md("""
+K0 and the spring K enter eq 8 only as their sum, so in matched mode K*(K0 + d) = K*(K0) - d
+exactly: S(K0) = 1, a check of the machinery rather than of the muscle. The other rows depend on
+the rugged landscape: a perturbation can move K* to another local minimum, which is why finite
+perturbations and the local derivative below can disagree.
+
+## Local sensitivity by the implicit function theorem
+
+At a minimum, df/dK = 0; differentiating that identity gives dK*/dtheta = -f_Ktheta / f_KK, all
+coefficients at once from autodiff, on the smoothed cost (eps > 0) whose minimum is polished by
+Newton's method first.
+"""),
+    code("""
+k_star = tables["matched"].k_opt
+local = pamjax.implicit_sensitivity(scenario, k_star, mode="matched")
+print(f"smoothed minimum K* = {local['k_opt']:.1f} N/m (exact-cost grid: {k_star:.1f} N/m), "
+      f"curvature {local['curvature']:.3g}")
+finite = {row.param: row.sensitivity for row in tables["matched"].rows}
+for p, d in local["dk_dtheta"].items():
+    print(f"{p}: dK*/dtheta = {d:+.4f}   |.| = {abs(d):.4f}   eq 23 (finite, exact cost) = "
+          f"{finite[p]:.4f}")
+"""),
+    md("""
+## Monte Carlo: the same spring on a batch of muscles
+
+Every coefficient of Table VII uniform within +-10 % of nominal (`pamjax.sweep`'s default spec),
+the controller keeping the nominal model (`mismatch`): the cost at the nominal K*, and each
+sample's own optimum.
+"""),
+    code("""
+sweep = pamjax.sweep(scenario, 256, seed=0, k=k_star, optimum=True, grid_points=101)
+print(sweep.text())
+fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.2))
+a.hist(sweep.costs, bins=30)
+a.set_xlabel(f"cost at K = {k_star:.0f} N/m (rad)")
+a.set_ylabel("samples")
+b.hist(sweep.k_opts, bins=np.geomspace(10, 10000, 40))
+b.set_xscale("log")
+b.set_xlabel("optimal K of the sample (N/m)")
+plt.show()
+"""),
+    md("## A robust spring: minimise the expected cost over the spread"),
+    code("""
+robust = pamjax.robust_optimum(scenario, 128, seed=0, grid_points=61, n_fine=11)
+print(robust.text())
+fig, ax = plt.subplots(figsize=(7, 3.5))
+ax.plot(robust.ks, robust.objectives, ".-", ms=3, label="mean cost over the samples")
+ax.axvline(robust.k_nominal, color="C3", ls="--", label=f"nominal K* {robust.k_nominal:.0f} N/m")
+ax.axvline(robust.k_robust, color="C2", label=f"robust K {robust.k_robust:.0f} N/m")
+ax.set_xscale("log")
+ax.set_xlabel("spring constant K (N/m)")
+ax.set_ylabel("mean total error (rad)")
+ax.legend()
+plt.show()
+"""),
+]
+
+
+NOTEBOOKS = {"01_reproduce_paper": NB01, "03_sensitivity_and_robust_design": NB03}
 
 
 def build(cells) -> nbformat.NotebookNode:
