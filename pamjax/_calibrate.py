@@ -126,7 +126,7 @@ def calibrate(
     *,
     horizons: Sequence[float] = HORIZONS,
     samples: int = 20000,
-    refine: int = 16,
+    refine: int = 64,
     steps: int = 200,
     learning_rate: float = 0.02,
     seed: int = 0,

@@ -30,7 +30,7 @@ def register(sub, common) -> None:
         help="candidate horizons in seconds (default: %(default)s)",
     )
     p.add_argument("--samples", type=positive_int, default=20000, help="global-stage draws")
-    p.add_argument("--refine", type=positive_int, default=16, help="candidates refined by Adam")
+    p.add_argument("--refine", type=positive_int, default=64, help="candidates refined by Adam")
     p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per candidate")
     p.add_argument("--seed", type=int, default=0, help="PRNG seed of the global stage")
     p.add_argument("--write", metavar="FILE.toml", help="save the calibrated scenario as a preset")
