@@ -6,6 +6,7 @@ import sys
 
 import pytest
 
+import pamjax
 from pamjax.cli import main
 
 
@@ -21,7 +22,7 @@ def test_params_json_has_every_symbol(capsys):
     assert code == 0
     for name in "F0 F1 K0 K1 B0 B1 B2 B3 m r FL M L T xd alpha C1 C2 C3 horizon u_max".split():
         assert name in data
-    assert data["horizon"] == 4.0
+    assert data["horizon"] == pamjax.paper_scenario().horizon  # seconds, as the preset holds it
 
 
 def test_params_toml_loads_back(capsys, tmp_path):
