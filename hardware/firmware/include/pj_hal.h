@@ -1,0 +1,15 @@
+/* The hardware the rig firmware touches, behind five functions. port/stm32/ implements them on
+ * the STM32 (TIM PWM to the ITV0030, I2C to the MPU6050, USART); port/host/ fakes them for tests. */
+#ifndef PJ_HAL_H
+#define PJ_HAL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+uint32_t pj_hal_micros(void);                          /* free-running microsecond clock */
+int pj_hal_read_imu(float *angle, float *velocity);    /* rad, rad/s; 0 ok, nonzero: sensor failed */
+void pj_hal_set_pwm(uint16_t pwm);                     /* valve command (0 = no pressure) */
+void pj_hal_vent(int open);                            /* exhaust valve: 1 open (safe), 0 closed */
+void pj_hal_uart_write(const uint8_t *data, size_t n); /* bytes to the host */
+
+#endif

@@ -1,0 +1,149 @@
+"""The serial link to a rig: pyserial's `serial_for_url`, framing, counters, clear errors.
+
+`open_link(url)` opens a local port (`/dev/ttyUSB0`, a pty), or any pyserial URL (`spy://...` to
+log the traffic, `loop://`, `socket://`), exclusively, and turns the usual failures into one-line
+`InputError`s (exit code 2): a missing port, permission denied (the user is not in the `dialout`
+group), a port another program holds. Once open, a failing read or write is a lost link
+(`LinkLost`, a `RunFailed`: exit code 1).
+"""
+
+from __future__ import annotations
+
+import errno
+
+import serial
+
+from .._errors import InputError, RunFailed
+from . import _protocol as P
+
+
+class LinkLost(RunFailed):
+    """The port went away mid-run (unplugged, the rig reset, the emulator exited)."""
+
+
+def _open_error(url: str, exc: Exception) -> InputError:
+    code = getattr(exc, "errno", None)
+    text = str(exc)
+    if code == errno.ENOENT or "No such file" in text:
+        return InputError(
+            f"serial port not found: {url} (is the rig plugged in? try `ls /dev/tty*`)"
+        )
+    if code in (errno.EACCES, errno.EPERM) or "Permission denied" in text:
+        return InputError(
+            f"permission denied on {url}: add yourself to the dialout group "
+            "(`sudo usermod -aG dialout $USER`, then log in again)"
+        )
+    if code in (errno.EBUSY, errno.EAGAIN) or "exclusively lock" in text or "busy" in text.lower():
+        return InputError(
+            f"serial port busy: {url} is held by another program (close it and retry)"
+        )
+    if code == errno.EISDIR:
+        return InputError(f"not a serial port: {url} is a directory")
+    return InputError(f"cannot open serial port {url}: {text.splitlines()[0] if text else exc!r}")
+
+
+class Link:
+    """A framed, counted connection to a rig.
+
+    `send(message)` frames it with the host's sequence number; `poll(timeout)` returns the frames
+    that arrived (waiting up to `timeout` s for the first byte). Counters: `crc_errors`
+    (undecodable frames), `garbage_bytes` (bytes they held), `seq_gaps` (rig frames missing by
+    sequence number), `frames_in`, `frames_out`.
+    """
+
+    def __init__(self, port: serial.SerialBase, url: str):
+        self.port = port
+        self.url = url
+        self.decoder = P.Decoder()
+        self.seq = 0
+        self.rig_seq: int | None = None
+        self.seq_gaps = 0
+        self.frames_in = 0
+        self.frames_out = 0
+        self.bytes_in = 0
+
+    @property
+    def crc_errors(self) -> int:
+        return self.decoder.errors
+
+    @property
+    def garbage_bytes(self) -> int:
+        return self.decoder.dropped_bytes
+
+    def send(self, message: P.Message, t_us: int = 0) -> int:
+        """Frame and write `message`; returns the sequence number it went out with."""
+        seq = self.seq
+        self.write(P.encode_frame(message, seq, t_us))
+        self.seq = (self.seq + 1) & 0xFFFF
+        self.frames_out += 1
+        return seq
+
+    def write(self, data: bytes) -> None:
+        try:
+            self.port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            raise LinkLost(f"link to {self.url} lost while writing: {exc}") from None
+
+    def poll(self, timeout: float) -> list[P.Frame]:
+        """Frames received within `timeout` s (returns as soon as some bytes arrived)."""
+        try:
+            self.port.timeout = timeout
+            data = self.port.read(1)
+            if data:
+                self.port.timeout = 0
+                data += self.port.read(self.port.in_waiting or 0)
+        except (serial.SerialException, OSError) as exc:
+            raise LinkLost(f"link to {self.url} lost: {exc}") from None
+        except TypeError as exc:  # pyserial on a pty the other side closed mid-read
+            raise LinkLost(f"link to {self.url} lost: {exc}") from None
+        self.bytes_in += len(data)
+        frames = self.decoder.feed(data) if data else []
+        for frame in frames:
+            self.frames_in += 1
+            if self.rig_seq is not None and frame.version == P.PROTOCOL_VERSION:
+                self.seq_gaps += (frame.seq - self.rig_seq - 1) & 0xFFFF
+            self.rig_seq = frame.seq
+        return frames
+
+    def reset(self) -> None:
+        """Forget stale input (a real line holds whatever the rig said before we opened it)."""
+        try:
+            self.port.reset_input_buffer()
+        except (serial.SerialException, OSError) as exc:
+            raise LinkLost(f"link to {self.url} lost: {exc}") from None
+        self.decoder = P.Decoder()
+        self.rig_seq = None
+
+    def close(self) -> None:
+        try:
+            self.port.close()
+        except (serial.SerialException, OSError):
+            pass
+
+    def stats(self) -> dict:
+        return {
+            "frames_in": self.frames_in,
+            "frames_out": self.frames_out,
+            "bytes_in": self.bytes_in,
+            "crc_errors": self.crc_errors,
+            "garbage_bytes": self.garbage_bytes,
+            "seq_gaps": self.seq_gaps,
+        }
+
+
+def open_link(url: str, baudrate: int = 115200) -> Link:
+    """Open `url` exclusively with pyserial's `serial_for_url`; InputError on the usual failures."""
+    try:
+        port = serial.serial_for_url(url, baudrate=baudrate, timeout=0.05, exclusive=True)
+    except TypeError:  # a URL handler without the `exclusive` option
+        port = _open_plain(url, baudrate)
+    except (serial.SerialException, OSError, ValueError) as exc:
+        raise _open_error(url, exc) from None
+    return Link(port, url)
+
+
+def _open_plain(url: str, baudrate: int):
+    try:
+        return serial.serial_for_url(url, baudrate=baudrate, timeout=0.05)
+    except (serial.SerialException, OSError, ValueError) as exc:
+        raise _open_error(url, exc) from None

@@ -1,0 +1,459 @@
+"""The host-rig serial protocol: COBS framing, CRC-16/CCITT, and the message payloads.
+
+A frame on the wire is `COBS(header | payload | crc) 0x00` (see `hardware/PROTOCOL.md`):
+
+- header (8 bytes, little-endian): version u8, type u8, seq u16, t_us u32 (the sender's clock in
+  microseconds; the rig's timer clock for rig frames, 0 or the host's clock for host frames);
+- payload: per message type (below), at most `MAX_PAYLOAD` bytes;
+- crc: CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no xor-out) of header and
+  payload, little-endian u16.
+
+Byte 0 of every frame is the protocol version, in every version, so that a host and a rig that
+disagree can still say so (HELLO and INFO are answered whatever the version).
+
+Pure Python, no JAX: the emulator, the runner and the vectors generator all use it, and the C codec
+in `hardware/firmware/` implements the same bytes (checked against `hardware/vectors/`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import struct
+from typing import Any, ClassVar
+
+PROTOCOL_VERSION = 1
+HEADER = struct.Struct("<BBHI")
+CRC = struct.Struct("<H")
+#: Largest payload: keeps a decoded frame within 255 bytes, so a rig needs one small buffer.
+MAX_PAYLOAD = 255 - HEADER.size - CRC.size
+#: Largest COBS-encoded frame, delimiter excluded (one overhead byte per 254 data bytes, plus one).
+MAX_ENCODED = 255 + 255 // 254 + 1
+
+
+class ProtocolError(ValueError):
+    """A frame that cannot be decoded: bad COBS, bad CRC, short header, bad payload."""
+
+
+class Type(enum.IntEnum):
+    """Message types (header byte 1)."""
+
+    HELLO = 0x01  # host -> rig: who are you? (answered by INFO whatever the version)
+    INFO = 0x02  # rig -> host: versions, sample period, limits, capabilities
+    CONFIG = 0x03  # host -> rig: controller gains, muscle model, K, target, limits, samples, mode
+    ARM = 0x04  # host -> rig: enable the valve and the watchdog; clears a latched fault
+    START = 0x05  # host -> rig: run one step response of CONFIG's n_samples samples
+    SAMPLE = 0x06  # rig -> host: one period's measurement and command
+    STOP = 0x07  # host -> rig: end the run, valve to 0 (stays armed)
+    VENT = 0x08  # host -> rig: valve to 0, exhaust open, disarm (the safe state)
+    FAULT = 0x09  # rig -> host: a safety trip (reason), valve to 0, latched until ARM
+    HEARTBEAT = 0x0A  # both ways: host keeps the watchdog fed; rig answers with its status
+    ACK = 0x0B  # rig -> host: a command was accepted (status 0) or rejected (status != 0)
+    PRESSURE = 0x0C  # host -> rig (host-in-the-loop mode): the pressure for one sample
+
+
+class Fault(enum.IntEnum):
+    """FAULT reasons (also ACK rejection statuses)."""
+
+    NONE = 0
+    WATCHDOG = 1  # no valid frame from the host within three periods
+    SENSOR = 2  # the IMU did not answer or gave a non-finite reading
+    ANGLE_LIMIT = 3  # measured angle outside [angle_min, angle_max]
+    VELOCITY_LIMIT = 4  # |measured velocity| > vel_max
+    PRESSURE_LIMIT = 5  # a commanded pressure outside [0, u_max] or not finite
+    BAD_CONFIG = 6  # CONFIG rejected (non-finite, out of the rig's limits, wrong length)
+    BAD_STATE = 7  # command not allowed now (e.g. START before CONFIG/ARM)
+    VERSION = 8  # frame with another protocol version
+
+
+class Mode(enum.IntEnum):
+    """Who computes the pressure each period."""
+
+    RIG = 0  # the rig runs the SMC on its timer (the paper's set-up)
+    HOST = 1  # host-in-the-loop: the host sends PRESSURE each period
+
+
+class RigState(enum.IntEnum):
+    """The rig's state machine (HEARTBEAT reports it)."""
+
+    IDLE = 0  # vented, not configured or not armed
+    ARMED = 1  # configured and armed, valve at 0, watchdog running
+    RUNNING = 2  # streaming SAMPLEs
+    FAULTED = 3  # latched fault, valve at 0, until ARM
+
+
+# SAMPLE flag bits
+FLAG_SATURATED = 0x01  # eq 14 asked for a pressure outside [0, u_max]
+FLAG_SINGULAR = 0x02  # |g(x)| < g_min: the controller saturated instead of dividing
+FLAG_HOST_LATE = 0x04  # host-in-the-loop: no PRESSURE for the previous sample, last one held
+FLAG_LAST = 0x08  # the last sample of the run (n_samples reached)
+
+
+# ---------------------------------------------------------------------------------------------
+# CRC and COBS
+
+
+def crc16_ccitt(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, MSB first, no xor-out (check 0x29B1)."""
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+def cobs_encode(data: bytes) -> bytes:
+    """Consistent Overhead Byte Stuffing: `data` without any 0x00 byte (delimiter not appended)."""
+    out = bytearray()
+    block = bytearray()
+    for byte in data:
+        if byte == 0:
+            out.append(len(block) + 1)
+            out += block
+            block.clear()
+        else:
+            block.append(byte)
+            if len(block) == 254:
+                out.append(255)
+                out += block
+                block.clear()
+    out.append(len(block) + 1)
+    out += block
+    return bytes(out)
+
+
+def cobs_decode(data: bytes) -> bytes:
+    """Inverse of `cobs_encode`; raises ProtocolError on a 0x00 byte or a code past the end."""
+    out = bytearray()
+    i, n = 0, len(data)
+    if n == 0:
+        raise ProtocolError("empty COBS frame")
+    while i < n:
+        code = data[i]
+        if code == 0:
+            raise ProtocolError("zero byte inside a COBS frame")
+        end = i + code
+        if end > n:
+            raise ProtocolError("COBS code runs past the end of the frame")
+        block = data[i + 1 : end]
+        if 0 in block:
+            raise ProtocolError("zero byte inside a COBS frame")
+        out += block
+        i = end
+        if code != 255 and i < n:
+            out.append(0)
+    return bytes(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# Messages
+
+
+@dataclasses.dataclass(frozen=True)
+class Message:
+    """Base of the payload classes: `FORMAT` is the struct layout, fields in the same order."""
+
+    TYPE: ClassVar[Type]
+    FORMAT: ClassVar[struct.Struct] = struct.Struct("<")
+
+    def pack(self) -> bytes:
+        return self.FORMAT.pack(*dataclasses.astuple(self))
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> Message:
+        if len(payload) != cls.FORMAT.size:
+            raise ProtocolError(
+                f"{cls.TYPE.name} payload has {len(payload)} bytes, expected {cls.FORMAT.size}"
+            )
+        return cls(*cls.FORMAT.unpack(payload))
+
+
+@dataclasses.dataclass(frozen=True)
+class Hello(Message):
+    TYPE: ClassVar[Type] = Type.HELLO
+
+
+@dataclasses.dataclass(frozen=True)
+class Info(Message):
+    """Rig description. Angles in rad, velocity rad/s, pressure in the scenario's unit (kPa)."""
+
+    TYPE: ClassVar[Type] = Type.INFO
+    FORMAT: ClassVar[struct.Struct] = struct.Struct("<BBBBIfffffHB")
+    protocol_version: int
+    fw_major: int
+    fw_minor: int
+    fw_patch: int
+    period_us: int
+    u_max: float
+    angle_min: float
+    angle_max: float
+    vel_max: float
+    pwm_at_zero: float  # Y(0) of the pressure -> PWM polynomial (tells which map is flashed)
+    pwm_max: int
+    capabilities: int  # bit 0: host-in-the-loop mode
+
+
+CAP_HOST_MODE = 0x01
+
+#: CONFIG float64 fields, in wire order. The controller's muscle model (eq 14 uses F0 F1 K0 K1 B0
+#: B1 only), the joint, the gains, the spring and the target, then the rig limits for this run.
+CONFIG_FLOATS = (
+    "F0",
+    "F1",
+    "K0",
+    "K1",
+    "B0",
+    "B1",
+    "m",
+    "r",
+    "FL",
+    "M",
+    "L",
+    "g0",
+    "C1",
+    "C2",
+    "C3",
+    "k",
+    "xd",
+    "u_max",
+    "angle_min",
+    "angle_max",
+    "vel_max",
+    "g_min",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class Config(Message):
+    """Everything the rig's SMC step needs (eq 14) plus the run length and the mode."""
+
+    TYPE: ClassVar[Type] = Type.CONFIG
+    FORMAT: ClassVar[struct.Struct] = struct.Struct("<" + "d" * len(CONFIG_FLOATS) + "IB")
+    F0: float
+    F1: float
+    K0: float
+    K1: float
+    B0: float
+    B1: float
+    m: float
+    r: float
+    FL: float
+    M: float
+    L: float
+    g0: float
+    C1: float
+    C2: float
+    C3: float
+    k: float
+    xd: float
+    u_max: float
+    angle_min: float
+    angle_max: float
+    vel_max: float
+    g_min: float
+    n_samples: int
+    mode: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Arm(Message):
+    TYPE: ClassVar[Type] = Type.ARM
+
+
+@dataclasses.dataclass(frozen=True)
+class Start(Message):
+    TYPE: ClassVar[Type] = Type.START
+
+
+@dataclasses.dataclass(frozen=True)
+class Sample(Message):
+    """One period: sample index i, measured angle (rad) and velocity (rad/s), pressure command."""
+
+    TYPE: ClassVar[Type] = Type.SAMPLE
+    FORMAT: ClassVar[struct.Struct] = struct.Struct("<IfffHB")
+    index: int
+    angle: float
+    velocity: float
+    pressure: float
+    pwm: int
+    flags: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Stop(Message):
+    TYPE: ClassVar[Type] = Type.STOP
+
+
+@dataclasses.dataclass(frozen=True)
+class Vent(Message):
+    TYPE: ClassVar[Type] = Type.VENT
+
+
+@dataclasses.dataclass(frozen=True)
+class FaultMsg(Message):
+    """A safety trip: reason (`Fault`) and the offending value (angle, velocity, pressure, ...)."""
+
+    TYPE: ClassVar[Type] = Type.FAULT
+    FORMAT: ClassVar[struct.Struct] = struct.Struct("<Bf")
+    reason: int
+    value: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Heartbeat(Message):
+    """Host -> rig: empty payload is allowed too; rig -> host: its state and last measurement."""
+
+    TYPE: ClassVar[Type] = Type.HEARTBEAT
+    FORMAT: ClassVar[struct.Struct] = struct.Struct("<BBff")
+    state: int = 0
+    fault: int = 0
+    angle: float = 0.0
+    velocity: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Ack(Message):
+    TYPE: ClassVar[Type] = Type.ACK
+    FORMAT: ClassVar[struct.Struct] = struct.Struct("<BHB")
+    acked_type: int
+    acked_seq: int
+    status: int
+
+
+@dataclasses.dataclass(frozen=True)
+class Pressure(Message):
+    """Host-in-the-loop: the pressure to apply after sample `index` (scenario unit, kPa)."""
+
+    TYPE: ClassVar[Type] = Type.PRESSURE
+    FORMAT: ClassVar[struct.Struct] = struct.Struct("<If")
+    index: int
+    pressure: float
+
+
+MESSAGES: dict[Type, type[Message]] = {
+    cls.TYPE: cls
+    for cls in (
+        Hello,
+        Info,
+        Config,
+        Arm,
+        Start,
+        Sample,
+        Stop,
+        Vent,
+        FaultMsg,
+        Heartbeat,
+        Ack,
+        Pressure,
+    )
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """A decoded frame: header fields and the parsed message (None for an unknown version/type)."""
+
+    version: int
+    type: int
+    seq: int
+    t_us: int
+    payload: bytes
+    message: Message | None
+
+
+def encode_frame(
+    message: Message, seq: int, t_us: int = 0, version: int = PROTOCOL_VERSION
+) -> bytes:
+    """The wire bytes of one frame, delimiter included."""
+    payload = message.pack()
+    return encode_raw(version, int(message.TYPE), seq, t_us, payload)
+
+
+def encode_raw(version: int, type_: int, seq: int, t_us: int, payload: bytes) -> bytes:
+    """Frame arbitrary header fields and payload (used for tests and the version handshake)."""
+    if len(payload) > MAX_PAYLOAD:
+        raise ProtocolError(f"payload of {len(payload)} bytes exceeds {MAX_PAYLOAD}")
+    body = HEADER.pack(version, type_, seq & 0xFFFF, t_us & 0xFFFFFFFF) + payload
+    return cobs_encode(body + CRC.pack(crc16_ccitt(body))) + b"\x00"
+
+
+def decode_frame(encoded: bytes) -> Frame:
+    """Decode one frame (COBS bytes without the delimiter); raises ProtocolError.
+
+    A frame of another protocol version is returned with `message=None` (its payload layout is
+    unknown), except INFO, whose first payload byte is the sender's version in every version.
+    """
+    body = cobs_decode(encoded)
+    if len(body) < HEADER.size + CRC.size:
+        raise ProtocolError(f"frame of {len(body)} bytes is shorter than header + CRC")
+    (crc,) = CRC.unpack(body[-CRC.size :])
+    if crc16_ccitt(body[: -CRC.size]) != crc:
+        raise ProtocolError("CRC mismatch")
+    version, type_, seq, t_us = HEADER.unpack(body[: HEADER.size])
+    payload = body[HEADER.size : -CRC.size]
+    message = None
+    if version == PROTOCOL_VERSION and type_ in MESSAGES.keys():
+        cls = MESSAGES[Type(type_)]
+        if cls is Heartbeat and not payload:
+            message = Heartbeat()
+        else:
+            message = cls.unpack(payload)
+    return Frame(version, type_, seq, t_us, payload, message)
+
+
+class Decoder:
+    """Splits a byte stream into frames at 0x00 and decodes them; counts what it had to drop.
+
+    `feed(data)` returns the frames completed by `data`; `errors` counts undecodable frames (CRC,
+    COBS, length), `dropped_bytes` the bytes they held. Frames longer than `MAX_ENCODED` are
+    discarded as noise without buffering them.
+    """
+
+    def __init__(self) -> None:
+        self._buffer = bytearray()
+        self._overflow = False
+        self.errors = 0
+        self.dropped_bytes = 0
+        self.last_error: str | None = None
+
+    def feed(self, data: bytes) -> list[Frame]:
+        frames = []
+        for chunk_end, piece in _split(data):
+            if self._overflow:
+                self.dropped_bytes += len(piece)
+            elif len(self._buffer) + len(piece) > MAX_ENCODED:
+                self._overflow = True
+                self.dropped_bytes += len(self._buffer) + len(piece)
+                self._buffer.clear()
+            else:
+                self._buffer += piece
+            if not chunk_end:
+                continue
+            if self._overflow:
+                self.errors += 1
+                self.last_error = "oversized frame"
+                self._overflow = False
+            elif self._buffer:
+                raw = bytes(self._buffer)
+                self._buffer.clear()
+                try:
+                    frames.append(decode_frame(raw))
+                except ProtocolError as exc:
+                    self.errors += 1
+                    self.dropped_bytes += len(raw)
+                    self.last_error = str(exc)
+        return frames
+
+
+def _split(data: bytes):
+    """(ends_with_delimiter, bytes) pieces of `data` split at 0x00."""
+    parts = data.split(b"\x00")
+    for part in parts[:-1]:
+        yield True, part
+    yield False, parts[-1]
+
+
+def describe(message: Message) -> dict[str, Any]:
+    """A message as a plain dict (for logs and the vectors file)."""
+    return {"type": message.TYPE.name, **dataclasses.asdict(message)}

@@ -1,0 +1,334 @@
+"""The emulated rig's firmware: the same state machine as `hardware/firmware/src/pj_rig.c`.
+
+`EmulatedRig.feed(bytes)` handles host frames, `EmulatedRig.tick()` runs one period (watchdog,
+sensor, limits, the SMC step, the valve and the plant of `_rigmodel`), and both append wire bytes
+to `EmulatedRig.outbox`. No I/O here: `emulator.py` moves the bytes through a pseudo-terminal.
+
+Faults are injected through `Faults` (sample counts are over the emulator's whole life, 0-based):
+drop one byte of SAMPLE n, corrupt one byte of SAMPLE n, stall (stop talking and listening) after
+n SAMPLEs, disconnect after n SAMPLEs, IMU failure at SAMPLE n.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._controller import smc
+from .._plant import State
+from .._scenario import Scenario
+from . import _protocol as P
+from ._rigmodel import RigParams, initial_state, measure, pressure_to_pwm, rig_step
+
+FW_VERSION = (1, 0, 0)
+RIG_U_MAX = 200.0
+RIG_ANGLE_MIN = -0.2
+RIG_ANGLE_MAX = 4.012
+RIG_VEL_MAX = 40.0
+WATCHDOG_PERIODS = 3
+
+
+@dataclasses.dataclass
+class Faults:
+    """Fault injection (None = off). See the module docstring."""
+
+    drop_at: int | None = None
+    corrupt_at: int | None = None
+    stall_at: int | None = None
+    disconnect_at: int | None = None
+    sensor_fail_at: int | None = None
+
+
+@jax.jit
+def _period(physics, command, k, plant, rig, key, control_k, control):
+    """One period in one dispatch: plant step, sensor reading, and the SMC on the reading."""
+    key, sub = jax.random.split(key)
+    physics = rig_step(physics, command, k, plant, rig)
+    x1m, x2m = measure(physics.plant, rig, sub)
+    out = smc(State(x1m, x2m), control_k, control)
+    return physics, key, jnp.stack([x1m, x2m, out.u, out.u_raw, out.singular.astype(x1m.dtype)])
+
+
+class EmulatedRig:
+    """The rig behind the protocol: firmware state machine + the `_rigmodel` plant.
+
+    `plant` is the emulator's scenario (the true muscle and joint); the spring constant and the
+    load come from each CONFIG unless `spring_k` / `load_kg` fix them (a spring really installed).
+    """
+
+    def __init__(
+        self,
+        plant: Scenario,
+        rig: RigParams,
+        faults: Faults | None = None,
+        seed: int = 0,
+        protocol_version: int = P.PROTOCOL_VERSION,
+        spring_k: float | None = None,
+        load_kg: float | None = None,
+        log=None,
+    ):
+        self.plant = plant
+        self.rig = rig
+        self.faults = faults or Faults()
+        self.key = jax.random.PRNGKey(seed)
+        self.version = protocol_version
+        self.spring_k = spring_k
+        self.load_kg = load_kg
+        self.log = log
+        self.outbox = bytearray()
+        self.decoder = P.Decoder()
+        self.state = P.RigState.IDLE
+        self.fault = P.Fault.NONE
+        self.config: P.Config | None = None
+        self.control_scenario: Scenario | None = None
+        self.k = 1.0
+        self.control_k = 1.0
+        self.seq = 0
+        self.t_us = 0
+        self.index = 0
+        self.idle_ticks = 0
+        self.samples_sent = 0
+        self.host_index = 0
+        self.command = 0.0
+        self.vented = True
+        self.stalled = False
+        self.disconnected = False
+        self.sensor_failed = False
+        self.physics = initial_state(plant)
+        self.physics_plant = plant
+        self.last = (0.0, 0.0)
+        self.received: list[str] = []
+
+    def warm_up(self) -> None:
+        """Compile the jitted plant, sensor and controller steps without changing any state."""
+        _period(self.physics, 0.0, self.k, self.physics_plant, self.rig, self.key, 1.0, self.plant)
+
+    # -- output -----------------------------------------------------------------------------
+
+    def _send(self, message: P.Message, mangle: str | None = None) -> None:
+        wire = bytearray(P.encode_frame(message, self.seq, self.t_us, self.version))
+        self.seq = (self.seq + 1) & 0xFFFF
+        if mangle == "drop":
+            del wire[len(wire) // 2]
+        elif mangle == "corrupt":
+            i = len(wire) // 2
+            wire[i] = wire[i] ^ 0x01 if wire[i] != 0x01 else 0x02
+        if not self.stalled:
+            self.outbox += wire
+
+    def _ack(self, frame: P.Frame, status: int = 0) -> None:
+        self._send(P.Ack(frame.type, frame.seq, status))
+
+    def _record(self, text: str) -> None:
+        self.received.append(text)
+        if self.log is not None:
+            self.log.write(json.dumps({"t_us": self.t_us, "received": text}) + "\n")
+            self.log.flush()
+
+    # -- input ------------------------------------------------------------------------------
+
+    def feed(self, data: bytes) -> None:
+        for frame in self.decoder.feed(data):
+            try:
+                name = P.Type(frame.type).name
+            except ValueError:
+                name = hex(frame.type)
+            self._record(name + (" (while stalled)" if self.stalled else ""))
+            if not self.stalled:
+                self._handle(frame)
+
+    def _handle(self, f: P.Frame) -> None:
+        if f.type == P.Type.HELLO:
+            self._send(self._info())
+            return
+        if f.version != self.version:
+            self._ack(f, P.Fault.VERSION)
+            return
+        self.idle_ticks = 0
+        msg = f.message
+        if f.type == P.Type.CONFIG:
+            if self.state == P.RigState.RUNNING:
+                self._ack(f, P.Fault.BAD_STATE)
+            elif not isinstance(msg, P.Config) or not _config_ok(msg):
+                self._ack(f, P.Fault.BAD_CONFIG)
+            else:
+                self._use_config(msg)
+                self._ack(f)
+        elif f.type == P.Type.ARM:
+            if self.config is None or self.state == P.RigState.RUNNING:
+                self._ack(f, P.Fault.BAD_STATE)
+            else:
+                self.command, self.vented = 0.0, False
+                self.state, self.fault = P.RigState.ARMED, P.Fault.NONE
+                self._ack(f)
+        elif f.type == P.Type.START:
+            if self.state != P.RigState.ARMED:
+                self._ack(f, P.Fault.BAD_STATE)
+            else:
+                self.state, self.index, self.host_index = P.RigState.RUNNING, 0, 0
+                self._ack(f)
+        elif f.type == P.Type.STOP:
+            if self.state == P.RigState.RUNNING:
+                self.state = P.RigState.ARMED
+            self.command = 0.0
+            self._ack(f)
+        elif f.type == P.Type.VENT:
+            self.command, self.vented = 0.0, True
+            if self.state != P.RigState.FAULTED:
+                self.state = P.RigState.IDLE
+            self._ack(f)
+        elif f.type == P.Type.PRESSURE and isinstance(msg, P.Pressure):
+            if self.state != P.RigState.RUNNING or self.config.mode != P.Mode.HOST:
+                return
+            u = msg.pressure
+            if not math.isfinite(u) or u < 0 or u > self.config.u_max:
+                self._fault(P.Fault.PRESSURE_LIMIT, u)
+                return
+            self.command, self.host_index = u, msg.index + 1
+
+    def _info(self) -> P.Info:
+        return P.Info(
+            self.version,
+            *FW_VERSION,
+            round(self.plant.T * 1e6),
+            RIG_U_MAX,
+            RIG_ANGLE_MIN,
+            RIG_ANGLE_MAX,
+            RIG_VEL_MAX,
+            float(pressure_to_pwm(0.0)),
+            1000,
+            P.CAP_HOST_MODE,
+        )
+
+    def _use_config(self, c: P.Config) -> None:
+        self.config = c
+        k = c.k if self.spring_k is None else self.spring_k
+        load = c.M if self.load_kg is None else self.load_kg
+        self.k = float(k)
+        self.physics_plant = dataclasses.replace(self.plant, M=load)
+        # The controller designs with CONFIG's muscle model, joint and gains (eq 14).
+        fields = {n: getattr(c, n) for n in ("F0", "F1", "K0", "K1", "B0", "B1", "m", "r", "FL")}
+        fields.update(M=c.M, L=c.L, g0=c.g0, C1=c.C1, C2=c.C2, C3=c.C3, xd=c.xd, u_max=c.u_max)
+        self.control_scenario = dataclasses.replace(self.plant, **fields, model=None)
+        self.control_k = c.k
+
+    def _fault(self, reason: P.Fault, value: float) -> None:
+        self.command = 0.0
+        self.state, self.fault = P.RigState.FAULTED, reason
+        self._send(P.FaultMsg(int(reason), float(value)))
+
+    # -- the period -------------------------------------------------------------------------
+
+    def tick(self) -> None:
+        """One period: advance the plant under last period's command, then measure and act."""
+        self.t_us = (self.t_us + round(self.plant.T * 1e6)) & 0xFFFFFFFF
+        if self.stalled:
+            return
+        control = self.control_scenario or self.plant
+        self.physics, self.key, out = _period(
+            self.physics,
+            self.command,
+            self.k,
+            self.physics_plant,
+            self.rig,
+            self.key,
+            self.control_k,
+            control,
+        )
+        x1m, x2m, u, u_raw, singular = (float(v) for v in np.asarray(out))
+        n = self.samples_sent
+        sensor_ok = not (self.faults.sensor_fail_at is not None and n >= self.faults.sensor_fail_at)
+        live = self.state in (P.RigState.ARMED, P.RigState.RUNNING)
+        if sensor_ok:
+            self.last = (x1m, x2m)
+        elif live:
+            self._fault(P.Fault.SENSOR, 0.0)
+            return
+        if self.state in (P.RigState.ARMED, P.RigState.FAULTED):
+            self._send(P.Heartbeat(int(self.state), int(self.fault), *self.last))
+        if not live:
+            return
+        self.idle_ticks += 1
+        if self.idle_ticks >= WATCHDOG_PERIODS:
+            self._fault(P.Fault.WATCHDOG, float(self.idle_ticks))
+            return
+        if self.state != P.RigState.RUNNING:
+            return
+        self._run_tick(x1m, x2m, n, (u, u_raw, singular))
+
+    def _run_tick(self, x1m: float, x2m: float, n: int, control) -> None:
+        c = self.config
+        if not c.angle_min <= x1m <= c.angle_max:
+            self._fault(P.Fault.ANGLE_LIMIT, x1m)
+            return
+        if abs(x2m) > c.vel_max:
+            self._fault(P.Fault.VELOCITY_LIMIT, x2m)
+            return
+        flags = 0
+        if c.mode == P.Mode.RIG:
+            u, u_raw, singular = control
+            if u_raw < 0 or u_raw > c.u_max:
+                flags |= P.FLAG_SATURATED
+            if singular:
+                flags |= P.FLAG_SINGULAR
+        else:
+            if self.index > 0 and self.host_index != self.index:
+                flags |= P.FLAG_HOST_LATE
+            u = self.command
+        self.index += 1
+        if self.index >= c.n_samples:
+            flags |= P.FLAG_LAST
+        u32 = float(np.float32(u))
+        sample = P.Sample(self.index - 1, x1m, x2m, u32, pressure_to_pwm(u32), flags)
+        mangle = (
+            "drop"
+            if n == self.faults.drop_at
+            else "corrupt"
+            if n == self.faults.corrupt_at
+            else None
+        )
+        self._send(sample, mangle)
+        self.samples_sent += 1
+        if c.mode == P.Mode.RIG:
+            self.command = u
+        if flags & P.FLAG_LAST:
+            self.command, self.state = 0.0, P.RigState.ARMED
+        if self.faults.stall_at is not None and self.samples_sent >= self.faults.stall_at:
+            self.stalled = True
+        if self.faults.disconnect_at is not None and self.samples_sent >= self.faults.disconnect_at:
+            self.disconnected = True
+
+
+def _f32(x: float) -> float:
+    return float(np.float32(x))
+
+
+def _config_ok(c: P.Config) -> bool:
+    """The firmware's CONFIG check. Limits compare against their float32 INFO values, which is
+    what a host copies back (e.g. -0.2 rad arrives as -0.2000000029...)."""
+    values = [getattr(c, n) for n in P.CONFIG_FLOATS]
+    if not all(math.isfinite(v) for v in values):
+        return False
+    return (
+        c.m > 0
+        and c.r > 0
+        and c.k > 0
+        and 0 < c.u_max <= max(RIG_U_MAX, _f32(RIG_U_MAX))
+        and min(RIG_ANGLE_MIN, _f32(RIG_ANGLE_MIN)) <= c.angle_min < c.angle_max
+        and c.angle_max <= max(RIG_ANGLE_MAX, _f32(RIG_ANGLE_MAX))
+        and c.angle_min < c.xd < c.angle_max
+        and 0 < c.vel_max <= max(RIG_VEL_MAX, _f32(RIG_VEL_MAX))
+        and c.g_min > 0
+        and c.n_samples >= 1
+        and c.mode in (0, 1)
+    )
+
+
+def describe_rig(rig: RigParams) -> dict[str, Any]:
+    return {name: float(getattr(rig, name)) for name in RigParams._fields}

@@ -1,0 +1,187 @@
+"""`python -m pamjax.hardware.emulator`: a stand-in rig on a pseudo-terminal.
+
+Opens a pty, prints `PORT <path>` as its first line (flushed), and serves the rig protocol
+(`hardware/PROTOCOL.md`) on it until stopped (SIGINT/SIGTERM) or until `--disconnect-at`: the
+firmware state machine of `_rig.py`, the plant of the emulator's own scenario (`--preset`,
+`--config`, `--set`: the *true* muscle, which may differ from the host's model) and the
+non-idealities of `_rigmodel.py` (`--rig ideal|paper-rig`, or each one by flag).
+
+`--time-scale X` runs X times faster than real time (the rig's clock and timestamps still count
+35 ms periods), so tests run whole experiments in a fraction of a second. Fault injection:
+`--drop-at N`, `--corrupt-at N` (one byte of SAMPLE N), `--stall-at N` (falls silent after N
+SAMPLEs), `--disconnect-at N` (closes the pty after N SAMPLEs), `--sensor-fail-at N` (IMU failure at
+SAMPLE N); `--garbage N` writes N random bytes before it answers; `--not-a-rig` only ever writes
+garbage; `--protocol-version V` emulates firmware that speaks another version. `--log FILE`
+appends every frame it receives as a JSON line (tests check that VENT arrived).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import errno
+import fcntl
+import os
+import select
+import signal
+import sys
+import time
+import tty
+
+import numpy as np
+
+from .._errors import InputError
+from .._scenario import PRESETS, load_toml, parse_assignment, preset
+from . import _protocol as P
+from ._rig import EmulatedRig, Faults
+from ._rigmodel import RigParams
+from ._rigpresets import RIG_PRESETS
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m pamjax.hardware.emulator", description=__doc__.split("\n")[0]
+    )
+    p.add_argument(
+        "--preset", default="paper", choices=PRESETS, help="the emulated plant's scenario"
+    )
+    p.add_argument("--config", metavar="FILE.toml", help="scenario TOML applied on the preset")
+    p.add_argument("--set", dest="assignments", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument(
+        "--rig", default="ideal", choices=sorted(RIG_PRESETS), help="non-ideality preset"
+    )
+    for name in RigParams._fields:
+        p.add_argument(
+            "--" + name.replace("_", "-"), type=float, metavar="X", help=f"override {name}"
+        )
+    p.add_argument(
+        "--time-scale", type=float, default=1.0, help="run X times faster than real time"
+    )
+    p.add_argument("--seed", type=int, default=0, help="sensor-noise and garbage PRNG seed")
+    p.add_argument("--protocol-version", type=int, default=P.PROTOCOL_VERSION)
+    p.add_argument("--spring-k", type=float, help="the installed spring (N/m); default: CONFIG's k")
+    p.add_argument("--load-kg", type=float, help="the installed load (kg); default: CONFIG's M")
+    for name in ("drop-at", "corrupt-at", "stall-at", "disconnect-at", "sensor-fail-at"):
+        p.add_argument("--" + name, type=int, metavar="N")
+    p.add_argument(
+        "--garbage", type=int, default=0, metavar="N", help="random bytes before answering"
+    )
+    p.add_argument("--not-a-rig", action="store_true", help="only ever write random bytes")
+    p.add_argument("--log", metavar="FILE", help="append received frames as JSON lines")
+    return p
+
+
+def rig_from_args(args) -> RigParams:
+    rig = RIG_PRESETS[args.rig]
+    changes = {n: getattr(args, n) for n in RigParams._fields if getattr(args, n) is not None}
+    return rig._replace(**changes)
+
+
+def _open_pty() -> tuple[int, int, str]:
+    master, slave = os.openpty()
+    tty.setraw(slave)  # no echo, no line editing, no ^C -> SIGINT: the line carries binary frames
+    # Non-blocking writes: with no host listening, bytes are dropped, as a UART would.
+    fcntl.fcntl(master, fcntl.F_SETFL, fcntl.fcntl(master, fcntl.F_GETFL) | os.O_NONBLOCK)
+    return master, slave, os.ttyname(slave)
+
+
+def _write(master: int, data: bytearray) -> None:
+    try:
+        n = os.write(master, bytes(data))
+    except BlockingIOError:
+        n = len(data)  # nobody is reading: the bytes are lost
+    except OSError as exc:
+        if exc.errno not in (errno.EIO, errno.EAGAIN):
+            raise
+        n = len(data)
+    del data[:n]
+
+
+def serve(
+    rig: EmulatedRig, master: int, period_s: float, rng, garbage: int, not_a_rig: bool
+) -> None:
+    """The I/O loop: bytes in -> rig.feed, a tick every `period_s` of wall time, bytes out."""
+    pending_garbage = garbage
+    next_tick = time.monotonic() + period_s
+    while not rig.disconnected:
+        timeout = max(0.0, next_tick - time.monotonic())
+        readable, _, _ = select.select([master], [], [], timeout)
+        if readable:
+            try:
+                data = os.read(master, 4096)
+            except OSError as exc:
+                if exc.errno != errno.EIO:  # EIO: no host has the port open right now
+                    raise
+                data = b""
+                time.sleep(min(period_s, 0.01))
+            if data and not not_a_rig:
+                if pending_garbage:
+                    rig.outbox[:0] = rng.integers(0, 256, pending_garbage, dtype=np.uint8).tobytes()
+                    pending_garbage = 0
+                rig.feed(data)
+        now = time.monotonic()
+        if now >= next_tick:
+            if not_a_rig:
+                rig.outbox += rng.integers(0, 256, 24, dtype=np.uint8).tobytes()
+            else:
+                rig.tick()
+            # Late (descheduled)? Restart the schedule instead of bursting ticks: a burst would
+            # give the host no chance to answer and trip the watchdog spuriously.
+            next_tick = now + period_s if now - next_tick > period_s else next_tick + period_s
+        if rig.outbox:
+            _write(master, rig.outbox)
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        plant = preset(args.preset)
+        if args.config:
+            plant = load_toml(args.config, base=plant)
+        changes = dict(parse_assignment(t) for t in args.assignments)
+        plant = plant.replace(**changes) if changes else plant
+        if not args.time_scale > 0:
+            raise InputError(f"--time-scale must be > 0, got {args.time_scale}")
+    except InputError as exc:
+        print(f"emulator: error: {exc}", file=sys.stderr)
+        return 2
+    faults = Faults(
+        args.drop_at, args.corrupt_at, args.stall_at, args.disconnect_at, args.sensor_fail_at
+    )
+    log = open(args.log, "a") if args.log else None
+    rig = EmulatedRig(
+        plant,
+        rig_from_args(args),
+        faults,
+        seed=args.seed,
+        protocol_version=args.protocol_version,
+        spring_k=args.spring_k,
+        load_kg=args.load_kg,
+        log=log,
+    )
+    rig.warm_up()  # compile before announcing the port, so the first periods keep time
+    master, slave, path = _open_pty()
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    print(f"PORT {path}", flush=True)
+    print(f"emulating rig {args.rig}: {dataclasses.asdict(faults)}", file=sys.stderr, flush=True)
+    try:
+        serve(
+            rig,
+            master,
+            plant.T / args.time_scale,
+            np.random.default_rng(args.seed),
+            args.garbage,
+            args.not_a_rig,
+        )
+    except KeyboardInterrupt:
+        pass
+    finally:
+        os.close(master)
+        os.close(slave)
+        if log:
+            log.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
