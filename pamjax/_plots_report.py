@@ -18,6 +18,8 @@ from matplotlib.figure import Figure
 from ._scenario import Scenario
 
 DPI = 120
+#: Costs at or above this are eq 21's K <= 0 penalty (10e10 + |K|), not a step-response error.
+PENALTY_FLOOR = 1e10
 
 
 def pressure_unit(scenario: Scenario) -> str:
@@ -80,17 +82,29 @@ def plot_landscape(
     paper_optimum: tuple[float, float] | None = None,
     paths: Sequence[tuple[str, Sequence[float], Sequence[float]]] = (),
 ) -> Path:
-    """Eq 21 against K (log axis), the grid optimum, the paper's Table V points and any runs."""
+    """Eq 21 against K (log axis), the grid optimum, the paper's Table V points and any runs.
+
+    `paths` are drawn as the points each run evaluated (not joined: random walks jump).
+    """
     fig, ax = _subplots(1, 1, (7, 4.5))
-    ax.plot(ks, costs, lw=1, color="C0", label="pamjax, eq 21 on the grid")
+    ax.plot(ks, costs, lw=1, color="C0", label="pamjax, eq 21 on the grid", zorder=3)
     if optimum is not None:
-        ax.plot(*optimum, "o", color="C0", ms=7, label=f"grid optimum K = {optimum[0]:.0f} N/m")
+        label = f"grid optimum K = {optimum[0]:.0f} N/m"
+        ax.plot(*optimum, "o", color="C0", ms=7, label=label, zorder=4)
     if paper_points is not None:
-        ax.plot(*paper_points, "s", color="C3", mfc="none", label="paper, Table V (simulation)")
+        label = "paper, Table V (simulation)"
+        ax.plot(*paper_points, "s", color="C3", mfc="none", label=label, zorder=4)
     if paper_optimum is not None:
-        ax.plot(*paper_optimum, "*", color="C3", ms=12, label="paper optimum (Table III)")
+        label = "paper optimum (Table III)"
+        ax.plot(*paper_optimum, "*", color="C3", ms=12, label=label, zorder=4)
     for i, (label, path_k, path_c) in enumerate(paths):
-        ax.plot(path_k, path_c, ".-", lw=0.6, ms=2, color=f"C{(i + 4) % 10}", label=label)
+        path_k, path_c = np.asarray(path_k, dtype=float), np.asarray(path_c, dtype=float)
+        ok = path_c < PENALTY_FLOOR  # a walk that stepped to K <= 0 is off this axis
+        ax.plot(path_k[ok], path_c[ok], ".", ms=3, alpha=0.5, color=f"C{(i + 4) % 10}", label=label)
+    costs = np.asarray(costs, dtype=float)
+    span = float(np.max(costs) - np.min(costs)) or 1.0
+    ax.set_ylim(float(np.min(costs)) - 0.05 * span, float(np.max(costs)) + 0.05 * span)
+    ax.set_xlim(float(np.min(ks)), float(np.max(ks)))
     ax.set_xscale("log")
     ax.set_xlabel("spring constant K (N/m)")
     ax.set_ylabel("total error f(K) (rad)")
@@ -133,20 +147,32 @@ def plot_landscapes(curves, path, title: str = "", y_max: float | None = None) -
 
 
 def plot_convergence(runs, path, paper_k: float | None = None, title: str = "") -> Path:
-    """Fig 4: K and f(K) against the iteration; `runs` is [(label, ks, costs)]."""
+    """Fig 4: K and f(K) against the iteration; `runs` is [(label, ks, costs)].
+
+    Iterations where a random walk stepped to K <= 0 (eq 21's penalty) are marked, not drawn to
+    scale: they would flatten every other point of the axes.
+    """
     fig, (ax_k, ax_c) = _subplots(2, 1, (7, 6), sharex=True)
-    for label, ks, costs in runs:
+    top = 0.0
+    for i, (label, ks, costs) in enumerate(runs):
+        ks, costs = np.asarray(ks, dtype=float), np.asarray(costs, dtype=float)
         it = np.arange(len(ks))
-        ax_k.plot(it, ks, lw=1.2, label=label)
-        ax_c.plot(it, costs, lw=1.2)
+        bad = costs >= PENALTY_FLOOR
+        ax_k.plot(it, np.where(bad, np.nan, ks), lw=1.2, color=f"C{i}", label=label)
+        ax_c.plot(it, np.where(bad, np.nan, costs), lw=1.2, color=f"C{i}")
+        top = max(top, float(np.max(costs[~bad], initial=0.0)))
+        if bad.any():
+            for j in it[bad]:
+                ax_c.axvline(j, color="grey", lw=0.5, alpha=0.5)
     if paper_k is not None:
         ax_k.axhline(paper_k, color="C3", ls="--", lw=1, label=f"paper optimum {paper_k:g} N/m")
     ax_k.set_yscale("log")
     ax_k.set_ylabel("spring constant K (N/m)")
     ax_k.grid(alpha=0.3, which="both")
     ax_k.legend(fontsize=8)
+    ax_c.set_ylim(0, 1.05 * top if top > 0 else 1.0)
     ax_c.set_ylabel("total error f(K) (rad)")
-    ax_c.set_xlabel("iteration")
+    ax_c.set_xlabel("iteration (grey lines: a walk stepped to K <= 0, eq 21 penalty)")
     ax_c.grid(alpha=0.3)
     if title:
         ax_k.set_title(title)

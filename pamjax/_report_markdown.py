@@ -94,7 +94,7 @@ def _calibration(d: dict[str, Any]) -> list[str]:
 
 def _table_iii(d: dict[str, Any]) -> list[str]:
     header = ["start K (N/m)", "paper K*", "pamjax K*", "diff", "paper cost", "pamjax cost"]
-    header += ["diff", "iterations"]
+    header += ["diff", "iterations", "to best", "walks", "gap to grid"]
     rows = [
         [
             fmt(r["k_start"], 0),
@@ -105,11 +105,19 @@ def _table_iii(d: dict[str, Any]) -> list[str]:
             fmt(r["cost"], 3),
             signed(r["diff_cost"]),
             fmt(r["iterations"], 0),
+            fmt(r["iterations_to_best"], 0),
+            fmt(r["walks"], 0),
+            f"{100 * r['gap_to_grid_rel']:+.2f} %",
         ]
         for r in d["rows"]
     ]
     lines = _table(header, rows)
-    lines += ["", f"The paper: converged within {d['paper_max_iterations']} iterations."]
+    lines += [
+        "",
+        f"The paper: every start converged to 317-321 N/m with cost 11.08 rad, within "
+        f"{d['paper_max_iterations']} iterations. Dense-grid optimum of this scenario: "
+        f"K* = {d['grid_k_opt']:.1f} N/m, cost {d['grid_cost']:.3f} rad.",
+    ]
     if d.get("note"):
         lines += ["", d["note"]]
     return lines

@@ -60,11 +60,69 @@ def section_calibration(scenario: Scenario, preset_name: str | None) -> dict[str
 
 
 def section_gdm(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
-    """Table III (five starts) and Fig 4 (convergence from K = 10000): filled in when GDM lands."""
+    """Table III (the paper's GDM + random walk, FDM gradients, five starts) and Fig 4.
+
+    Also hands the runs' paths to the landscape figure (`_paths`, not written to the JSON).
+    """
     gdm = _api("pamjax.optimize", "gdm_multistart")
     if gdm is None:
         return unavailable("pamjax.optimize.gdm_multistart")
-    raise NotImplementedError("GDM section")
+    import numpy as np
+
+    from . import _paper_values as pv
+    from .optimize._grid import grid_search
+
+    seed = 0
+    result = gdm(scenario, pv.TABLE_III_STARTS, grad="fdm", seed=seed)
+    grid = grid_search(scenario, n=opts.grid_n)
+    rows, paths = [], []
+    for i, k0 in enumerate(pv.TABLE_III_STARTS):
+        ks, costs = np.asarray(result.k_history[i]), np.asarray(result.cost_history[i])
+        used = ~np.isnan(ks)
+        ks, costs = ks[used], costs[used]
+        cost = float(result.cost[i])
+        # First iteration whose cost is the run's final best: "converged within N iterations".
+        reached = np.nonzero(costs <= cost)[0]
+        rows.append(
+            {
+                "k_start": k0,
+                "paper_k_opt": pv.TABLE_III_K_OPT[i],
+                "k_opt": float(result.k_opt[i]),
+                "diff_k_opt": float(result.k_opt[i]) - pv.TABLE_III_K_OPT[i],
+                "paper_cost": pv.TABLE_III_COST,
+                "cost": cost,
+                "diff_cost": cost - pv.TABLE_III_COST,
+                "iterations": int(result.iterations[i]),
+                "iterations_to_best": int(reached[0]) + 1 if reached.size else None,
+                "walks": int(result.walks[i]),
+                "gap_to_grid_rel": (cost - grid.cost) / grid.cost,
+            }
+        )
+        paths.append((f"GDM from K = {k0:g}", ks, costs))
+        if k0 == pv.FIG4_START:
+            _plots().plot_convergence(
+                [(f"GDM + random walk from K = {k0:g} N/m (FDM, seed {seed})", ks, costs)],
+                out / "fig4_convergence.png",
+                paper_k=pv.K_OPT_TEXT,
+                title="Fig 4: convergence from K = 10000 N/m",
+            )
+    return {
+        "rows": rows,
+        "grad": "fdm",
+        "seed": seed,
+        "grid_k_opt": grid.k_opt,
+        "grid_cost": grid.cost,
+        "paper_max_iterations": pv.TABLE_III_MAX_ITERATIONS,
+        "note": (
+            "pamjax's GDM (beta = 0.9, epsilon = 1, delta = 10e-5 read as 1e-4) with eq 22's FDM "
+            "gradient and the random walk of Table I, one vmapped call over the five starts. "
+            "`iterations` counts every gradient evaluation until the walk schedule is exhausted; "
+            "`to best` is the first iteration at which the final cost was reached; `gap to grid` "
+            "compares the cost with the dense-grid minimum of the landscape section."
+        ),
+        "figures": ["fig4_convergence.png"],
+        "_paths": paths,
+    }
 
 
 def section_grad_check(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
