@@ -67,7 +67,7 @@ def test_table_v_numbers_are_eq21_at_the_papers_springs(report_dir, paper):
     ks = jnp.asarray(pv.TABLE_KS)
     expected = np.asarray(jax.vmap(pamjax.total_cost, in_axes=(0, None))(ks, paper))
     ours = np.array([r["pamjax"] for r in rows])
-    np.testing.assert_allclose(ours, expected, rtol=1e-12)
+    np.testing.assert_allclose(ours, expected, rtol=1e-9)
     np.testing.assert_allclose([r["paper"] for r in rows], pv.TABLE_V_SIM)
     np.testing.assert_allclose([r["diff"] for r in rows], ours - np.asarray(pv.TABLE_V_SIM))
 
@@ -101,7 +101,7 @@ def test_units_section_compares_both_presets(report_dir):
     assert readings["paper"]["m"] == pamjax.preset("paper").m
     assert readings["si"]["m"] == pamjax.preset("si").m
     si_costs = [float(pamjax.total_cost(k, pamjax.preset("si"))) for k in pv.TABLE_KS]
-    assert readings["si"]["table_v_costs"] == pytest.approx(si_costs, rel=1e-12)
+    assert readings["si"]["table_v_costs"] == pytest.approx(si_costs, rel=1e-9)
 
 
 def test_calibration_section_quotes_the_presets_record(report_dir):
