@@ -163,7 +163,11 @@ def run(args) -> tuple[int, dict]:
         link.close()
     report["status"] = "ok" if code == 0 else "aborted"
     report["reason"] = reason
-    report["vent"] = {"sent": exp.vent_sent, "acknowledged": exp.vent_acked}
+    report["vent"] = {
+        "attempted": exp.vent_attempted,
+        "sent": exp.vent_sent,
+        "acknowledged": exp.vent_acked,
+    }
     report["link"] = {**link.stats(), "lost_samples": exp.lost_samples}
     report["timing"] = {
         "wall_s": time.monotonic() - started,

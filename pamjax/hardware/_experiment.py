@@ -126,6 +126,7 @@ class Experiment:
         self.info: P.Info | None = None
         self.rig_version: int | None = None
         self.lost_samples = 0
+        self.vent_attempted = False
         self.vent_sent = False
         self.vent_acked = False
         self._pending: list[P.Frame] = []
@@ -313,6 +314,7 @@ class Experiment:
 
     def vent(self) -> None:
         """VENT and wait briefly for its ACK; never raises (it runs on the way out of failures)."""
+        self.vent_attempted = True
         try:
             seq = self.link.send(P.Vent())
             self.vent_sent = True

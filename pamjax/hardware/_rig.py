@@ -72,6 +72,7 @@ class EmulatedRig:
         spring_k: float | None = None,
         load_kg: float | None = None,
         log=None,
+        watchdog_periods: int = WATCHDOG_PERIODS,
     ):
         self.plant = plant
         self.rig = rig
@@ -81,6 +82,7 @@ class EmulatedRig:
         self.spring_k = spring_k
         self.load_kg = load_kg
         self.log = log
+        self.watchdog_periods = watchdog_periods
         self.outbox = bytearray()
         self.decoder = P.Decoder()
         self.state = P.RigState.IDLE
@@ -255,7 +257,7 @@ class EmulatedRig:
         if not live:
             return
         self.idle_ticks += 1
-        if self.idle_ticks >= WATCHDOG_PERIODS:
+        if self.idle_ticks >= self.watchdog_periods:
             self._fault(P.Fault.WATCHDOG, float(self.idle_ticks))
             return
         if self.state != P.RigState.RUNNING:

@@ -66,6 +66,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--garbage", type=int, default=0, metavar="N", help="random bytes before answering"
     )
+    p.add_argument(
+        "--watchdog-periods",
+        type=int,
+        default=3,
+        metavar="N",
+        help="silent periods before the watchdog trips (the firmware's 3; more for a loaded host)",
+    )
     p.add_argument("--not-a-rig", action="store_true", help="only ever write random bytes")
     p.add_argument("--log", metavar="FILE", help="append received frames as JSON lines")
     return p
@@ -158,6 +165,7 @@ def main(argv=None) -> int:
         spring_k=args.spring_k,
         load_kg=args.load_kg,
         log=log,
+        watchdog_periods=args.watchdog_periods,
     )
     rig.warm_up()  # compile before announcing the port, so the first periods keep time
     master, slave, path = _open_pty()
@@ -176,6 +184,8 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        if rig.disconnected:
+            time.sleep(0.2)  # let the host read what was sent before the "cable" is pulled
         os.close(master)
         os.close(slave)
         if log:

@@ -1,0 +1,120 @@
+"""The emulated rig's firmware state machine and the rig model, in process (no pty)."""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+
+import pamjax
+from pamjax.hardware import _protocol as P
+from pamjax.hardware._rig import EmulatedRig
+from pamjax.hardware._rigmodel import IDEAL, RigParams, pressure_to_pwm, rig_cost, rig_rollout
+
+
+def _frames(rig):
+    frames = P.Decoder().feed(bytes(rig.outbox))
+    rig.outbox.clear()
+    return frames
+
+
+def _send(rig, message, seq=0):
+    rig.feed(P.encode_frame(message, seq))
+
+
+def _config(scenario, k=300.0, n=5, mode=0):
+    fields = {n_: float(getattr(scenario, n_)) for n_ in P.CONFIG_FLOATS if hasattr(scenario, n_)}
+    fields.update(k=k, angle_min=-0.2, angle_max=4.0, vel_max=40.0, g_min=1e-6)
+    return P.Config(**fields, n_samples=n, mode=mode)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return pamjax.paper_scenario().replace(horizon=1.0)
+
+
+def test_ideal_rig_model_is_the_simulation(scenario):
+    for k in (60.0, 300.0, 8000.0):
+        angle, u = jax.jit(rig_rollout)(k, scenario, IDEAL)
+        tr = pamjax.rollout(k, scenario)
+        np.testing.assert_allclose(angle, tr.angle, atol=1e-12)
+        np.testing.assert_allclose(u, tr.pressure, atol=1e-9)
+        assert float(rig_cost(k, scenario, IDEAL)) == pytest.approx(
+            float(pamjax.total_cost(k, scenario))
+        )
+
+
+def test_each_non_ideality_changes_the_response(scenario):
+    base = float(rig_cost(300.0, scenario, IDEAL))
+    for change in (dict(dead_time=0.05), dict(lag=0.05), dict(dead_zone=20.0), dict(friction=3.0)):
+        assert abs(float(rig_cost(300.0, scenario, RigParams(**change))) - base) > 1e-3, change
+
+
+def test_dead_time_delays_the_valve_by_whole_and_fractional_periods(scenario):
+    # A step command at period 0 through a 2.5-period dead time: half of it (interpolated between
+    # the commands of 2 and 3 periods ago) at period 2, all of it from period 3.
+    from pamjax.hardware._rigmodel import initial_state, valve
+
+    rs, rp = initial_state(scenario), RigParams(dead_time=2.5 * scenario.T)
+    out = []
+    for _ in range(5):
+        delay, p = valve(rs, 100.0, scenario, rp)
+        rs = rs._replace(delay=delay, pressure=p)
+        out.append(float(p))
+    np.testing.assert_allclose(out, [0.0, 0.0, 50.0, 100.0, 100.0])
+
+
+def test_pwm_polynomial_as_printed():
+    assert pressure_to_pwm(0.0) == 789  # 788.89 rounded
+    assert pressure_to_pwm(100.0) == round(-100 + 477 - 654.17 + 788.89)
+    assert pressure_to_pwm(float("nan")) == 0
+
+
+def test_handshake_run_and_watchdog(scenario):
+    rig = EmulatedRig(scenario, IDEAL)
+    _send(rig, P.Hello())
+    (info,) = _frames(rig)
+    assert info.message.protocol_version == 1 and info.message.period_us == 35000
+    _send(rig, P.Start(), 1)
+    assert _frames(rig)[0].message.status == P.Fault.BAD_STATE
+    _send(rig, _config(scenario), 2)
+    _send(rig, P.Arm(), 3)
+    _send(rig, P.Start(), 4)
+    assert [f.message.status for f in _frames(rig)] == [0, 0, 0]
+    samples = []
+    for i in range(5):
+        rig.tick()
+        samples += [f.message for f in _frames(rig) if f.type == P.Type.SAMPLE]
+        _send(rig, P.Heartbeat(), 5 + i)
+    assert [s.index for s in samples] == list(range(5)) and samples[-1].flags & P.FLAG_LAST
+    assert rig.state == P.RigState.ARMED
+    # Three silent periods: FAULT WATCHDOG, valve to 0, latched until ARM.
+    for _ in range(3):
+        rig.tick()
+    faults = [f.message for f in _frames(rig) if f.type == P.Type.FAULT]
+    assert [f.reason for f in faults] == [P.Fault.WATCHDOG] and rig.command == 0.0
+    _send(rig, P.Start(), 20)
+    assert _frames(rig)[0].message.status == P.Fault.BAD_STATE
+    _send(rig, P.Arm(), 21)
+    assert _frames(rig)[0].message.status == 0 and rig.state == P.RigState.ARMED
+
+
+def test_rejects_bad_config_and_out_of_range_pressure(scenario):
+    rig = EmulatedRig(scenario, IDEAL)
+    _send(rig, dataclasses.replace(_config(scenario), angle_max=9.0))
+    assert _frames(rig)[0].message.status == P.Fault.BAD_CONFIG
+    _send(rig, _config(scenario, mode=1), 1)
+    _send(rig, P.Arm(), 2)
+    _send(rig, P.Start(), 3)
+    rig.tick()
+    _frames(rig)
+    _send(rig, P.Pressure(0, 500.0), 4)
+    (fault,) = [f.message for f in _frames(rig) if f.type == P.Type.FAULT]
+    assert fault.reason == P.Fault.PRESSURE_LIMIT and rig.state == P.RigState.FAULTED
+
+
+def test_other_version_answers_hello_only(scenario):
+    rig = EmulatedRig(scenario, IDEAL, protocol_version=2)
+    rig.feed(P.encode_raw(1, int(P.Type.HELLO), 0, 0, b""))
+    (info,) = _frames(rig)
+    assert info.version == 2 and info.payload[0] == 2 and info.message is None
