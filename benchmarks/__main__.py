@@ -1,0 +1,126 @@
+"""`python -m benchmarks` (`make bench`): every benchmark section in one process, one run.
+
+Writes `benchmarks/results/<machine>.json` and regenerates the tables in `benchmarks/README.md`.
+`--quick` is a smoke run (small batches, few repeats) written to a temporary file unless `--out`
+is given, and it leaves README.md alone. The same command runs unchanged on a GPU: the device is
+recorded and becomes part of the file name. Progress goes to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+import traceback
+from datetime import UTC, datetime
+from pathlib import Path
+
+import pamjax
+
+from . import _compile, _diagnose, _floor, _gradients, _optimise, _rollouts, _sensitivity, _sweep
+from ._timing import Config, load_average, machine_info, machine_name
+from .baselines import python_loop
+from .report import RESULTS, update_readme
+
+SECTION_NAMES = (
+    "rollouts",
+    "floor",
+    "gradients",
+    "optimise",
+    "sensitivity",
+    "sweep",
+    "compile",
+    "diagnose",
+)
+
+
+def _python_per_rollout(sections, scenario) -> float:
+    rollouts = sections.get("rollouts", {})
+    if "python" in rollouts:
+        return rollouts["python"]["per_rollout_s"]
+    t0 = time.perf_counter()
+    python_loop.total_costs([300.0] * 20, scenario)
+    return (time.perf_counter() - t0) / 20
+
+
+def _run_section(name: str, cfg: Config, scenario, sections: dict, info: dict):
+    if name == "rollouts":
+        return _rollouts.run(cfg, scenario)
+    if name == "floor":
+        return _floor.estimate(scenario, info["cpu"], max(cfg.batches))
+    if name == "gradients":
+        return _gradients.run(cfg, scenario)
+    if name == "optimise":
+        return _optimise.run(cfg, scenario, _python_per_rollout(sections, scenario))
+    if name == "sensitivity":
+        return _sensitivity.run(cfg, scenario, _python_per_rollout(sections, scenario))
+    if name == "sweep":
+        return _sweep.run(cfg)
+    if name == "compile":
+        return _compile.run(cfg, scenario, sections)
+    if name == "diagnose":
+        return _diagnose.run(cfg, scenario, sections)
+    raise ValueError(name)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--quick", action="store_true", help="small smoke run (< 1-2 min)")
+    parser.add_argument("--only", nargs="+", choices=SECTION_NAMES, help="run these sections only")
+    parser.add_argument("--repeats", type=int, help="timed repeats per case (default 7, quick 3)")
+    parser.add_argument("--out", type=Path, help="results json (default results/<machine>.json)")
+    parser.add_argument("--machine", help="name for the results file (default: from the CPU)")
+    parser.add_argument("--no-readme", action="store_true", help="do not regenerate README.md")
+    args = parser.parse_args(argv)
+
+    cfg = Config(quick=args.quick, repeats=args.repeats)
+    info = machine_info()
+    name = args.machine or machine_name(info)
+    if args.out is not None:
+        out = args.out
+    elif args.quick:
+        out = Path(tempfile.gettempdir()) / f"pamjax-bench-{name}-quick.json"
+    else:
+        out = RESULTS / f"{name}.json"
+    scenario = pamjax.paper_scenario()
+    command = "python -m benchmarks" + ("" if argv is None else " " + " ".join(argv))
+    if argv is None:
+        command = "python -m benchmarks " + " ".join(sys.argv[1:])
+    data = {
+        "command": command.strip(),
+        "quick": cfg.quick,
+        "started": datetime.now(UTC).strftime("%Y-%m-%d %H:%M"),
+        "load_before": load_average(),
+        "machine": info,
+        "scenario": {"preset": "paper", **scenario.to_dict()},
+        "sections": {},
+    }
+    t_start = time.perf_counter()
+    for section in args.only or SECTION_NAMES:
+        t0 = time.perf_counter()
+        print(f"[bench] {section} ...", file=sys.stderr, flush=True)
+        try:
+            result = _run_section(section, cfg, scenario, data["sections"], info)
+        except Exception as exc:  # one broken section must not lose the others' numbers
+            traceback.print_exc(file=sys.stderr)
+            result = {"skipped": f"error: {type(exc).__name__}: {exc}"}
+        result["section_s"] = time.perf_counter() - t0
+        data["sections"][section] = result
+        print(f"[bench] {section} done in {result['section_s']:.1f} s", file=sys.stderr)
+    data["wall_s"] = time.perf_counter() - t_start
+    data["load_after"] = load_average()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(data, indent=1) + "\n")
+    print(f"[bench] results: {out}", file=sys.stderr)
+    if not cfg.quick and not args.no_readme and out.parent.resolve() == RESULTS.resolve():
+        update_readme()
+        print("[bench] README.md tables regenerated", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

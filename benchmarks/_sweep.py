@@ -1,0 +1,59 @@
+"""Section 5: a Monte Carlo sweep of 1e6 samples at a fixed K: throughput and peak memory.
+
+Each measurement runs in its own process (`benchmarks._sweep_child`) so that its peak resident
+set is its own. pamjax is measured at N and at N/10 samples: a peak that does not grow with N
+is the bounded-memory claim (chunks of 16384 samples, nothing kept per sample). The NumPy
+baseline does the same rollouts for all N samples at once.
+
+The pamjax sweep's wall time includes tracing and compiling its chunk function (a sweep call
+compiles afresh); `steady_rollouts_per_s` removes the fixed cost per call, measured by a second
+one-chunk sweep run just before: (N - chunk) / (t_N - t_chunk).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from typing import Any
+
+import pamjax
+
+from ._timing import Config, load_average, skipped
+
+#: The fixed spring constant of the sweep (N/m): about Table III's K*.
+K_SWEEP = 320.0
+
+
+def _child(impl: str, samples: int, timeout: float) -> dict[str, Any]:
+    cmd = [sys.executable, "-m", "benchmarks._sweep_child", "--impl", impl]
+    cmd += ["--samples", str(samples), "--k", str(K_SWEEP)]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
+    except subprocess.TimeoutExpired:
+        return skipped(f"{impl} sweep of {samples} samples took over {timeout:.0f} s")
+    if proc.returncode != 0:
+        tail = proc.stderr.strip().splitlines()[-1:] or ["no output"]
+        return skipped(f"{impl} sweep failed (exit {proc.returncode}): {tail[0]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def run(cfg: Config) -> dict[str, Any]:
+    """pamjax at N and N/10, NumPy at N; ratios of wall time."""
+    if getattr(pamjax, "sweep", None) is None:
+        return skipped("pamjax.sweep is not exported yet")
+    n = cfg.sweep_samples
+    out: dict[str, Any] = {"load_before": load_average(), "samples": n, "k": K_SWEEP}
+    out["pamjax"] = _child("pamjax", n, 300)
+    out["pamjax_tenth"] = _child("pamjax", n // 10, 120)
+    out["numpy"] = _child("numpy", n, 300)
+    pj, npy = out["pamjax"], out["numpy"]
+    if "skipped" not in pj:
+        extra = pj["sweep_s"] - pj["warmup_s"]
+        if extra > 0:
+            pj["steady_rollouts_per_s"] = (n - pj["warmup_samples"]) / extra
+        if "skipped" not in npy:
+            out["speedup_vs_numpy"] = npy["sweep_s"] / pj["sweep_s"]
+            out["peak_ratio_numpy_over_pamjax"] = npy["peak_rss_mib"] / pj["peak_rss_mib"]
+    out["load_after"] = load_average()
+    return out

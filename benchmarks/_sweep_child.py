@@ -1,0 +1,111 @@
+"""One Monte Carlo sweep in a fresh process, for section 5's throughput and peak memory.
+
+`python -m benchmarks._sweep_child --impl pamjax|numpy --samples N --k K` prints one JSON object:
+the wall time of a one-chunk warm-up sweep and of the N-sample sweep, the resident memory after
+start-up, and the process's peak resident set (VmHWM) at the end. A fresh process
+per measurement keeps the peak honest: it is this sweep's, not an earlier section's.
+
+pamjax: `pamjax.sweep(paper, N, seed, k=K, optimum=False, keep_samples=False)` (mismatch mode,
+the default spec: K0 K1 B0 B1 F0 F1 uniform within +-10 %), i.e. the cost at a fixed K, chunked.
+numpy: the same distribution drawn with NumPy and the same rollouts, all N at once, as a NumPy
+user would write it (`benchmarks/baselines/numpy_vec.py`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import time
+
+SPEC = ("K0", "K1", "B0", "B1", "F0", "F1")
+WIDTH = 0.10  # uniform +-10 % of nominal, as pamjax's DEFAULT_SPEC
+
+
+def _status_mib(field: str) -> float | None:
+    """A memory figure (MiB) of this process from /proc/self/status (Linux), else None."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith(field + ":"):
+                    return int(line.split()[1]) / 1024  # kB
+    except OSError:
+        pass
+    return None
+
+
+def _rss_mib() -> float | None:
+    """Resident set size now (MiB)."""
+    return _status_mib("VmRSS")
+
+
+def _peak_mib() -> float:
+    """Peak resident set (MiB) of this process image.
+
+    VmHWM, not getrusage's ru_maxrss: Linux carries ru_maxrss across fork + exec, so a child of a
+    large parent would report the parent's peak.
+    """
+    hwm = _status_mib("VmHWM")
+    return hwm if hwm is not None else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _numpy_sweep(scenario, samples: int, seed: int, k: float) -> dict[str, float]:
+    import numpy as np
+
+    from .baselines import numpy_vec
+
+    rng = np.random.default_rng(seed)
+    base = scenario.with_mismatched_model()
+    overrides = {
+        name: float(getattr(base, name)) * (1.0 + WIDTH * rng.uniform(-1.0, 1.0, samples))
+        for name in SPEC
+    }
+    costs = numpy_vec.total_cost(np.full(samples, k), base, overrides)
+    return {"cost_mean": float(costs.mean()), "cost_std": float(costs.std())}
+
+
+def _pamjax_sweep(scenario, samples: int, seed: int, k: float) -> dict[str, float]:
+    import pamjax
+
+    result = pamjax.sweep(scenario, samples, seed=seed, k=k, optimum=False, keep_samples=False)
+    return {"cost_mean": float(result.cost["mean"]), "cost_std": float(result.cost["std"])}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--impl", choices=("pamjax", "numpy"), required=True)
+    parser.add_argument("--samples", type=int, required=True)
+    parser.add_argument("--k", type=float, required=True)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--warmup", type=int, default=16384)
+    args = parser.parse_args(argv)
+
+    import jax
+
+    import pamjax
+
+    scenario = pamjax.paper_scenario()
+    sweep = _pamjax_sweep if args.impl == "pamjax" else _numpy_sweep
+    out = {"impl": args.impl, "samples": args.samples, "k": args.k, "devices": jax.device_count()}
+    out["rss_after_import_mib"] = _rss_mib()
+    t0 = time.perf_counter()
+    sweep(scenario, args.warmup, args.seed, args.k)
+    out["warmup_samples"] = args.warmup
+    out["first_warmup_s"] = time.perf_counter() - t0
+    # A second small sweep: the fixed cost per call once whatever JAX caches is cached, the same
+    # situation the big sweep below is in.
+    t0 = time.perf_counter()
+    sweep(scenario, args.warmup, args.seed, args.k)
+    out["warmup_s"] = time.perf_counter() - t0
+    out["rss_after_warmup_mib"] = _rss_mib()
+    out["peak_after_warmup_mib"] = _peak_mib()
+    t0 = time.perf_counter()
+    out.update(sweep(scenario, args.samples, args.seed, args.k))
+    out["sweep_s"] = time.perf_counter() - t0
+    out["peak_rss_mib"] = _peak_mib()
+    out["rollouts_per_s"] = args.samples / out["sweep_s"]
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()

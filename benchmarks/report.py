@@ -1,0 +1,412 @@
+"""Render `benchmarks/results/*.json` as the markdown tables in `benchmarks/README.md`.
+
+`python -m benchmarks.report` rewrites the part of README.md between the two GENERATED markers
+(one block per results file, full runs only); `python -m benchmarks` calls it after a full run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).parent
+RESULTS = HERE / "results"
+README = HERE / "README.md"
+BEGIN = "<!-- GENERATED: begin (python -m benchmarks.report) -->"
+END = "<!-- GENERATED: end -->"
+
+
+def _t(seconds: float | None) -> str:
+    """A duration with a readable unit."""
+    if seconds is None:
+        return "-"
+    if seconds < 1e-3:
+        return f"{seconds * 1e6:.1f} µs"
+    if seconds < 1:
+        return f"{seconds * 1e3:.2f} ms"
+    return f"{seconds:.2f} s"
+
+
+def _r(rate: float | None) -> str:
+    """A rate (per second) in k/M units."""
+    if rate is None:
+        return "-"
+    for scale, unit in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if rate >= scale:
+            return f"{rate / scale:.2f} {unit}"
+    return f"{rate:.1f}"
+
+
+def _x(ratio: float | None) -> str:
+    return "-" if ratio is None else f"{ratio:,.1f}x"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return lines + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+
+
+def _skip(section: dict[str, Any]) -> list[str] | None:
+    if "skipped" in section:
+        return [f"_Skipped: {section['skipped']}._"]
+    return None
+
+
+def _machine(data: dict[str, Any]) -> list[str]:
+    m, cpu = data["machine"], data["machine"]["cpu"]
+    dev = m["device"]
+    return _table(
+        ["", ""],
+        [
+            [
+                "CPU",
+                f"{cpu['model']} ({cpu['logical_cores']} logical cores, "
+                f"{cpu['hypervisor'] or 'bare metal'})",
+            ],
+            ["clock", f"{cpu['clock_ghz']} GHz ({cpu['clock_source']})"],
+            ["SIMD", ", ".join(cpu["simd"])],
+            ["memory", f"{m['memory_gib']} GiB"],
+            ["device", f"{dev['backend']}: {dev['count']} x {dev['kind']}"],
+            [
+                "versions",
+                f"jax {m['jax']}, jaxlib {m['jaxlib']}, numpy {m['numpy']}, "
+                f"Python {m['python']}, pamjax {m['pamjax']}",
+            ],
+            [
+                "run",
+                f"{data['started']} UTC, {data['wall_s']:.0f} s, load average before/after: "
+                f"{data['load_before']} / {data['load_after']}",
+            ],
+            ["command", f"`{data['command']}`"],
+        ],
+    )
+
+
+def _rollouts(sec: dict[str, Any]) -> list[str]:
+    rows = []
+    for c in sec["cases"]:
+        star = "*" if c["python_extrapolated"] else ""
+        rows.append(
+            [
+                c["dtype"],
+                f"{c['batch']:,}",
+                _t(c["pamjax"]["median_s"]),
+                _r(c["pamjax_rollouts_per_s"]),
+                _t(c["numpy"]["median_s"]),
+                _x(c["speedup_vs_numpy"]),
+                _t(c["python_s"]) + star,
+                _x(c["speedup_vs_python"]) + star,
+            ]
+        )
+    agree = sec["agreement"]
+    return [
+        f"{sec['n_steps']} Euler steps per rollout. Baselines agree with pamjax to "
+        f"{agree['python_max_rel_diff']:.1e} (Python) and {agree['numpy_max_rel_diff']:.1e} "
+        f"(NumPy) relative, over {agree['n']} K.",
+        "",
+        *_table(
+            [
+                "dtype",
+                "batch",
+                "pamjax",
+                "rollouts/s",
+                "NumPy",
+                "pamjax vs NumPy",
+                "plain Python",
+                "pamjax vs Python",
+            ],
+            rows,
+        ),
+        "",
+        "\\* extrapolated from the plain-Python time per rollout "
+        f"({_t(sec['python']['per_rollout_s'])}, float64; Python has no float32) measured at batch "
+        f"{max(int(n) for n in sec['python']['measured'])}.",
+    ]
+
+
+def _floor(sec: dict[str, Any], rollouts: dict[str, Any]) -> list[str]:
+    if "skipped" in sec or "peak" not in sec or "error" in sec.get("peak", {}):
+        return [f"_Not estimated: {sec.get('skipped') or sec.get('note') or sec.get('peak')}_"]
+    measured = None
+    for c in rollouts.get("cases", []):
+        if c["dtype"] == "float64" and c["batch"] == sec["batch"]:
+            measured = c["pamjax_rollouts_per_s"]
+    per, peak = sec["per_step"], sec["peak"]
+    ops = ", ".join(
+        f"{n} {op}" for op, n in sorted(sec["census"]["ops"].items(), key=lambda x: -x[1])
+    )
+    rows = [
+        ["peak flops (all arithmetic at FMA peak)", _r(sec["flop_ceiling_rollouts_per_s"])],
+        ["each op at its measured XLA cost (all cores)", _r(sec["op_ceiling_rollouts_per_s"])],
+        [
+            f"memory ({sec['xla_cost_analysis_per_element']['bytes_accessed']:.0f} "
+            f"B/element-step at {sec['copy_bandwidth_gbs']:.1f} GB/s)",
+            _r(sec["memory_ceiling_rollouts_per_s"]),
+        ],
+        ["**measured pamjax**", _r(measured)],
+    ]
+    lines = [
+        "Per element-step (from the compiled loop body of `vmap(total_cost)`, "
+        f"batch {sec['batch']:,}): "
+        f"{ops}; {sec['census']['fusions_per_step']} fusions and "
+        f"{sec['census']['batch_copies_per_step']} whole-batch copies per step. Counted as "
+        f"{per['flops']} flops (sine = 20), {per['divides']} divides. "
+        f"Peak: {peak['cores']} cores x "
+        f"{peak['clock_ghz']} GHz x {peak['f64_lanes']} f64 lanes x 2 (FMA) x "
+        f"{peak['fma_units_assumed']} FMA units = {peak['f64_gflops']:.1f} GFLOP/s (f64).",
+        "",
+        *_table(["ceiling (float64, rollouts/s)", "value"], rows),
+    ]
+    costs, step = sec["op_costs_ns"], sec["measured_step_ns_one_core"]
+    lines += [
+        "",
+        "Measured in cache, ns per element on one core: "
+        + ", ".join(f"{name} {v:.2f}" for name, v in costs.items())
+        + f". One step = {step['total']:.1f} ns per element on one core, of which the sine is "
+        f"{step['sine'] / step['total']:.0%}, divides {step['divide'] / step['total']:.0%}.",
+    ]
+    if measured:
+        lines += [
+            "",
+            f"pamjax reaches {measured / sec['flop_ceiling_rollouts_per_s']:.1%} of the peak-flop "
+            f"ceiling ({sec['flop_ceiling_rollouts_per_s'] / measured:.1f}x from it), "
+            f"{measured / sec['op_ceiling_rollouts_per_s']:.0%} of the measured-op ceiling "
+            f"and {measured / sec['memory_ceiling_rollouts_per_s']:.0%} of the memory ceiling.",
+        ]
+    return lines
+
+
+def _gradients(sec: dict[str, Any]) -> list[str]:
+    rows = [
+        [
+            m,
+            _t(sec["single"][m]["median_s"]),
+            _t(sec["batched"][m]["median_s"]),
+            _t(sec["batched"][m]["per_gradient_s"]),
+        ]
+        for m in ("fdm", "jvp", "grad")
+    ]
+    rows.append(["FDM, plain Python", _t(sec["python_fdm_single"]["median_s"]), "-", "-"])
+    rows.append(
+        [
+            "FDM, NumPy",
+            "-",
+            _t(sec["numpy_fdm_batched"]["median_s"]),
+            _t(sec["numpy_fdm_batched"]["median_s"] / sec["batch"]),
+        ]
+    )
+    return [
+        f"At K = {sec['k']} N/m; batched over {sec['batch']:,} K. API: {sec['api']}.",
+        "",
+        *_table(["method", "one gradient", f"batch of {sec['batch']:,}", "per gradient"], rows),
+        "",
+        f"FDM: pamjax vs Python {_x(sec['speedup_fdm_single_vs_python'])} (one), vs NumPy "
+        f"{_x(sec['speedup_fdm_batched_vs_numpy'])} (batched). Reverse mode costs "
+        f"{sec['grad_over_rollout_pair']:.2f}x the two FDM rollouts.",
+    ]
+
+
+def _optimise(sec: dict[str, Any]) -> list[str]:
+    rows = []
+    for name, label in (
+        ("gdm_fdm", "pamjax GDM, FDM gradient"),
+        ("gdm_autodiff", "pamjax GDM, autodiff"),
+        ("python_gdm", "plain-Python GDM port"),
+    ):
+        c = sec[name]
+        if "skipped" in c:
+            rows.append([label, "skipped: " + c["skipped"], "-", "-", "-"])
+            continue
+        ks = ", ".join(f"{k:.0f}" for k in c["k_opt"])
+        its = ", ".join(str(i) for i in c["iterations"])
+        rows.append(
+            [
+                label,
+                _t(c["median_s"]),
+                _t(c.get("first_s")) if "compile_estimate_s" in c else "-",
+                ks,
+                its,
+            ]
+        )
+    g = sec["grid"]
+    lines = [
+        f"Five starts {', '.join(f'{k:g}' for k in sec['starts'])} N/m (Table III).",
+        "",
+        *_table(["run", "median", "first call (incl. compile)", "K* (N/m)", "iterations"], rows),
+        "",
+    ]
+    if "speedup_gdm_vs_python" in sec:
+        lines += [
+            f"pamjax GDM vs the Python port: {_x(sec['speedup_gdm_vs_python'])} after compilation, "
+            f"{_x(sec['speedup_gdm_vs_python_incl_compile'])} including it.",
+            "",
+        ]
+    lines += _table(
+        ["dense grid", "time", "K* (N/m)", "vs NumPy", "vs Python (extrapolated)"],
+        [
+            [
+                f"{g['pamjax']['n']} K",
+                _t(g["pamjax"]["median_s"]),
+                f"{g['pamjax']['k_opt']:.1f}",
+                _x(g["speedup_vs_numpy"]),
+                _x(g["speedup_vs_python"]),
+            ]
+        ],
+    )
+    return lines
+
+
+def _sensitivity(sec: dict[str, Any]) -> list[str]:
+    rows = []
+    for mode, res in sec["modes"].items():
+        gdm = res["gdm"]
+        rows.append(
+            [
+                mode,
+                _t(res["grid"]["median_s"]),
+                _t(res["grid"]["first_s"]),
+                "skipped" if "skipped" in gdm else _t(gdm["median_s"]),
+                _t(res["numpy_grid"]["median_s"]),
+                _x(res["speedup_vs_numpy"]),
+                _t(res["python_grid_extrapolated_s"]) + "*",
+                _x(res["speedup_vs_python"]) + "*",
+            ]
+        )
+    return [
+        f"25 optima (nominal + 6 coefficients x 4 deltas) on {sec['grid_points']} K each; "
+        + sec["note"]
+        + ". \\* extrapolated.",
+        "",
+        *_table(
+            [
+                "mode",
+                "pamjax grid",
+                "first call",
+                "pamjax gdm",
+                "NumPy grid",
+                "vs NumPy",
+                "plain Python",
+                "vs Python",
+            ],
+            rows,
+        ),
+    ]
+
+
+def _sweep(sec: dict[str, Any]) -> list[str]:
+    rows = []
+    for name in ("pamjax", "pamjax_tenth", "numpy"):
+        c = sec[name]
+        if "skipped" in c:
+            rows.append([name, "skipped: " + c["skipped"]] + ["-"] * 5)
+            continue
+        rows.append(
+            [
+                c["impl"],
+                f"{c['samples']:,}",
+                _t(c["sweep_s"]),
+                _r(c["rollouts_per_s"]),
+                _r(c.get("steady_rollouts_per_s")),
+                f"{c['rss_after_import_mib']:.0f} MiB",
+                f"{c['peak_rss_mib']:.0f} MiB",
+            ]
+        )
+    lines = [
+        f"Cost at K = {sec['k']} N/m per sample, K0 K1 B0 B1 F0 F1 uniform ±10 %, mismatch mode; "
+        "each row is a fresh process.",
+        "",
+        *_table(
+            [
+                "impl",
+                "samples",
+                "wall",
+                "rollouts/s",
+                "steady rollouts/s",
+                "RSS after import",
+                "peak RSS",
+            ],
+            rows,
+        ),
+    ]
+    if "speedup_vs_numpy" in sec:
+        lines += ["", f"pamjax vs NumPy (wall, same N): {_x(sec['speedup_vs_numpy'])}."]
+    return lines
+
+
+def _compile(sec: dict[str, Any]) -> list[str]:
+    rows = [
+        [name, _t(c["trace_lower_s"]), _t(c["compile_s"]), _t(c["total_s"])]
+        for name, c in sec["aot"].items()
+    ]
+    rows += [[name, "-", "-", _t(v)] for name, v in sec["first_call_minus_steady_s"].items()]
+    return [
+        sec["note"] + ".",
+        "",
+        *_table(["entry point", "trace + lower", "XLA compile", "total"], rows),
+    ]
+
+
+def _diagnose(sec: dict[str, Any]) -> list[str]:
+    rows = [
+        [c["name"], _t(c["median_s"]), _r(c["rollouts_per_s"]), _x(c["vs_pamjax"]), c["note"]]
+        for c in sec["cases"]
+    ]
+    return [
+        sec["about"],
+        "",
+        *_table(["variant", "time", "rollouts/s", "vs pamjax", "what it changes"], rows),
+    ]
+
+
+SECTIONS = (
+    ("rollouts", "1. Cost rollouts", _rollouts),
+    ("floor", "Hardware floor", None),
+    ("gradients", "2. One gradient", _gradients),
+    ("optimise", "3. Finding K*", _optimise),
+    ("sensitivity", "4. Table VII (24 re-optimisations)", _sensitivity),
+    ("sweep", "5. Monte Carlo sweep", _sweep),
+    ("compile", "6. Compile times", _compile),
+    ("diagnose", "Hot-path diagnosis", _diagnose),
+)
+
+
+def render(data: dict[str, Any], name: str) -> list[str]:
+    """Markdown for one results file."""
+    lines = [f"### `{name}`", "", *_machine(data)]
+    for key, title, fn in SECTIONS:
+        sec = data["sections"].get(key)
+        if sec is None:
+            continue
+        lines += ["", f"#### {title}", ""]
+        if key == "floor":
+            lines += _skip(sec) or _floor(sec, data["sections"].get("rollouts", {}))
+        else:
+            lines += _skip(sec) or fn(sec)
+    return lines
+
+
+def update_readme(results_dir: Path = RESULTS, readme: Path = README) -> None:
+    """Regenerate the block between the markers in README.md from every full-run json."""
+    blocks = []
+    for path in sorted(results_dir.glob("*.json")):
+        data = json.loads(path.read_text())
+        if data.get("quick"):
+            continue
+        blocks += [*render(data, path.name), ""]
+    text = readme.read_text()
+    head, _, rest = text.partition(BEGIN)
+    _, _, tail = rest.partition(END)
+    body = "\n".join(blocks).rstrip() or "_No full run recorded yet._"
+    readme.write_text(f"{head}{BEGIN}\n\n{body}\n\n{END}{tail}")
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description="Regenerate the result tables in README.md.")
+    parser.parse_args(argv)
+    update_readme()
+
+
+if __name__ == "__main__":
+    main()
