@@ -223,7 +223,189 @@ plt.show()
 ]
 
 
-NOTEBOOKS = {"01_reproduce_paper": NB01, "03_sensitivity_and_robust_design": NB03}
+NB02 = [
+    md("""
+# 02 — Autodiff against the paper's finite differences
+
+The paper differentiates its cost (eq 21) by central finite differences (eq 22) and descends
+with momentum. pamjax's rollout is a `jax.lax.scan`, so the same cost has exact derivatives by
+forward (`jax.jvp`) and reverse (`jax.grad`) mode. They agree wherever the cost is smooth; they
+legitimately differ where an *event* (the sign of Delta flipping, the valve saturating, eq 20
+switching branch) lies inside the FDM stencil, and on plateaus. This notebook shows both, and
+what the smoothing option changes.
+"""),
+    code("""
+%matplotlib inline
+import tempfile
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from IPython.display import Image, display
+
+import pamjax
+from pamjax import _plots_report as plots
+from pamjax.optimize import gdm_multistart
+
+scenario = pamjax.paper_scenario()
+out = Path(tempfile.mkdtemp(prefix="pamjax-nb02-"))
+k = 300.0
+"""),
+    md("## One K, three derivatives"),
+    code("""
+cost = lambda kk: pamjax.total_cost(kk, scenario)
+reverse = jax.grad(cost)(k)
+forward = jax.jvp(cost, (k,), (1.0,))[1]
+print(f"f({k:g}) = {float(cost(k)):.6f} rad")
+print(f"grad   : {float(reverse):+.10e} rad per N/m")
+print(f"jvp    : {float(forward):+.10e}")
+for dk in (1e2, 1e1, 1.0, 1e-2, 1e-4, 1e-6, 1e-8):
+    fdm = (cost(k + dk / 2) - cost(k - dk / 2)) / dk  # eq 22
+    print(f"FDM dK = {dk:7.0e}: {float(fdm):+.10e}")
+"""),
+    md("""
+A wide stencil averages over many kinks (the paper's "dK close to zero" matters); a very narrow
+one drowns in round-off. In between, FDM meets autodiff on a smooth piece.
+
+The same reverse pass gives the derivative with respect to every numeric field of the scenario,
+because the `Scenario` is a pytree:
+"""),
+    code("""
+grads = jax.grad(pamjax.total_cost, argnums=1)(k, scenario)
+for name in ("K0", "K1", "B0", "B1", "F0", "F1", "C1", "C2", "C3"):
+    print(f"d f / d {name:<3} = {float(getattr(grads, name)):+.6e}")
+"""),
+    md("## Over the whole range: `pamjax.grad_check` (what `pamjax grad-check` prints)"),
+    code("""
+check = pamjax.grad_check(scenario, n=41)
+points = check["points"]
+print({key: value for key, value in check["summary"].items() if not isinstance(value, str)})
+for p in points:
+    if p["kink"]:
+        print(f"flagged K = {p['k']:8.1f}: autodiff {p['autodiff']:+.3e}, FDM {p['fdm']:+.3e},"
+              f" events {p['events']}")
+plots.plot_grad_check([p["k"] for p in points], [p["autodiff"] for p in points],
+                      [p["fdm"] for p in points], [p["kink"] for p in points],
+                      out / "grad_check.png")
+display(Image(filename=out / "grad_check.png"))
+"""),
+    md("""
+## Smoothing
+
+`smoothing = eps > 0` replaces sgn by tanh(./eps), the valve clip by a softplus-rounded clip and
+eq 20's branch by a smooth one. As eps -> 0 the smoothed cost approaches the exact one; for any
+eps > 0 its autodiff gradient agrees with its own FDM everywhere: grad-check still marks the
+stencils that straddle an event, but on the smoothed cost they are no longer disagreements.
+"""),
+    code("""
+ks = jnp.geomspace(10.0, 10000.0, 201)
+exact = jax.vmap(pamjax.total_cost, in_axes=(0, None))(ks, scenario)
+for eps in (0.1, 0.01, 0.001):
+    smooth = scenario.replace(smoothing=eps)
+    costs = jax.vmap(pamjax.total_cost, in_axes=(0, None))(ks, smooth)
+    worst = max(p["rel_diff"] for p in pamjax.grad_check(smooth, n=11)["points"])
+    print(f"eps = {eps:<6g} max |smoothed - exact| = {float(jnp.max(jnp.abs(costs - exact))):.4f}"
+          f" rad; largest autodiff-vs-FDM relative difference at 11 K: {worst:.1e}")
+"""),
+    md("""
+## What it means for the optimiser
+
+Autodiff on the exact cost sees only the slope of the current piece: on a plateau it is zero and
+the descent stalls there, so the random walk has to do the work; an FDM stencil that straddles a
+step sees its secant instead. With pamjax's small relative FDM step (1e-6 K) the two agree almost
+everywhere, so the paper's GDM (`grad="fdm"`) and its autodiff variant take nearly the same path:
+"""),
+    code("""
+starts = [10.0, 100.0, 2000.0, 5000.0, 10000.0]
+runs = {grad: gdm_multistart(scenario, starts, grad=grad, seed=0) for grad in ("fdm", "autodiff")}
+for grad, run in runs.items():
+    print(f"{grad:>8}: K* = {np.round(run.k_opt, 2)}, cost = {np.round(run.cost, 4)}, "
+          f"iterations = {run.iterations}")
+print("largest |K*_fdm - K*_autodiff| =",
+      float(np.max(np.abs(runs["fdm"].k_opt - runs["autodiff"].k_opt))), "N/m")
+"""),
+]
+
+
+NB04 = [
+    md("""
+# 04 — Validating the spring on the rig (here: the emulator)
+
+`python -m pamjax.validate --port PORT --spring-k K --out DIR` runs step responses on a rig that
+speaks pamjax's protocol (`hardware/PROTOCOL.md`), logs every sample to `DIR/rig.csv`, simulates
+the same scenario, and writes `validate.json`, `report.md` and `rig_vs_sim.png` (rig and
+simulation side by side, Table IV-V and Fig 6 style).
+
+Without a rig, `python -m pamjax.hardware.emulator` stands in for one on a pseudo-terminal: it
+prints `PORT <path>` and serves the protocol with the plant model and, optionally, what real rigs
+add (valve lag and dead time, dead zone, sensor noise, friction; `--rig paper-rig` is fitted to
+the paper's prototype column). On your rig, replace the port by e.g. `/dev/ttyUSB0`.
+"""),
+    code("""
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from IPython.display import Image, Markdown, display
+
+from pamjax import validate
+
+out = Path(tempfile.mkdtemp(prefix="pamjax-nb04-"))
+# Twice real time, and a watchdog that tolerates a busy notebook host (the firmware's is 3 periods).
+EMULATOR_SPEED = ["--time-scale", "2", "--watchdog-periods", "40"]
+
+
+def run_on_emulator(name, emulator_flags, validate_flags):
+    \"\"\"Start an emulator, validate against it, stop it; returns validate's exit code.\"\"\"
+    cmd = [sys.executable, "-m", "pamjax.hardware.emulator", *EMULATOR_SPEED, *emulator_flags]
+    emulator = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    try:
+        first = emulator.stdout.readline().split()
+        assert first[:1] == ["PORT"], first
+        return validate.main(["--port", first[1], "--out", str(out / name), *validate_flags])
+    finally:
+        emulator.terminate()
+        emulator.wait(timeout=10)
+        emulator.stdout.close()
+"""),
+    md("""
+`--time-scale 2` runs the emulator twice as fast as real time (its clock still counts 35 ms
+periods). A real rig's watchdog faults and vents when the host misses three periods; a notebook
+kernel on a busy machine can pause longer than that, hence `--watchdog-periods 40` here.
+
+## An ideal rig: the rig reproduces the simulation
+"""),
+    code("""
+rc = run_on_emulator("ideal", ["--rig", "ideal"], ["--spring-k", "300"])
+print("exit code", rc)
+display(Markdown((out / "ideal" / "report.md").read_text()))
+display(Image(filename=out / "ideal" / "rig_vs_sim.png"))
+"""),
+    md("## A rig with the paper prototype's non-idealities"),
+    code("""
+rc = run_on_emulator("paper-rig", ["--rig", "paper-rig"], ["--spring-k", "300"])
+print("exit code", rc)
+display(Markdown((out / "paper-rig" / "report.md").read_text()))
+display(Image(filename=out / "paper-rig" / "rig_vs_sim.png"))
+"""),
+    md("""
+Every sample is in `rig.csv` as it arrived (flushed per row), so a run that faults or loses the
+link keeps its data; `validate` then vents the valve and exits with code 1.
+"""),
+    code("""
+print((out / "paper-rig" / "rig.csv").read_text().splitlines()[:4])
+"""),
+]
+
+
+NOTEBOOKS = {
+    "01_reproduce_paper": NB01,
+    "02_autodiff_vs_fdm": NB02,
+    "03_sensitivity_and_robust_design": NB03,
+    "04_rig_validation": NB04,
+}
 
 
 def build(cells) -> nbformat.NotebookNode:

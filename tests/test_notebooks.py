@@ -18,7 +18,12 @@ from nbclient import NotebookClient
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
 PATHS = sorted(NOTEBOOKS.glob("*.ipynb"))
-EXPECTED = ("01_reproduce_paper",)
+EXPECTED = (
+    "01_reproduce_paper",
+    "02_autodiff_vs_fdm",
+    "03_sensitivity_and_robust_design",
+    "04_rig_validation",
+)
 
 
 @pytest.fixture(scope="module")
