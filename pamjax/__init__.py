@@ -20,6 +20,8 @@ from ._cost import total_cost as total_cost
 from ._distributions import Dist as Dist
 from ._errors import InputError as InputError
 from ._errors import RunFailed as RunFailed
+from ._identify import Identified as Identified
+from ._identify import identify as identify
 from ._implicit import implicit_sensitivity as implicit_sensitivity
 from ._metrics import step_metrics as step_metrics
 from ._plant import State as State

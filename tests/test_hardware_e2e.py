@@ -20,6 +20,7 @@ import pytest
 import serial
 
 import pamjax
+import pamjax.cli
 from pamjax import validate
 
 SCALE = "3"
@@ -42,6 +43,8 @@ EMULATORS = {
     "stall": ["--stall-at", str(FAULT_AT)],
     "disconnect": ["--disconnect-at", str(FAULT_AT)],
     "sensor": ["--sensor-fail-at", str(FAULT_AT)],
+    # A rig whose muscle is not the one the host's scenario (and controller) assumes.
+    "muscle": ["--set", "K0=52", "--set", "B1=7.6", "--set", "F1=186"],
 }
 
 
@@ -289,3 +292,16 @@ def test_bad_values(tmp_path, capsys):
     assert "cannot write" in _bad(
         capsys, ["--port", "x", "--spring-k", "300", "--out", str(blocked / "d")]
     )
+
+
+def test_identify_recovers_the_emulated_muscle(emulators, tmp_path, capsys):
+    port, _ = emulators["muscle"]
+    assert _validate(port, tmp_path, "--xd", "0.698", "1.047") == 0
+    capsys.readouterr()
+    log = str(tmp_path / "rig.csv")
+    assert pamjax.cli.main(["identify", log, *HOST, "--json"]) == 0  # k from validate.json
+    fitted = {n: p["fitted"] for n, p in json.loads(capsys.readouterr().out)["params"].items()}
+    truth = dict(pamjax.paper_scenario().to_dict(), K0=52.0, B1=7.6, F1=186.0)
+    # Stated bound: 0.1 % on every coefficient (the SAMPLEs carry float32 angle and velocity).
+    for name, value in fitted.items():
+        assert value == pytest.approx(truth[name], rel=1e-3), name
