@@ -9,7 +9,15 @@ import pytest
 
 import pamjax
 from pamjax import _paper_values as pv
-from pamjax._report import SECTIONS, figures, load_report, main, reproduce
+from pamjax._report import (
+    README_BEGIN,
+    README_END,
+    SECTIONS,
+    figures,
+    load_report,
+    main,
+    reproduce,
+)
 from pamjax.cli import main as cli_main
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -122,6 +130,21 @@ def test_readme_table_is_generated_from_the_report(report_dir, capsys):
         assert f"{row['pamjax']:.3f}" in table
     assert main(["--readme-table", str(out / "report.json")]) == 0
     assert capsys.readouterr().out.strip() == table
+
+
+def test_readme_update_rewrites_only_the_generated_block(report_dir, tmp_path, capsys):
+    out, report, _ = report_dir
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\n{README_BEGIN}\nold table\n{README_END}\n\n## after\n")
+    assert main(["--readme-table", str(out / "report.json"), "--update", str(readme)]) == 0
+    text = readme.read_text()
+    assert "old table" not in text and pamjax.readme_table(report) in text
+    assert text.startswith("# title\n\n") and text.endswith(f"{README_END}\n\n## after\n")
+    assert main(["--readme-table", str(out / "report.json"), "--update", str(readme)]) == 0
+    assert readme.read_text() == text  # idempotent
+    readme.write_text("no markers\n")
+    assert main(["--readme-table", str(out / "report.json"), "--update", str(readme)]) == 2
+    assert "GENERATED" in capsys.readouterr().err
 
 
 def test_readme_table_missing_file_exits_2(tmp_path, capsys):
