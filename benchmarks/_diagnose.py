@@ -13,6 +13,8 @@ diagnosis only, for the exact cost with inflation damping and a matched controll
 from __future__ import annotations
 
 import dataclasses
+import statistics
+import time
 from typing import Any
 
 import jax
@@ -22,17 +24,27 @@ import numpy as np
 import pamjax
 
 from ._rollouts import batched_cost, cast_scenario, spring_constants
-from ._timing import Config, load_average, time_call
+from ._timing import Config, load_average
 
 SPEC = ("K0", "K1", "B0", "B1", "F0", "F1")
 
 
-def lean_cost(k, s: pamjax.Scenario, gravity: bool = True):
+def _poly_sin(x):
+    """sin(x), Taylor series to x^17 in Horner form: error < 1e-12 for |x| <= 1.6 rad."""
+    x2 = x * x
+    acc = jnp.zeros_like(x)
+    for n in (17, 15, 13, 11, 9, 7, 5, 3):
+        acc = (1.0 - acc) * x2 / (n * (n - 1))
+    return x * (1.0 - acc)
+
+
+def lean_cost(k, s: pamjax.Scenario, gravity: str = "sin"):
     """Eq 21 for K > 0 with loop invariants hoisted and one vector divide per step (eq 14's /g).
 
     Same equations as pamjax (eqs 8-9, 14 with saturation and the g guard, 19, 20), exact cost,
-    inflation damping, matched controller. `gravity=False` drops the M g L sin(x1) term, exact
-    only when M = 0 (the paper preset).
+    inflation damping, matched controller. `gravity="poly"` uses `_poly_sin` (the angles here
+    stay well inside its range), `"none"` drops the M g L sin(x1) term, exact only when M = 0
+    (the paper preset).
     """
     inv_m, inv_mr = 2.0 / s.m, 2.0 / (s.m * s.r)
     a0, ak, ab = (s.F0 - s.FL) * inv_mr, (s.K0 + k) * inv_m, s.B0 * inv_m
@@ -45,8 +57,8 @@ def lean_cost(k, s: pamjax.Scenario, gravity: bool = True):
         e = s.xd - x1
         cost = cost + e + w * jnp.maximum(-e, 0.0)
         f = a0 - ak * x1 - ab * x2
-        if gravity:
-            f = f - grav * jnp.sin(x1)
+        if gravity != "none":
+            f = f - grav * (jnp.sin(x1) if gravity == "sin" else _poly_sin(x1))
         g = g0 - gx * x1 - gv * x2
         delta = s.C1 * e - x2
         num = e - s.C1 * x2 - f + s.C2 * jnp.sign(delta) + s.C3 * delta
@@ -84,7 +96,7 @@ def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dic
     per_sample = jax.jit(
         jax.vmap(lambda f, s: pamjax.total_cost(320.0, dataclasses.replace(s, **f)), (0, None))
     )
-    reps = cfg.slow_repeats
+    reps = 3
     variants = [
         ("pamjax", "vmap(total_cost), as shipped", lambda: batched_cost(ks, scenario)),
         (
@@ -106,12 +118,17 @@ def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dic
         (
             "lean",
             "constants folded outside the scan, 1 divide/step",
-            lambda: lean(ks, scenario, True),
+            lambda: lean(ks, scenario, "sin"),
+        ),
+        (
+            "lean, polynomial sine",
+            "as lean, sin(x1) by a degree-15 Taylor polynomial (|x1| < 1.6 rad)",
+            lambda: lean(ks, scenario, "poly"),
         ),
         (
             "lean, no sine",
             "as lean, gravity term dropped (M = 0 only)",
-            lambda: lean(ks, scenario, False),
+            lambda: lean(ks, scenario, "none"),
         ),
         (
             "batched coefficients",
@@ -129,15 +146,15 @@ def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dic
                 lambda: sampler(idx),
             )
         )
-    cases = []
-    for name, note, fn in variants:
-        t = time_call(fn, reps, warmup=1)
-        cases.append({"name": name, "note": note, **t, "rollouts_per_s": n / t["median_s"]})
-    base = cases[0]["median_s"]
+    cases = _interleaved(variants, reps)
+    for c in cases:
+        c["rollouts_per_s"] = n / c["median_s"]
+    base, base_min = cases[0]["median_s"], cases[0]["min_s"]
     for c in cases:
         c["vs_pamjax"] = base / c["median_s"]
+        c["vs_pamjax_min"] = base_min / c["min_s"]
     ref = np.asarray(batched_cost(ks, scenario))
-    check = np.asarray(lean(ks, scenario, True))
+    check = np.asarray(lean(ks, scenario, "sin"))
     sweep = sections.get("sweep", {}).get("pamjax", {})
     if "steady_rollouts_per_s" in sweep:
         rate = sweep["steady_rollouts_per_s"]
@@ -153,13 +170,31 @@ def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dic
     agree = np.abs(check - ref) / np.abs(ref)
     return {
         "about": (
-            f"Batch {n:,}, {scenario.n_steps} steps, median of {reps}. `lean` agrees with pamjax "
-            f"to {np.median(agree):.1e} relative (median; max {agree.max():.1e}: the discrete "
-            "sign of eq 14 amplifies round-off where the sliding mode chatters)."
+            f"Batch {n:,}, {scenario.n_steps} steps, float64 unless stated; variants timed "
+            f"round-robin, median of {reps} (ratios of the minima in the json). `lean` agrees "
+            f"with pamjax to {np.median(agree):.1e} relative (median; max {agree.max():.1e}: "
+            "the discrete sign of eq 14 amplifies round-off where the sliding mode chatters)."
         ),
         "load_before": load_average(),
         "cases": cases,
     }
+
+
+def _interleaved(variants, repeats: int) -> list[dict[str, Any]]:
+    """Time the variants round-robin (after one warm-up each), so that a change in the load of a
+    shared machine hits every variant alike; median and min per variant."""
+    for _, _, fn in variants:
+        jax.block_until_ready(fn())
+    times: list[list[float]] = [[] for _ in variants]
+    for _ in range(repeats):
+        for i, (_, _, fn) in enumerate(variants):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            times[i].append(time.perf_counter() - t0)
+    return [
+        {"name": name, "note": note, "median_s": statistics.median(ts), "min_s": min(ts)}
+        for (name, note, _), ts in zip(variants, times, strict=True)
+    ]
 
 
 def _sweep_kernel(mismatch):

@@ -57,8 +57,12 @@ def _pamjax_case(n: int, jdt, scenario, cfg: Config) -> dict[str, Any]:
 
 def _numpy_case(n: int, ndt, scenario, cfg: Config) -> dict[str, Any]:
     ks = spring_constants(n, ndt)
-    repeats = cfg.slow_repeats if n >= 100_000 else cfg.repeats
-    return time_call(lambda: numpy_vec.total_cost(ks, scenario, dtype=ndt), repeats, warmup=1)
+    # NumPy compiles nothing, so the big batches (seconds each) skip the warm-up call.
+    big = n >= 100_000
+    repeats = cfg.slow_repeats if big else cfg.repeats
+    return time_call(
+        lambda: numpy_vec.total_cost(ks, scenario, dtype=ndt), repeats, warmup=0 if big else 1
+    )
 
 
 def _python_per_rollout(scenario, cfg: Config) -> dict[str, Any]:
