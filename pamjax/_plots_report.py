@@ -117,7 +117,7 @@ def plot_landscape(
 def plot_landscapes(curves, path, title: str = "", y_max: float | None = None) -> Path:
     """Several landscapes on one log-K axis; `curves` is [(label, ks, costs)].
 
-    With `y_max`, costs above it (diverged rollouts) are drawn at `y_max` as crosses.
+    With `y_max`, costs above it (e.g. diverged rollouts) are drawn at `y_max` as crosses.
     """
     fig, ax = _subplots(1, 1, (7, 4.5))
     for i, (label, ks, costs) in enumerate(curves):
@@ -134,7 +134,7 @@ def plot_landscapes(curves, path, title: str = "", y_max: float | None = None) -
                 "x",
                 ms=3,
                 color=f"C{i}",
-                label=f"{label}: cost > {y_max:g} rad (diverged)",
+                label=f"{label}: cost > {y_max:g} rad (off scale)",
             )
     ax.set_xscale("log")
     ax.set_xlabel("spring constant K (N/m)")

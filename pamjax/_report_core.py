@@ -217,14 +217,16 @@ def section_additional(scenario: Scenario, out: Path) -> dict[str, Any]:
 
 #: Eq 21 sums at most a few hundred errors of a few rad; far above this the Euler rollout diverged.
 DIVERGED_COST = 1e6  # rad
+FLAT_TOL = 1e-6  # rad
 
 
 def section_units(opts: ReportOptions, out: Path) -> dict[str, Any]:
     """The unit reading: the `paper` preset (Table II as printed) against the SI-consistent `si`.
 
     Over the grid's K below 9000 N/m: `diverged_fraction` is the share of K whose forward-Euler
-    rollout blew up (cost > DIVERGED_COST), `flat_spread_rad` is max - min of eq 21 over the rest.
-    A spread near zero means the cost no longer tells springs apart (DESIGN.md section 2).
+    rollout blew up (cost > DIVERGED_COST), `flat_spread_rad` is max - min of eq 21 over the rest,
+    and `flat_fraction` the share of K whose cost equals the cost at the smallest K (within
+    FLAT_TOL): near 1 means the cost no longer tells springs apart (DESIGN.md section 2).
     """
     readings = {}
     curves = []
@@ -239,13 +241,16 @@ def section_units(opts: ReportOptions, out: Path) -> dict[str, Any]:
             "table_v_costs": _costs(pv.TABLE_KS, s),
             "diverged_fraction": float(1.0 - np.sum(stable) / np.sum(below)),
             "flat_spread_rad": float(np.ptp(result.costs[stable])) if stable.any() else None,
+            "flat_fraction": float(
+                np.mean(np.abs(result.costs[below] - result.costs[0]) <= FLAT_TOL)
+            ),
             "m": float(s.m),
             "r": float(s.r),
             "u_max": float(s.u_max),
         }
         curves.append((f"{name} preset", result.ks, result.costs))
     _plots().plot_landscapes(
-        curves, out / "units_landscape.png", title="Unit reading: eq 21 vs K", y_max=60.0
+        curves, out / "units_landscape.png", title="Unit reading: eq 21 vs K", y_max=100.0
     )
     return {
         "table_ks": list(pv.TABLE_KS),

@@ -257,7 +257,12 @@ def _units(d: dict[str, Any]) -> list[str]:
             f"{100 * s['diverged_fraction']:.0f} %",
         ],
         [
-            "K < 9000 N/m: cost spread where it did not (rad)",
+            "K < 9000 N/m: share of K with the same cost as K = 10 N/m",
+            f"{100 * p['flat_fraction']:.0f} %",
+            f"{100 * s['flat_fraction']:.0f} %",
+        ],
+        [
+            "K < 9000 N/m: cost spread where it did not diverge (rad)",
             fmt(p["flat_spread_rad"], 3),
             fmt(s["flat_spread_rad"], 3),
         ],
