@@ -34,6 +34,15 @@ from ._sensitivity import PARAMS, mode_scenario, perturb
 DEFAULT_SMOOTHING = 0.01
 
 
+def resolve_smoothing(scenario: Scenario, smoothing: float | None = None) -> float:
+    """The smoothing width to differentiate with: `smoothing`, else the scenario's if > 0, else
+    `DEFAULT_SMOOTHING`; raise `InputError` unless it is a finite number > 0."""
+    eps = smoothing if smoothing is not None else (scenario.smoothing or DEFAULT_SMOOTHING)
+    if not 0 < eps < float("inf"):
+        raise InputError(f"smoothing must be > 0 for the implicit sensitivity, got {eps!r}")
+    return float(eps)
+
+
 def _grad_k(k, thetas, scenario: Scenario, params: tuple[str, ...], matched: bool):
     """df/dK at `k` with the coefficients `params` set to `thetas` (shape (len(params),))."""
 
@@ -109,9 +118,7 @@ def implicit_sensitivity(
         raise InputError("need at least one parameter")
     if not float(k) > 0:
         raise InputError(f"k must be > 0, got {k!r}")
-    eps = smoothing if smoothing is not None else (scenario.smoothing or DEFAULT_SMOOTHING)
-    if not eps > 0:
-        raise InputError(f"smoothing must be > 0 for the implicit sensitivity, got {eps!r}")
+    eps = resolve_smoothing(scenario, smoothing)
     base = dataclasses.replace(mode_scenario(scenario, mode), smoothing=float(eps))
     bad = [p for p in params if not hasattr(base, p) or p == "model"]
     if bad:

@@ -17,7 +17,6 @@ import dataclasses
 from collections.abc import Sequence
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ._cost import total_cost
@@ -91,17 +90,21 @@ def _objective(costs: np.ndarray, quantile: float | None) -> np.ndarray:
     return np.quantile(costs, quantile, axis=0)
 
 
-def _costs_over(base, spec, key, ks, samples, chunk, mesh, progress, label) -> np.ndarray:
+def _sample_costs(index, operands, *, spec):
+    """Sample `index`'s cost at every K of the grid (one example; vmapped over samples)."""
+    base, seed, ks = operands
+    s = sample_scenario(base, spec, jax.random.key(seed), index)
+    return jax.vmap(total_cost, in_axes=(0, None))(ks, s)
+
+
+def _costs_over(base, spec, seed, ks, samples, chunk, mesh, progress, label) -> np.ndarray:
     """The samples x len(ks) cost matrix, chunked and sharded over the sample axis."""
-
-    def one(index):
-        s = sample_scenario(base, spec, key, index)
-        return jax.vmap(total_cost, in_axes=(0, None))(ks, s)
-
     out = np.empty((samples, ks.shape[0]))
+    operands = (base, np.int64(seed), ks)
     for start, stop, block in map_chunks(
-        one, samples, chunk=chunk, mesh=mesh, progress=progress, label=label
-    ):
+        _sample_costs, samples, operands, (("spec", spec),), chunk=chunk, mesh=mesh,
+        progress=progress, label=label,
+    ):  # fmt: skip
         out[start:stop] = block
     return out
 
@@ -128,6 +131,8 @@ def robust_optimum(
     """
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
         raise InputError(f"samples must be a positive integer, got {samples!r}")
+    if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     if quantile is not None and not 0 < quantile < 1:
         raise InputError(f"quantile must be in (0, 1), got {quantile!r}")
     spec = check_spec(spec)
@@ -135,13 +140,10 @@ def robust_optimum(
     if mode == "matched":
         base = dataclasses.replace(base, model=None)
     mesh = sample_mesh() if mesh is None else mesh
-    key = jax.random.key(int(seed))
     k_nom, c_nom = nominal_optimum(base)
 
     coarse = np.sort(np.append(np.asarray(k_grid(grid_points)), k_nom))
-    costs = _costs_over(
-        base, spec, key, jnp.asarray(coarse), samples, chunk, mesh, progress, "robust"
-    )
+    costs = _costs_over(base, spec, seed, coarse, samples, chunk, mesh, progress, "robust")
     j_coarse = _objective(costs, quantile)
     j_nom = float(j_coarse[np.searchsorted(coarse, k_nom)])
     i = int(np.argmin(j_coarse))
@@ -150,9 +152,7 @@ def robust_optimum(
         lo, hi = coarse[max(i - 1, 0)], coarse[min(i + 1, coarse.size - 1)]
         fine = np.linspace(lo, hi, n_fine)
         j_fine = _objective(
-            _costs_over(
-                base, spec, key, jnp.asarray(fine), samples, chunk, mesh, progress, "refine"
-            ),
+            _costs_over(base, spec, seed, fine, samples, chunk, mesh, progress, "refine"),
             quantile,
         )
         ks = np.concatenate([coarse, fine])

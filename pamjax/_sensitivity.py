@@ -38,6 +38,8 @@ PARAMS = ("K0", "K1", "B0", "B1", "F0", "F1")
 DELTAS = (20.0, 10.0, -10.0, -20.0)
 MODES = ("matched", "mismatch")
 METHODS = ("grid", "gdm")
+#: Table III's initial K (N/m): the starts of `method="gdm"`.
+GDM_STARTS = (10.0, 100.0, 2000.0, 5000.0, 10000.0)
 
 #: Table VII as printed, and Table VI's shifts of K* for B0 (N/m), for side-by-side reports.
 PAPER_TABLE_VII = {"K0": 1.000, "K1": 5.612, "B0": 4.175, "B1": 17.062, "F0": 0.686, "F1": 1.088}
@@ -213,9 +215,36 @@ def sensitivity_table(
 
 
 def _batched_gdm(scenarios: Scenario, options: dict):
-    """Re-find K* for every scenario with the paper's GDM (+ random walk), one vmapped call."""
+    """Re-find K* for every scenario by the paper's GDM + random walk, in one vmapped call.
+
+    Each scenario runs from every start of `options["starts"]` (default Table III's five), with
+    the same walk keys for every scenario (common random numbers: a shift of K* is not a change
+    of walk), and keeps its best run. Other options go to `pamjax.optimize.gdm_optimum`.
+    """
     try:
-        from .optimize._gdm import gdm_optimum
-    except ImportError:  # the GDM lives in another module that may not be installed yet
-        raise InputError("method 'gdm' needs pamjax.optimize.gdm_optimum, not available") from None
-    raise InputError(f"method 'gdm' is not wired yet ({gdm_optimum.__name__})")
+        from .optimize._gdm import gdm_optimum, start_keys
+    except ImportError:  # pragma: no cover - the GDM module ships with pamjax
+        raise InputError("method 'gdm' needs pamjax.optimize.gdm_optimum") from None
+    options = dict(options)
+    starts = jnp.asarray(options.pop("starts", GDM_STARTS), float)
+    keys = start_keys(int(options.pop("seed", 0)), starts.shape[0])
+    try:
+        frozen = tuple(sorted(options.items()))
+        hash(frozen)
+    except TypeError:
+        raise InputError(f"GDM options must be plain values, got {options!r}") from None
+    return _gdm_batch(scenarios, starts, keys, frozen, gdm_optimum)
+
+
+@functools.partial(jax.jit, static_argnames=("options", "gdm_optimum"))
+def _gdm_batch(scenarios, starts, keys, options, gdm_optimum):
+    def per_scenario(s):
+        def per_start(k0, key):
+            run = gdm_optimum(s, k0, key, **dict(options))
+            return run.k_opt, run.cost
+
+        ks, cs = jax.vmap(per_start)(starts, keys)
+        i = jnp.argmin(cs)
+        return ks[i], cs[i]
+
+    return jax.vmap(per_scenario)(scenarios)

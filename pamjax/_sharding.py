@@ -18,6 +18,7 @@ device work.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -68,9 +69,23 @@ class Progress:
             self.stream.flush()
 
 
+@functools.lru_cache(maxsize=64)
+def _compiled(fn: Callable, static: tuple, mesh: Mesh):
+    """One jitted, vmapped, sharded program per (function, static settings, mesh): repeated
+    sweeps with the same settings reuse it instead of tracing a new closure each time."""
+    sharding = NamedSharding(mesh, PartitionSpec(AXIS))
+
+    def batch(indices, operands):
+        return jax.vmap(lambda i, ops: fn(i, ops, **dict(static)))(indices, operands)
+
+    return jax.jit(batch, in_shardings=(sharding, sharding), out_shardings=sharding)
+
+
 def map_chunks(
     fn: Callable,
     n: int,
+    operands=(),
+    static: tuple = (),
     *,
     chunk: int = 16384,
     mesh: Mesh | None = None,
@@ -79,9 +94,13 @@ def map_chunks(
 ) -> Iterator[tuple[int, int, object]]:
     """Yield `(start, stop, outputs)` for consecutive chunks of the indices 0 ... n-1.
 
-    `fn` maps one int64 index (scalar) to a pytree of arrays; it is vmapped, jitted once, and
-    sharded over `mesh` (default `sample_mesh()`). `outputs` is the pytree as numpy arrays with a
-    leading axis of `stop - start`.
+    `fn(index, operands, **dict(static))` maps one int64 index (scalar) to a pytree of arrays.
+    `operands` is a pytree of arrays shared by all samples (the same values on every process;
+    each device gets a per-sample copy for its shard); `static` is a hashable tuple of (name,
+    value) settings. `fn` should be a module-level function, so that the compiled program is
+    cached across calls. It is vmapped, jitted and sharded over `mesh` (default
+    `sample_mesh()`). `outputs` is the pytree as numpy arrays with a leading axis of
+    `stop - start`.
     """
     if n < 1:
         raise ValueError(f"need at least one sample, got {n}")
@@ -96,14 +115,24 @@ def map_chunks(
     # at the end of a shard on 4 devices and mid-array on 1.
     padded = math.ceil(chunk / (n_dev * LANES)) * n_dev * LANES
     sharding = NamedSharding(mesh, PartitionSpec(AXIS))
-    run = jax.jit(jax.vmap(fn), in_shardings=sharding, out_shardings=sharding)
+    run = _compiled(fn, tuple(static), mesh)
+    operands = jax.tree.map(np.asarray, operands)
     bar = Progress(n, label, progress)
 
     def dispatch(start: int):
         # Padding indices run past n: harmless extra samples, dropped on the host.
         idx = np.arange(start, start + padded, dtype=np.int64)
         arr = jax.make_array_from_callback((padded,), sharding, lambda s: idx[s])
-        return start, min(start + chunk, n), run(arr)
+        # The shared operands travel as per-sample copies, sharded like the indices: with them
+        # replicated, XLA compiles the 1-device and the 4-device program differently and the
+        # results differ in the last bit; as per-sample data both are the same elementwise code.
+        ops = jax.tree.map(
+            lambda a: jax.make_array_from_callback(
+                (padded, *a.shape), sharding, lambda s: np.broadcast_to(a, (padded, *a.shape))[s]
+            ),
+            operands,
+        )
+        return start, min(start + chunk, n), run(arr, ops)
 
     pending = dispatch(0)
     try:

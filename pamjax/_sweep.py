@@ -134,11 +134,24 @@ def _describe(label: str, stats: dict) -> str:
     return text
 
 
+def _one_sample(index, operands, *, spec, optimum, n_fine):
+    """Sample `index`: its cost at K and, with `optimum`, its own K* (one example; vmapped)."""
+    base, k, seed, ks = operands
+    s = sample_scenario(base, spec, jax.random.key(seed), index)
+    out = {"cost": total_cost(k, s)}
+    if optimum:
+        out["k_opt"] = refined_optimum(s, ks, n_fine)[0]
+    return out
+
+
 def nominal_optimum(scenario: Scenario, ks: jnp.ndarray | None = None, n_fine: int = 101):
     """The nominal K* (N/m) and its cost, by the refined grid of `sensitivity_table`."""
     ks = k_grid(4001) if ks is None else ks
-    k, c = jax.jit(refined_optimum, static_argnums=2)(scenario, ks, n_fine)
+    k, c = _refined_optimum(scenario, ks, n_fine)
     return float(k), float(c)
+
+
+_refined_optimum = jax.jit(refined_optimum, static_argnums=2)
 
 
 def sweep(
@@ -167,6 +180,8 @@ def sweep(
     """
     if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
         raise InputError(f"samples must be a positive integer, got {samples!r}")
+    if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     spec = check_spec(spec)
     # matched: the controller is redesigned for every sampled muscle (its model is the plant's)
     base = mode_scenario(scenario, mode)
@@ -177,23 +192,16 @@ def sweep(
     if not float(k) > 0:
         raise InputError(f"k must be > 0, got {k!r}")
     k = float(k)
-    key = jax.random.key(int(seed))
-    ks = k_grid(grid_points)
     names = ("cost", "k_opt") if optimum else ("cost",)
-
-    def one(index):
-        s = sample_scenario(base, spec, key, index)
-        out = {"cost": total_cost(k, s)}
-        if optimum:
-            out["k_opt"] = refined_optimum(s, ks, n_fine)[0]
-        return out
-
+    operands = (base, k, np.int64(seed), k_grid(grid_points))
+    static = (("spec", spec), ("optimum", optimum), ("n_fine", n_fine))
     mesh = sample_mesh() if mesh is None else mesh
     stats = {name: _Stats() for name in names}
     kept = {name: np.empty(samples) for name in stats} if keep_samples else None
     for start, stop, out in map_chunks(
-        one, samples, chunk=chunk, mesh=mesh, progress=progress, label="sweep"
-    ):
+        _one_sample, samples, operands, static, chunk=chunk, mesh=mesh, progress=progress,
+        label="sweep",
+    ):  # fmt: skip
         for name, values in out.items():
             stats[name].add(values)
             if kept is not None:

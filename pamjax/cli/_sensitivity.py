@@ -59,6 +59,9 @@ def register(sub, common) -> None:
         metavar="EPS",
         help="smoothing width for --implicit (default: scenario's, else 0.01)",
     )
+    p.add_argument(
+        "--seed", type=int, default=0, metavar="S", help="random-walk seed for --method gdm"
+    )
     p.set_defaults(handler=run_sensitivity)
 
 
@@ -73,6 +76,7 @@ def run_sensitivity(args, scenario: Scenario):
         params=args.params,
         relative=args.relative,
         ks=k_grid(args.grid_points),
+        gdm_options={"seed": args.seed},
     )
     data, text = result.to_dict(), result.text()
     if args.implicit:

@@ -1,0 +1,92 @@
+"""Robust K: the minimiser of the expected (or quantile) cost over the tolerance distribution."""
+
+import argparse
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+import pamjax
+from pamjax._distributions import Dist
+from pamjax.cli._robust import add_robust_arguments, run_robust
+
+SPEC = (Dist("B0", "uniform", 10.0), Dist("F1", "uniform", 5.0))
+SMALL = {"grid_points": 41, "n_fine": 9, "chunk": 64}
+
+FIXED = {"C1": 2.5, "C2": 16.0, "C3": 36.0, "horizon": 1.5}
+
+
+@pytest.fixture(scope="module")
+def short(paper):
+    # Gains and horizon fixed here, not the preset's calibrated ones (which may be re-fitted):
+    # Table II's muscle with a gentle SMC over 1.5 s, whose optimum K* (~115 N/m) lies well
+    # inside the design range.
+    return dataclasses.replace(paper, **FIXED)
+
+
+@pytest.fixture(scope="module")
+def robust(short):
+    return pamjax.robust_optimum(short, 48, seed=5, spec=SPEC, **SMALL)
+
+
+def test_objective_is_the_sweep_mean_at_the_robust_k(short, robust):
+    # Same seed, same samples: a sweep at the chosen K must see exactly the objective reported.
+    sw = pamjax.sweep(short, 48, 5, k=robust.k_robust, spec=SPEC)
+    assert robust.objective == pytest.approx(np.mean(sw.costs), rel=1e-12)
+    at_nominal = pamjax.sweep(short, 48, 5, k=robust.k_nominal, spec=SPEC)
+    assert robust.objective_at_nominal == pytest.approx(np.mean(at_nominal.costs), rel=1e-12)
+
+
+def test_robust_k_is_the_grid_minimum(robust):
+    assert robust.objective == np.min(robust.objectives)
+    assert robust.objective <= robust.objective_at_nominal
+    assert np.all(np.diff(robust.ks) >= 0)
+    assert robust.k_nominal in robust.ks  # the nominal optimum is always one of the candidates
+
+
+def test_without_tolerance_robust_is_nominal(short):
+    # Zero-width distribution: J(K) is the nominal cost, so the robust K is the nominal K*
+    # (up to the grids' resolution) and its objective is the nominal cost.
+    flat = (Dist("B0", "uniform", 0.0),)
+    r = pamjax.robust_optimum(short, 4, seed=0, spec=flat, **SMALL)
+    assert r.objective == pytest.approx(r.nominal_cost, rel=1e-6)
+    assert r.objective_at_nominal == pytest.approx(r.nominal_cost, rel=1e-12)
+    assert r.nominal_cost_at_robust == pytest.approx(r.objective, rel=1e-12)
+
+
+def test_quantile_objective(short):
+    q = pamjax.robust_optimum(short, 48, seed=5, spec=SPEC, quantile=0.9, **SMALL)
+    sw = pamjax.sweep(short, 48, 5, k=q.k_robust, spec=SPEC)
+    assert q.objective == pytest.approx(np.quantile(sw.costs, 0.9), rel=1e-12)
+    assert q.objective_name == "q0.9"
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"samples": 0}, {"quantile": 1.0}, {"quantile": -0.2}, {"seed": -1}]
+)
+def test_bad_input(short, kwargs):
+    args = {"samples": 4, **kwargs}
+    with pytest.raises(pamjax.InputError):
+        pamjax.robust_optimum(short, args.pop("samples"), spec=SPEC, **args, **SMALL)
+
+
+def test_cli_hook(short, robust, monkeypatch):
+    # The options reach robust_optimum as given (the test's small grids patched in, so the run
+    # is the fixture's own and its compiled program is reused).
+    import pamjax.cli._robust as cli
+
+    real = cli.robust_optimum
+    monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seed", type=int, default=0)  # as `optimize` has its own
+    add_robust_arguments(parser)
+    args = parser.parse_args(
+        ["--robust", "--samples", "48", "--seed", "5", "--dist", "B0=uniform:10%",
+         "--dist", "F1=uniform:5%"]
+    )  # fmt: skip
+    data, text = run_robust(args, short)
+    data = json.loads(json.dumps(data))
+    assert data["best"] == {"k_opt": robust.k_robust, "cost": robust.objective}
+    assert data["robust"]["samples"] == 48 and data["robust"]["seed"] == 5
+    assert "robust K" in text and "nominal K*" in text
