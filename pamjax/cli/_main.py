@@ -21,7 +21,15 @@ from .._errors import InputError, RunFailed
 from .._scenario import PRESETS, Scenario, load_toml, parse_assignment, preset
 
 #: Subcommand modules, in the order `pamjax --help` lists them.
-COMMAND_MODULES = ("_core", "_calibrate", "_reproduce", "_sensitivity", "_sweep", "_identify")
+COMMAND_MODULES = (
+    "_core",
+    "_calibrate",
+    "_optimize",
+    "_reproduce",
+    "_sensitivity",
+    "_sweep",
+    "_identify",
+)
 
 
 class _Parser(argparse.ArgumentParser):

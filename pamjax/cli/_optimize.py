@@ -1,0 +1,217 @@
+"""`pamjax optimize` (gdm | grid | adam | sgd; multi-variable --design) and `pamjax grad-check`."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from .._gradients import FDM_REL_STEP, grad_check
+from .._scenario import Scenario
+from ._args import finite_float, positive_float, positive_int
+
+METHODS = ("gdm", "grid", "adam", "sgd")
+#: Table III's initial spring constants (N/m).
+PAPER_STARTS = (10.0, 100.0, 2000.0, 5000.0, 10000.0)
+
+
+def _non_negative_int(text: str) -> int:
+    value = int(text) if text.lstrip("-").isdigit() else None
+    if value is None or value < 0:
+        raise ValueError(f"not an integer >= 0: {text!r}")
+    return value
+
+
+_non_negative_int.__name__ = "integer >= 0"
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser("optimize", parents=[common], help="find the optimal spring constant K*")
+    p.add_argument("--method", choices=METHODS, default="gdm", help="default: gdm (the paper's)")
+    p.add_argument(
+        "--starts",
+        nargs="+",
+        type=finite_float,
+        default=list(PAPER_STARTS),
+        metavar="K",
+        help="initial K in N/m (default: Table III's 10 100 2000 5000 10000)",
+    )
+    p.add_argument("--grad", choices=("fdm", "autodiff"), default="fdm", help="gdm's gradient")
+    p.add_argument("--seed", type=_non_negative_int, default=0, help="random-walk PRNG seed")
+    p.add_argument("--max-iter", type=positive_int, default=3000, help="gdm iteration budget")
+    p.add_argument("--steps", type=positive_int, default=300, help="adam/sgd iterations")
+    p.add_argument("--grid-points", type=positive_int, default=4001, help="grid size (log K)")
+    p.add_argument(
+        "--design",
+        default="k",
+        metavar="k[,FIELD...]",
+        help="optimise K with other fields, e.g. k,FL (adam/sgd only)",
+    )
+    p.add_argument("--plot", metavar="FILE.png", help="convergence + landscape with run paths")
+    # Issue 4 adds `--robust` here and dispatches to its own runner at the top of run_optimize.
+    p.set_defaults(handler=run_optimize)
+
+    p = sub.add_parser(
+        "grad-check", parents=[common], help="autodiff against eq 22's FDM over a K grid"
+    )
+    p.add_argument("--k", nargs="+", type=positive_float, metavar="K", help="N/m (default: grid)")
+    p.add_argument("--n", type=positive_int, default=61, help="log-spaced points in 10 ... 10000")
+    p.add_argument(
+        "--rel-step", type=positive_float, default=FDM_REL_STEP, help="dK = REL_STEP max(|K|, 1)"
+    )
+    p.set_defaults(handler=run_grad_check)
+
+
+def _progress(message: str) -> None:
+    print(f"pamjax optimize: {message}", file=sys.stderr, flush=True)
+
+
+def run_optimize(args, scenario: Scenario):
+    from .._errors import InputError
+    from ..optimize._design import parse_design
+
+    try:
+        design = parse_design(args.design)
+    except ValueError as exc:
+        raise InputError(f"--design: {exc}") from None
+    if design != ("k",) and args.method not in ("adam", "sgd"):
+        raise InputError(f"--design {args.design} needs --method adam or sgd")
+    if args.method in ("adam", "sgd") and not all(k > 0 for k in args.starts):
+        raise InputError(f"--method {args.method} needs every start K > 0 (it works on log K)")
+    t0 = time.perf_counter()
+    what = f"{len(args.starts)} start(s)" if args.method != "grid" else f"{args.grid_points} K"
+    _progress(f"{args.method} over {what}: compiling and running (one jitted call)...")
+    if args.method == "grid":
+        data, paths, landscape = _run_grid(args, scenario)
+    elif args.method == "gdm":
+        data, paths, landscape = _run_gdm(args, scenario)
+    else:
+        data, paths, landscape = _run_optax(args, scenario, design)
+    _progress(f"done in {time.perf_counter() - t0:.2f} s")
+    runs = data["runs"]
+    best = min(runs, key=lambda r: r["cost"])
+    data["best"] = {"k_opt": best["k_opt"], "cost": best["cost"]}
+    if "opt" in best:
+        data["best"]["opt"] = best["opt"]
+    if args.plot:
+        from .._plots_opt import plot_optimization
+
+        if landscape is None:
+            from ..optimize import grid_search
+
+            g = grid_search(scenario, n=2001)
+            landscape = (g.ks, g.costs)
+        title = f"pamjax optimize --method {args.method}"
+        plot_optimization(paths, landscape, args.plot, title=title)
+    return data, _text(data, args)
+
+
+def _run_grid(args, scenario):
+    from ..optimize import grid_search
+
+    g = grid_search(scenario, n=args.grid_points)
+    run = {"k_start": None, "k_opt": g.k_opt, "cost": g.cost, "iterations": int(g.ks.size)}
+    data = {"method": "grid", "runs": [run], "grid": {"n": int(g.ks.size), "k_min": float(g.ks[0]),
+            "k_max": float(g.ks[-1]), "spacing": "log"}}  # fmt: skip
+    return data, [], (g.ks, g.costs)
+
+
+def _run_gdm(args, scenario):
+    from ..optimize._gdm import gdm_multistart
+
+    r = gdm_multistart(
+        scenario, args.starts, grad=args.grad, seed=args.seed, max_iter=args.max_iter
+    )
+    runs = [
+        {
+            "k_start": float(r.k_start[i]),
+            "k_opt": float(r.k_opt[i]),
+            "cost": float(r.cost[i]),
+            "iterations": int(r.iterations[i]),
+            "walks": int(r.walks[i]),
+        }
+        for i in range(r.k_start.size)
+    ]
+    paths = [(r.k_start[i], r.k_history[i], r.cost_history[i]) for i in range(r.k_start.size)]
+    data = {"method": "gdm", "grad": args.grad, "seed": args.seed, "max_iter": args.max_iter,
+            "runs": runs, "paper": {"iterations": "within 350", "k_opt": [318, 317, 320, 321, 319],
+                                    "cost": 11.08}}  # fmt: skip
+    return data, paths, None
+
+
+def _run_optax(args, scenario, design):
+    if design == ("k",):
+        from ..optimize._optax import optax_optimize
+
+        r = optax_optimize(scenario, args.starts, optimizer=args.method, steps=args.steps)
+        runs = [
+            {
+                "k_start": float(r.k_start[i]),
+                "k_opt": float(r.k_opt[i]),
+                "cost": float(r.cost[i]),
+                "iterations": int(r.iterations[i]),
+                "smoothed_cost": float(r.smoothed_cost[i]),
+            }
+            for i in range(r.k_start.size)
+        ]
+        paths = [(r.k_start[i], r.k_history[i], r.cost_history[i]) for i in range(r.k_start.size)]
+    else:
+        from ..optimize._design import design_optimize
+
+        d = design_optimize(scenario, design, args.starts, optimizer=args.method, steps=args.steps)
+        runs = [
+            {
+                "k_start": float(d.start["k"][i]),
+                "k_opt": float(d.opt["k"][i]),
+                "cost": float(d.cost[i]),
+                "iterations": int(d.iterations[i]),
+                "start": {n: float(d.start[n][i]) for n in d.names},
+                "opt": {n: float(d.opt[n][i]) for n in d.names},
+            }
+            for i in range(d.cost.size)
+        ]
+        paths = []
+    from ..optimize._optax import DEFAULT_SMOOTHING
+
+    smoothing = scenario.smoothing or DEFAULT_SMOOTHING
+    data = {"method": args.method, "design": list(design), "steps": args.steps,
+            "smoothing": smoothing, "runs": runs}  # fmt: skip
+    return data, paths, None
+
+
+def _text(data, args) -> str:
+    lines = [f"method {data['method']}" + (f" (grad {data['grad']})" if "grad" in data else "")]
+    for r in data["runs"]:
+        start = "grid" if r["k_start"] is None else f"{r['k_start']:g}"
+        extra = ""
+        if "opt" in r:
+            extra = "  " + " ".join(f"{n}={v:.4g}" for n, v in r["opt"].items())
+        lines.append(
+            f"  start {start:>8}  K* = {r['k_opt']:10.4f} N/m  cost = {r['cost']:.6g} rad"
+            f"  iterations {r['iterations']}{extra}"
+        )
+    b = data["best"]
+    lines.append(f"best: K* = {b['k_opt']:.4f} N/m, cost = {b['cost']:.6g} rad")
+    if data["method"] == "gdm":
+        lines.append("paper (Table III): K* 317-321 N/m, cost 11.08 rad, within 350 iterations")
+    if args.plot:
+        lines.append(f"plot written to {args.plot}")
+    return "\n".join(lines)
+
+
+def run_grad_check(args, scenario: Scenario):
+    result = grad_check(scenario, ks=args.k, n=args.n, rel_step=args.rel_step)
+    lines = [f"{'K (N/m)':>12} {'autodiff':>14} {'FDM':>14} {'rel diff':>10}  flag"]
+    for p in result["points"]:
+        flag = "plateau" if p["plateau"] else ",".join(p["events"])
+        lines.append(
+            f"{p['k']:12.4f} {p['autodiff']:14.6g} {p['fdm']:14.6g} {p['rel_diff']:10.2e}  {flag}"
+        )
+    s = result["summary"]
+    med = s["median_rel_diff_unflagged"]
+    lines.append(
+        f"{s['n_points']} points, {s['n_flagged']} flagged ({s['n_kink']} with an event inside the "
+        f"stencil, {s['n_plateau']} plateaus); median rel diff elsewhere "
+        + ("n/a" if med is None else f"{med:.2e}")
+        + f"; {s['fdm_step']}"
+    )
+    return result, "\n".join(lines)

@@ -1,0 +1,83 @@
+"""The random walk (RPP) of Section III, Table I, and the schedule that varies it after failures.
+
+A *random step* adds +-v1 and then +-v2 to K, with v1, v2 read from Table I at the location of K
+and the signs drawn at random; a *walk* is the paper's "2 random steps" (the +-v1 one and the +-v2
+one). What the paper leaves open is what happens when a walk fails to lead to a lower cost. The
+reading pinned here (documented in docs/optimisers.md) is a variable-neighbourhood schedule:
+
+- stage 0 is the paper's walk: one +-v1, +-v2 pair;
+- stages 1 ... n_long-1 chain 2, 4, ..., `max_walk_length` such pairs (each pair re-reads Table I
+  at the K it has reached), so the walk can leave a basin wider than one Table I step, as the
+  randomised potential planner lengthens its walks when it keeps falling back into one minimum;
+- later stages make one pair with Table I's steps halved, quartered, ... : the local refinement
+  that fixed steps cannot give (from an anchor, fixed steps only reach a lattice of multiples of
+  v2); the schedule ends when the halved v1 is below the stuck threshold epsilon, the resolution
+  the paper asks of K.
+
+Every stage is tried `tries` times (fresh signs each time) before the next one; an improvement
+returns the schedule to stage 0. All functions act on one start; signs come from a PRNG key.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+#: Table I as (lower bound of the K interval, v1, v2) for K > 5000, 200 < K <= 5000, 50 < K <= 200
+#: and 10 < K <= 50 (N/m); `TABLE_I_LAST` is 0 < K <= 10, also used for K <= 0 (infeasible, eq 21).
+TABLE_I = ((5000.0, 1000.0, 100.0), (200.0, 200.0, 50.0), (50.0, 100.0, 30.0), (10.0, 60.0, 1.0))
+TABLE_I_LAST = (30.0, 1.0)
+
+
+def table_steps(k):
+    """(v1, v2) of Table I for the location of `k` (N/m); scalar in, two scalars out."""
+    v1, v2 = jnp.asarray(TABLE_I_LAST[0]), jnp.asarray(TABLE_I_LAST[1])
+    # From the smallest interval up, so the last match that holds is the right one.
+    for bound, a, b in reversed(TABLE_I):
+        above = k > bound
+        v1 = jnp.where(above, a, v1)
+        v2 = jnp.where(above, b, v2)
+    return v1, v2
+
+
+def walk_signs(key, max_walk_length: int):
+    """The random signs of one walk: shape (max_walk_length, 2), entries +-1.0."""
+    return jnp.where(jax.random.bernoulli(key, 0.5, (max_walk_length, 2)), 1.0, -1.0)
+
+
+def n_stages_long(max_walk_length: int) -> int:
+    """Number of lengthening stages: walks of 1, 2, 4, ..., max_walk_length pairs."""
+    n = 1
+    while 2 ** (n - 1) < max_walk_length:
+        n += 1
+    return n
+
+
+def stage_walk(stage, max_walk_length: int):
+    """(number of pairs, step scale) of the walk at schedule `stage` (see the module docstring)."""
+    n_long = n_stages_long(max_walk_length)
+    lengthening = stage < n_long
+    pairs = jnp.where(lengthening, 2 ** jnp.minimum(stage, n_long - 1), 1)
+    scale = jnp.where(lengthening, 1.0, 0.5 ** (stage - n_long + 1))
+    return jnp.minimum(pairs, max_walk_length), scale
+
+
+def schedule_exhausted(stage, anchor_k, epsilon, max_walk_length: int):
+    """True once the walk's halved v1 at the anchor is below epsilon (the stuck threshold)."""
+    _pairs, scale = stage_walk(stage, max_walk_length)
+    v1, _v2 = table_steps(anchor_k)
+    return (stage >= n_stages_long(max_walk_length)) & (v1 * scale < epsilon)
+
+
+def random_walk(k, signs, pairs, scale):
+    """Walk from `k`: `pairs` times K += s1 v1(K) scale, then K += s2 v2(K) scale (Table I).
+
+    `signs` has shape (max_walk_length, 2); rows past `pairs` are ignored.
+    """
+
+    def body(j, k):
+        v1, v2 = table_steps(k)
+        step = signs[j, 0] * v1 + signs[j, 1] * v2
+        return jnp.where(j < pairs, k + scale * step, k)
+
+    return jax.lax.fori_loop(0, signs.shape[0], body, k)
