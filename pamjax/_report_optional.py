@@ -52,9 +52,12 @@ def section_calibration(scenario: Scenario, preset_name: str | None) -> dict[str
     used["horizon_s"] = float(scenario.horizon)
     found = calibration_source(preset_name) if preset_name else None
     if found is None:
-        out = unavailable("a calibration record for this scenario")
-        out["used"] = used
-        return out
+        why = (
+            f"the preset {preset_name!r} carries no calibration record"
+            if preset_name
+            else "a custom scenario (--config/--set) has no calibration record"
+        )
+        return {"available": False, "reason": why, "used": used}
     record, source = found
     return {"available": True, "source": source, "used": used, "record": record}
 

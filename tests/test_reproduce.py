@@ -9,6 +9,7 @@ import pytest
 
 import pamjax
 from pamjax import _paper_values as pv
+from pamjax import _report_optional
 from pamjax._report import (
     README_BEGIN,
     README_END,
@@ -58,7 +59,7 @@ def test_missing_apis_are_reported_not_faked(report_dir):
     markdown = (out / "REPORT.md").read_text()
     for name, data in report["sections"].items():
         if not data["available"]:
-            assert "reason" in data and "not available" in data["reason"], name
+            assert data.get("reason"), name
             assert "figures" not in data or not data["figures"], name
             assert data["reason"] in markdown
 
@@ -173,3 +174,52 @@ def test_cli_reproduce_json_and_bad_output_dir(tmp_path, capsys):
     assert cli_main(["reproduce", "--out", str(blocker / "sub"), "--quick"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "output directory" in err
+
+
+def _required(module, name):
+    """True when the API exists in this build: its section must then be available and sound."""
+    return _report_optional._api(module, name) is not None
+
+
+def test_table_iii_rows_are_honest_gdm_results(report_dir, paper):
+    _, report, _ = report_dir
+    data = report["sections"]["table_iii"]
+    if not _required("pamjax.optimize", "gdm_multistart"):
+        assert data["available"] is False
+        return
+    assert data["available"] and "fig4_convergence.png" in data["figures"]
+    assert [r["k_start"] for r in data["rows"]] == list(pv.TABLE_III_STARTS)
+    for row in data["rows"]:
+        assert row["cost"] == pytest.approx(float(pamjax.total_cost(row["k_opt"], paper)), rel=1e-9)
+        assert row["diff_k_opt"] == pytest.approx(row["k_opt"] - row["paper_k_opt"])
+        assert 1 <= row["iterations_to_best"] <= row["iterations"]
+        gap = (row["cost"] - data["grid_cost"]) / data["grid_cost"]
+        assert row["gap_to_grid_rel"] == pytest.approx(gap)
+
+
+def test_grad_check_section_matches_its_points(report_dir):
+    _, report, _ = report_dir
+    data = report["sections"]["grad_check"]
+    if not _required("pamjax", "grad_check"):
+        assert data["available"] is False
+        return
+    assert data["available"] and data["figures"] == ["grad_check.png"]
+    points = data["points"]
+    assert data["summary"]["n_points"] == len(points) == 25  # --quick
+    assert data["summary"]["n_flagged"] == sum(p["kink"] for p in points)
+
+
+def test_sensitivity_section_has_both_modes_beside_table_vii(report_dir):
+    _, report, _ = report_dir
+    data = report["sections"]["sensitivity"]
+    if not _required("pamjax", "sensitivity_table"):
+        assert data["available"] is False
+        return
+    assert list(data["modes"]) == ["matched", "mismatch"]
+    rows = {r["param"]: r for r in data["table_vii"]}
+    assert {p: r["paper"] for p, r in rows.items()} == pv.TABLE_VII
+    # K0 and K enter eq 8 only as their sum: in matched mode K* shifts by exactly -dK0.
+    assert rows["K0"]["pamjax"]["matched"] == pytest.approx(1.0, abs=1e-6)
+    for mode in data["modes"]:
+        assert rows["B0"]["diff"][mode] == pytest.approx(rows["B0"]["pamjax"][mode] - 4.175)
+    assert data["table_vi"]["paper"] == list(pv.TABLE_VI_K_SHIFTS_B0)
