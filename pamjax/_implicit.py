@@ -27,11 +27,14 @@ import jax.numpy as jnp
 from ._cost import total_cost
 from ._errors import InputError
 from ._scenario import Scenario
-from ._sensitivity import PARAMS, mode_scenario, perturb
+from ._sensitivity import PARAMS, mode_scenario, perturb, refined_optimum
 
 #: Smoothing width used when the scenario's own is 0 (the exact cost): narrow enough that K*
-#: stays near the exact cost's, wide enough that the curvature is resolved in float64.
-DEFAULT_SMOOTHING = 0.01
+#: stays near the exact cost's (paper preset: 331.5 against 328.3 N/m; at 0.01 the smoothed
+#: minimum has moved to 489 N/m), wide enough that the curvature is resolved in float64.
+DEFAULT_SMOOTHING = 1e-3
+#: Before Newton, the smoothed minimum is bracketed on a log grid over k x [1/1.25, 1.25].
+LOCAL_SPAN = 1.25
 
 
 def resolve_smoothing(scenario: Scenario, smoothing: float | None = None) -> float:
@@ -80,6 +83,10 @@ def polish_minimum(scenario: Scenario, k, steps: int = 30, matched: bool = True)
 @functools.partial(jax.jit, static_argnames=("params", "matched", "steps", "polish"))
 def _implicit(scenario, k, params, matched, steps, polish):
     if polish:
+        # Smoothing moves the minimum: find the smoothed one near k on a grid first, so Newton
+        # starts inside its basin.
+        local = k * jnp.geomspace(1.0 / LOCAL_SPAN, LOCAL_SPAN, 201)
+        k = refined_optimum(scenario, local, 21)[0]
         k, grad, curv = polish_minimum(scenario, k, steps, matched)
     else:
         k = jnp.asarray(k, float)
@@ -103,8 +110,9 @@ def implicit_sensitivity(
 ) -> dict:
     """dK*/dtheta for every coefficient in `params`, by the implicit function theorem.
 
-    `k` (N/m) is a starting point near a minimum (e.g. the grid optimum); with `polish` it is
-    moved to the nearby stationary point of the smoothed cost by Newton's method first.
+    `k` (N/m) is a starting point near a minimum (e.g. the grid optimum); with `polish` the
+    smoothed cost's minimum within k x [0.8, 1.25] is found on a grid and refined by Newton's
+    method first (smoothing moves the minimum a little).
     `smoothing` is the width eps of the smoothed cost (default: the scenario's, or
     `DEFAULT_SMOOTHING` if that is 0). `mode` as in `sensitivity_table`.
 
