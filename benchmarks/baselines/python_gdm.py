@@ -1,0 +1,180 @@
+"""The paper's GDM + random walk in plain Python (`math` + `random` only), for the benchmarks.
+
+A line-by-line port of `pamjax.optimize._gdm` and `_random_walk` (same algorithm, same reading of
+the random walk, same defaults; see docs/optimisers.md), one start after another, with the cost
+of `python_loop.total_cost` (eq 21 in plain Python). Its walk signs come from `random.Random`
+seeded per start, or from `sign_source(start_index, iteration)` to replay pamjax's own PRNG
+draws (`pamjax.optimize.walk_signs_at`): with those the two give the same K*
+(tests/test_optimize_port.py).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections.abc import Callable, Sequence
+
+from .python_loop import total_cost
+
+# Table I: (lower bound of the K interval, v1, v2); K <= 10 (and K <= 0) use (30, 1).
+TABLE_I = ((5000.0, 1000.0, 100.0), (200.0, 200.0, 50.0), (50.0, 100.0, 30.0), (10.0, 60.0, 1.0))
+TABLE_I_LAST = (30.0, 1.0)
+
+DEFAULTS = {
+    "beta": 0.9,
+    "epsilon": 1.0,
+    "delta": 1e-4,
+    "max_iter": 3000,
+    "tries": 3,
+    "max_sideways": 1000,
+    "max_walk_length": 64,
+    "rel_step": 1e-6,
+    "rtol": 1e-9,
+}
+
+
+def table_steps(k: float) -> tuple[float, float]:
+    for bound, v1, v2 in TABLE_I:
+        if k > bound:
+            return v1, v2
+    return TABLE_I_LAST
+
+
+def _n_long(max_walk_length: int) -> int:
+    n = 1
+    while 2 ** (n - 1) < max_walk_length:
+        n += 1
+    return n
+
+
+def _stage_walk(stage: int, max_walk_length: int) -> tuple[int, float]:
+    n_long = _n_long(max_walk_length)
+    if stage < n_long:
+        return min(2**stage, max_walk_length), 1.0
+    return 1, 0.5 ** (stage - n_long + 1)
+
+
+def _exhausted(stage: int, anchor_k: float, epsilon: float, max_walk_length: int) -> bool:
+    _pairs, scale = _stage_walk(stage, max_walk_length)
+    return stage >= _n_long(max_walk_length) and table_steps(anchor_k)[0] * scale < epsilon
+
+
+def _walk(k: float, signs: Sequence[Sequence[float]], pairs: int, scale: float) -> float:
+    for j in range(pairs):
+        v1, v2 = table_steps(k)
+        k = k + scale * (signs[j][0] * v1 + signs[j][1] * v2)
+    return k
+
+
+def _value_and_gradient(fun, k: float, rel_step: float) -> tuple[float, float]:
+    h = rel_step * max(abs(k), 1.0)
+    f0, f_hi, f_lo = fun(k), fun(k + h / 2), fun(k - h / 2)
+    return f0, (f_hi - f_lo) / h  # eq 22
+
+
+def gdm_minimize(
+    fun: Callable[[float], float],
+    k_start: float,
+    signs: Callable[[int], Sequence[Sequence[float]]],
+    random_walk: bool = True,
+    **options,
+) -> dict:
+    """One start: GDM (FDM gradient) + random walk on `fun`; `signs(iteration)` gives a walk's
+    (max_walk_length, 2) signs. Returns k_opt, cost, iterations, walks and the K/cost history."""
+    o = {**DEFAULTS, **options}
+    beta, eps, L = o["beta"], o["epsilon"], o["max_walk_length"]
+    k, v = float(k_start), 0.0
+    anchor_k, anchor_cost = k, math.inf
+    best_k, best_cost = k, math.inf
+    stage = failures = sideways = walks = it = 0
+    k_hist, c_hist = [], []
+    while True:
+        f, g = _value_and_gradient(fun, k, o["rel_step"])
+        finite = math.isfinite(f) and math.isfinite(g)
+        f = f if math.isfinite(f) else math.inf
+        if f < best_cost:
+            best_k, best_cost = k, f
+        k_hist.append(k)
+        c_hist.append(f)
+        g_max = table_steps(k)[0] / eps
+        g = min(max(g if finite else 0.0, -g_max), g_max)
+        v = beta * v + (1.0 - beta) * g
+        k_gd = k - eps * v
+        moved = abs(k_gd - k)
+        it += 1
+        out_of_budget = it >= o["max_iter"]
+        if not random_walk:
+            if finite:
+                k = k_gd
+            if moved <= o["delta"] or not finite or out_of_budget:
+                break
+            continue
+        stuck = moved < eps or not finite
+        if not stuck:
+            k = k_gd
+            if out_of_budget:
+                break
+            continue
+        tol = o["rtol"] * abs(anchor_cost) if math.isfinite(anchor_cost) else 0.0
+        improved = f < anchor_cost - tol
+        tie = not improved and f <= anchor_cost + tol
+        if improved or tie:
+            anchor_k, anchor_cost = k, f
+        free = tie and sideways < o["max_sideways"]
+        if improved:
+            sideways = 0
+        elif free:
+            sideways += 1
+        if improved or free:
+            failures, stage = 0, 0
+        else:
+            failures += 1
+            if failures >= o["tries"]:
+                stage, failures = stage + 1, 0
+        if _exhausted(stage, anchor_k, eps, L):
+            k = anchor_k
+            break
+        pairs, scale = _stage_walk(stage, L)
+        k = _walk(anchor_k, signs(it - 1), pairs, scale)
+        v = 0.0
+        walks += 1
+        if out_of_budget:
+            break
+    return {
+        "k_start": float(k_start),
+        "k_opt": best_k,
+        "cost": best_cost,
+        "iterations": it,
+        "walks": walks,
+        "k_history": k_hist,
+        "cost_history": c_hist,
+    }
+
+
+def gdm_multistart(
+    scenario,
+    starts: Sequence[float],
+    seed: int = 0,
+    sign_source: Callable[[int, int], Sequence[Sequence[float]]] | None = None,
+    **options,
+) -> dict:
+    """GDM + random walk on eq 21 from each start, one after another (the plain-Python baseline).
+
+    Returns a dict of lists: k_start, k_opt, cost, iterations, walks (one entry per start).
+    """
+    length = options.get("max_walk_length", DEFAULTS["max_walk_length"])
+    runs = []
+    for i, k0 in enumerate(starts):
+        if sign_source is None:
+            rng = random.Random(seed * 1_000_003 + i)
+
+            def signs(_it, rng=rng):
+                return [[rng.choice((-1.0, 1.0)) for _ in range(2)] for _ in range(length)]
+        else:
+
+            def signs(it, i=i):
+                return sign_source(i, it)
+
+        runs.append(gdm_minimize(lambda k: total_cost(k, scenario), k0, signs, **options))
+    keys = ("k_start", "k_opt", "cost", "iterations", "walks")
+    return {key: [run[key] for run in runs] for key in keys}
