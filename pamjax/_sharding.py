@@ -87,7 +87,7 @@ def map_chunks(
     operands=(),
     static: tuple = (),
     *,
-    chunk: int = 16384,
+    chunk: int = 8192,
     mesh: Mesh | None = None,
     progress: bool = False,
     label: str = "samples",

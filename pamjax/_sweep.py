@@ -160,7 +160,7 @@ def sweep(
     seed: int = 0,
     k: float | None = None,
     spec: Sequence[Dist] = DEFAULT_SPEC,
-    chunk: int = 16384,
+    chunk: int = 8192,
     *,
     mode: str = "mismatch",
     optimum: bool | None = None,

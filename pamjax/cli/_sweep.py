@@ -56,9 +56,9 @@ def register(sub, common) -> None:
     p.add_argument(
         "--chunk",
         type=positive_int,
-        default=16384,
+        default=8192,
         metavar="N",
-        help="samples per device batch (bounds memory; default 16384)",
+        help="samples per batch over all devices (bounds memory; default 8192)",
     )
     p.add_argument(
         "--no-keep-samples",
