@@ -26,6 +26,13 @@ def test_optimize_gdm_json(capsys, tmp_path):
     assert plot.stat().st_size > 10_000
 
 
+def test_optimize_literal_walk(capsys):
+    data = _json(capsys, ["optimize", *SHORT, "--starts", "300", "--walk", "literal"])
+    assert data["walk"] == "literal"
+    # The literal reading stops after 10 walks in a row without an improvement.
+    assert data["runs"][0]["walks"] >= 10
+
+
 def test_optimize_grid_and_adam(capsys):
     grid = _json(capsys, ["optimize", *SHORT, "--method", "grid", "--grid-points", "301"])
     assert grid["runs"][0]["k_start"] is None and grid["runs"][0]["iterations"] == 301

@@ -28,6 +28,7 @@ DEFAULTS = {
     "tries": 3,
     "max_sideways": 1000,
     "max_walk_length": 64,
+    "refine": True,
     "rel_step": 1e-6,
     "rtol": 1e-9,
 }
@@ -54,7 +55,9 @@ def _stage_walk(stage: int, max_walk_length: int) -> tuple[int, float]:
     return 1, 0.5 ** (stage - n_long + 1)
 
 
-def _exhausted(stage: int, anchor_k: float, epsilon: float, max_walk_length: int) -> bool:
+def _exhausted(stage: int, anchor_k: float, epsilon: float, max_walk_length: int, refine: bool):
+    if not refine:
+        return stage >= _n_long(max_walk_length)
     _pairs, scale = _stage_walk(stage, max_walk_length)
     return stage >= _n_long(max_walk_length) and table_steps(anchor_k)[0] * scale < epsilon
 
@@ -131,7 +134,7 @@ def gdm_minimize(
             failures += 1
             if failures >= o["tries"]:
                 stage, failures = stage + 1, 0
-        if _exhausted(stage, anchor_k, eps, L):
+        if _exhausted(stage, anchor_k, eps, L, o["refine"]):
             k = anchor_k
             break
         pairs, scale = _stage_walk(stage, L)

@@ -38,6 +38,12 @@ def register(sub, common) -> None:
     p.add_argument("--grad", choices=("fdm", "autodiff"), default="fdm", help="gdm's gradient")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="random-walk PRNG seed")
     p.add_argument("--max-iter", type=positive_int, default=3000, help="gdm iteration budget")
+    p.add_argument(
+        "--walk",
+        choices=("vns", "literal"),
+        default="vns",
+        help="gdm's random walk: pamjax's schedule (default) or the paper's read literally",
+    )
     p.add_argument("--steps", type=positive_int, default=300, help="adam/sgd iterations")
     p.add_argument("--grid-points", type=positive_int, default=4001, help="grid size (log K)")
     p.add_argument(
@@ -116,10 +122,11 @@ def _run_grid(args, scenario):
 
 
 def _run_gdm(args, scenario):
-    from ..optimize._gdm import gdm_multistart
+    from ..optimize._gdm import LITERAL_WALK, gdm_multistart
 
+    walk = LITERAL_WALK if args.walk == "literal" else {}
     r = gdm_multistart(
-        scenario, args.starts, grad=args.grad, seed=args.seed, max_iter=args.max_iter
+        scenario, args.starts, grad=args.grad, seed=args.seed, max_iter=args.max_iter, **walk
     )
     runs = [
         {
@@ -132,9 +139,15 @@ def _run_gdm(args, scenario):
         for i in range(r.k_start.size)
     ]
     paths = [(r.k_start[i], r.k_history[i], r.cost_history[i]) for i in range(r.k_start.size)]
-    data = {"method": "gdm", "grad": args.grad, "seed": args.seed, "max_iter": args.max_iter,
-            "runs": runs, "paper": {"iterations": "within 350", "k_opt": [318, 317, 320, 321, 319],
-                                    "cost": 11.08}}  # fmt: skip
+    data = {
+        "method": "gdm",
+        "grad": args.grad,
+        "seed": args.seed,
+        "max_iter": args.max_iter,
+        "walk": args.walk,
+        "runs": runs,
+        "paper": {"iterations": "within 350", "k_opt": [318, 317, 320, 321, 319], "cost": 11.08},
+    }
     return data, paths, None
 
 

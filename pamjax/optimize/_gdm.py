@@ -51,6 +51,7 @@ class GdmConfig(NamedTuple):
     tries: int = 3  # walks per schedule stage before the next stage
     max_sideways: int = 1000  # equal-cost walks (plateau moves) allowed per improvement
     max_walk_length: int = 64  # longest walk, in (+-v1, +-v2) pairs
+    refine: bool = True  # after the longest walks, halve Table I's steps down to epsilon
     rel_step: float = FDM_REL_STEP  # FDM step dK = rel_step * max(|K|, 1)
     rtol: float = 1e-9  # relative cost difference below which two costs are equal (plateaus)
 
@@ -154,7 +155,7 @@ def _step(state: _State, fun: Callable, key, config: GdmConfig) -> _State:
     next_stage = failures >= c.tries
     stage = jnp.where(restart, 0, state.stage + next_stage.astype(state.stage.dtype))
     failures = jnp.where(next_stage, 0, failures)
-    exhausted = rw.schedule_exhausted(stage, anchor_k, c.epsilon, c.max_walk_length)
+    exhausted = rw.schedule_exhausted(stage, anchor_k, c.epsilon, c.max_walk_length, c.refine)
     pairs, scale = rw.stage_walk(stage, c.max_walk_length)
     # Signs keyed by the iteration, so a port can replay them (see `walk_signs_at`).
     signs = rw.walk_signs(jax.random.fold_in(key, state.it), c.max_walk_length)
@@ -189,6 +190,11 @@ def gdm_minimize(fun: Callable, k_start, key, config: GdmConfig = DEFAULT_CONFIG
         k0, state.best_k, state.best_cost, state.it, state.walks,
         state.k_history, state.cost_history,
     )  # fmt: skip
+
+
+#: The walk read literally: only the paper's one (+-v1, +-v2) walk, only strict improvements
+#: accepted, stop after `tries` walks in a row that fail. Kept to show where it stalls.
+LITERAL_WALK = {"max_walk_length": 1, "max_sideways": 0, "refine": False, "tries": 10}
 
 
 def _config(grad, max_iter, random_walk, options) -> GdmConfig:

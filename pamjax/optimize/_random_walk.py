@@ -62,8 +62,11 @@ def stage_walk(stage, max_walk_length: int):
     return jnp.minimum(pairs, max_walk_length), scale
 
 
-def schedule_exhausted(stage, anchor_k, epsilon, max_walk_length: int):
-    """True once the walk's halved v1 at the anchor is below epsilon (the stuck threshold)."""
+def schedule_exhausted(stage, anchor_k, epsilon, max_walk_length: int, refine: bool = True):
+    """True once the walk's halved v1 at the anchor is below epsilon (the stuck threshold); without
+    `refine`, as soon as the lengthening stages are used up (no halved steps at all)."""
+    if not refine:
+        return stage >= n_stages_long(max_walk_length)
     _pairs, scale = stage_walk(stage, max_walk_length)
     v1, _v2 = table_steps(anchor_k)
     return (stage >= n_stages_long(max_walk_length)) & (v1 * scale < epsilon)
