@@ -1,13 +1,13 @@
 """Section 5: a Monte Carlo sweep of 1e6 samples at a fixed K: throughput and peak memory.
 
 Each measurement runs in its own process (`benchmarks._sweep_child`) so that its peak resident
-set is its own. pamjax is measured at N and at N/10 samples: a peak that does not grow with N
-is the bounded-memory claim (chunks of 16384 samples, nothing kept per sample). The NumPy
-baseline does the same rollouts for all N samples at once.
+set is its own. pamjax is measured at N/10 and N samples (and 3N in a full run): a peak that
+does not grow with N is the bounded-memory claim (pamjax's chunks, nothing kept per sample).
+The NumPy baseline does the same rollouts for all N samples at once.
 
-The pamjax sweep's wall time includes tracing and compiling its chunk function (a sweep call
-compiles afresh); `steady_rollouts_per_s` removes the fixed cost per call, measured by a second
-one-chunk sweep run just before: (N - chunk) / (t_N - t_chunk).
+Each child first runs a one-chunk sweep twice: the first call's time includes tracing and
+compiling, the second is the fixed cost per call once compiled. `steady_rollouts_per_s` removes
+that fixed cost from the N-sample sweep: (N - chunk) / (t_N - t_chunk).
 """
 
 from __future__ import annotations
@@ -39,13 +39,15 @@ def _child(impl: str, samples: int, timeout: float) -> dict[str, Any]:
 
 
 def run(cfg: Config) -> dict[str, Any]:
-    """pamjax at N and N/10, NumPy at N; ratios of wall time."""
+    """pamjax at N, N/10 (and 3N in a full run), NumPy at N; ratios of wall time."""
     if getattr(pamjax, "sweep", None) is None:
         return skipped("pamjax.sweep is not exported yet")
     n = cfg.sweep_samples
     out: dict[str, Any] = {"load_before": load_average(), "samples": n, "k": K_SWEEP}
     out["pamjax"] = _child("pamjax", n, 300)
     out["pamjax_tenth"] = _child("pamjax", n // 10, 120)
+    if not cfg.quick:
+        out["pamjax_triple"] = _child("pamjax", 3 * n, 300)
     out["numpy"] = _child("numpy", n, 300)
     pj, npy = out["pamjax"], out["numpy"]
     if "skipped" not in pj:

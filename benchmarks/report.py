@@ -84,6 +84,12 @@ def _machine(data: dict[str, Any]) -> list[str]:
     )
 
 
+def _cpu_ratio(case: dict[str, Any]) -> str:
+    """NumPy CPU seconds / pamjax CPU seconds (all threads): the work ratio, robust to load."""
+    pj, npy = case["pamjax"].get("cpu_median_s"), case["numpy"].get("cpu_median_s")
+    return _x(npy / pj) if pj and npy else "-"
+
+
 def _rollouts(sec: dict[str, Any]) -> list[str]:
     rows = []
     for c in sec["cases"]:
@@ -96,6 +102,7 @@ def _rollouts(sec: dict[str, Any]) -> list[str]:
                 _r(c["pamjax_rollouts_per_s"]),
                 _t(c["numpy"]["median_s"]),
                 _x(c["speedup_vs_numpy"]),
+                _cpu_ratio(c),
                 _t(c["python_s"]) + star,
                 _x(c["speedup_vs_python"]) + star,
             ]
@@ -114,11 +121,15 @@ def _rollouts(sec: dict[str, Any]) -> list[str]:
                 "rollouts/s",
                 "NumPy",
                 "pamjax vs NumPy",
+                "same, CPU s",
                 "plain Python",
                 "pamjax vs Python",
             ],
             rows,
         ),
+        "",
+        "'same, CPU s' is the ratio of CPU seconds (all threads of the process) instead of wall "
+        "time: robust to other jobs on the machine, but blind to pamjax's use of every core.",
         "",
         "\\* extrapolated from the plain-Python time per rollout "
         f"({_t(sec['python']['per_rollout_s'])}, float64; Python has no float32) measured at batch "
@@ -297,7 +308,9 @@ def _sensitivity(sec: dict[str, Any]) -> list[str]:
 
 def _sweep(sec: dict[str, Any]) -> list[str]:
     rows = []
-    for name in ("pamjax", "pamjax_tenth", "numpy"):
+    for name in ("pamjax", "pamjax_tenth", "pamjax_triple", "numpy"):
+        if name not in sec:
+            continue
         c = sec[name]
         if "skipped" in c:
             rows.append([name, "skipped: " + c["skipped"]] + ["-"] * 5)
