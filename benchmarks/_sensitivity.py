@@ -55,10 +55,15 @@ def run(cfg: Config, scenario: pamjax.Scenario, python_per_rollout_s: float) -> 
         result = table(scenario, mode=mode, method="grid", ks=ks)
         res["grid"]["rows"] = {r.param: r.sensitivity for r in result.rows}
         res["grid"]["k_opt"] = result.k_opt
-        try:
-            res["gdm"] = time_call(lambda mode=mode: table(scenario, mode=mode, method="gdm"), 1, 1)
-        except pamjax.InputError as exc:
-            res["gdm"] = skipped(f"method='gdm': {exc}")
+        if cfg.quick:
+            res["gdm"] = skipped("method='gdm' is not run with --quick")
+        else:
+            try:
+                res["gdm"] = time_call(
+                    lambda mode=mode: table(scenario, mode=mode, method="gdm"), 1, 1
+                )
+            except pamjax.InputError as exc:
+                res["gdm"] = skipped(f"method='gdm': {exc}")
         res["numpy_grid"] = time_call(lambda mode=mode: _numpy_table(scenario, mode, ks_np), 1, 0)
         res["numpy_k_opt_nominal"] = float(_numpy_table(scenario, mode, ks_np)[0])
         res["python_grid_extrapolated_s"] = python_per_rollout_s * n * 25
