@@ -236,6 +236,7 @@ what the smoothing option changes.
 """),
     code("""
 %matplotlib inline
+import functools
 import tempfile
 from pathlib import Path
 
@@ -295,18 +296,41 @@ display(Image(filename=out / "grad_check.png"))
 
 `smoothing = eps > 0` replaces sgn by tanh(./eps), the valve clip by a softplus-rounded clip and
 eq 20's branch by a smooth one. As eps -> 0 the smoothed cost approaches the exact one; for any
-eps > 0 its autodiff gradient agrees with its own FDM everywhere: grad-check still marks the
-stencils that straddle an event, but on the smoothed cost they are no longer disagreements.
+eps > 0 the cost is differentiable everywhere, and its autodiff gradient agrees with its own FDM
+wherever the FDM step resolves the smoothed features (the median relative difference below).
 """),
     code("""
 ks = jnp.geomspace(10.0, 10000.0, 201)
 exact = jax.vmap(pamjax.total_cost, in_axes=(0, None))(ks, scenario)
+
+
+@functools.partial(jax.jit, static_argnames="eps")
+def smoothed(eps):
+    # The smoothed landscape, and its autodiff and eq 22 gradients at every 10th K.
+    f = jax.vmap(lambda kk: pamjax.total_cost(kk, scenario.replace(smoothing=eps)))
+    kg = ks[::10]
+    h = 1e-6 * kg
+    auto = jax.vmap(jax.grad(lambda kk: f(kk[None])[0]))(kg)
+    return f(ks), auto, (f(kg + h / 2) - f(kg - h / 2)) / h
+
+
 for eps in (0.1, 0.01, 0.001):
-    smooth = scenario.replace(smoothing=eps)
-    costs = jax.vmap(pamjax.total_cost, in_axes=(0, None))(ks, smooth)
-    worst = max(p["rel_diff"] for p in pamjax.grad_check(smooth, n=11)["points"])
-    print(f"eps = {eps:<6g} max |smoothed - exact| = {float(jnp.max(jnp.abs(costs - exact))):.4f}"
-          f" rad; largest autodiff-vs-FDM relative difference at 11 K: {worst:.1e}")
+    costs, auto, fdm = smoothed(eps)
+    rel = jnp.abs(auto - fdm) / jnp.maximum(jnp.maximum(jnp.abs(auto), jnp.abs(fdm)), 1e-300)
+    gap = float(jnp.max(jnp.abs(costs - exact)))
+    print(f"eps = {eps:<6g} max |smoothed - exact| = {gap:.4f} rad; autodiff vs FDM at"
+          f" {auto.size} K: median rel. diff {float(jnp.median(rel)):.1e}")
+    for kk, a, d in zip(ks[::10], auto, fdm):
+        if abs(a - d) > 1e-3 * max(abs(a), abs(d)):
+            print(f"    differs at K = {float(kk):7.1f}: autodiff {float(a):+.3e},"
+                  f" FDM {float(d):+.3e}")
+"""),
+    md("""
+Where the two still differ on the smoothed cost, either both are ~0 (a plateau, where a relative
+difference means nothing), or the smoothed cost has a near-jump that a width-eps smoothing does not
+resolve: there the FDM value keeps growing as its step shrinks, so no finite step measures the
+slope, while autodiff returns the (huge) slope of the smooth function. Smaller eps approaches the
+exact cost but brings more such features; a larger eps is smoother but moves the landscape.
 """),
     md("""
 ## What it means for the optimiser
