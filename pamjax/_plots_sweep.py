@@ -13,11 +13,22 @@ import numpy as np
 from ._sweep import SweepResult
 
 
-def _hist(ax, stats: dict, xlabel: str, marker: float | None = None) -> None:
-    h = stats["histogram"]
-    edges, counts = np.asarray(h["edges"]), np.asarray(h["counts"])
-    if edges.size:
-        ax.stairs(counts, edges, fill=True, alpha=0.6)
+def _hist(ax, stats: dict, values, xlabel: str, log: bool, marker: float | None = None) -> None:
+    if values is not None and np.isfinite(values).all():
+        # Kept samples: bins over their own range (log-spaced for K*, which spans decades).
+        lo, hi = float(np.min(values)), float(np.max(values))
+        if log and lo > 0 and hi > lo:
+            bins = np.geomspace(lo, hi, 51)
+            ax.set_xscale("log")
+        else:
+            bins = 50
+        ax.hist(values, bins=bins, alpha=0.6)
+    else:
+        # Streaming statistics only: the fixed-range bins, cut to the values seen.
+        h = stats["histogram"]
+        if h["edges"]:
+            ax.stairs(np.asarray(h["counts"]), np.asarray(h["edges"]), fill=True, alpha=0.6)
+            ax.set_xlim(stats["min"], stats["max"])
     ax.axvline(stats["mean"], color="k", ls="--", lw=1, label="mean")
     if marker is not None:
         ax.axvline(marker, color="C3", ls=":", lw=1.5, label="K used")
@@ -28,13 +39,15 @@ def _hist(ax, stats: dict, xlabel: str, marker: float | None = None) -> None:
 
 
 def plot_sweep(result: SweepResult, path: str | Path) -> Path:
-    """Write the sweep's histograms (from its fixed-range bins) to `path`; returns the path."""
+    """Write the sweep's histograms to `path` (from the kept samples, else from the streaming
+    fixed-range bins); returns the path."""
     panels = 2 if result.k_opt is not None else 1
     fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4), constrained_layout=True)
     axes = np.atleast_1d(axes)
-    _hist(axes[0], result.cost, f"cost at K = {result.k:.4g} N/m (rad)")
+    _hist(axes[0], result.cost, result.costs, f"cost at K = {result.k:.4g} N/m (rad)", log=False)
     if result.k_opt is not None:
-        _hist(axes[1], result.k_opt, "optimal K per sample (N/m)", marker=result.k)
+        label = "optimal K per sample (N/m)"
+        _hist(axes[1], result.k_opt, result.k_opts, label, log=True, marker=result.k)
     fig.suptitle(f"{result.samples} samples, seed {result.seed}, {result.mode} mode")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
