@@ -7,6 +7,7 @@ One period of the emulated rig, in order (T = scenario.T):
    parameter), minus a dead zone: p_in = max(u_delayed - dead_zone, 0) * u_max / (u_max -
    dead_zone) (no output below `dead_zone`, full range kept); then a first-order lag with time
    constant `lag` (exact discretisation a = 1 - exp(-T / lag); lag = 0 passes p_in through);
+   p_in is capped at u_max - `supply_deficit` (a supply that sags below the valve's range);
 2. the plant: `pamjax.euler_step` (eqs 7-11, 19) with the valve's pressure p;
 3. Coulomb friction, as an angular deceleration `friction` (rad/s^2) that removes up to
    T * friction of speed per period and cannot reverse the motion (the joint sticks instead),
@@ -59,6 +60,7 @@ class RigParams(NamedTuple):
     lag: float = 0.0  # s, first-order time constant of the valve + muscle volume
     dead_zone: float = 0.0  # kPa, commands below it give no pressure
     friction: float = 0.0  # rad/s^2, Coulomb friction of pulley and belt
+    supply_deficit: float = 0.0  # kPa, the valve delivers at most u_max - this (supply droop)
     noise_angle: float = 0.0  # rad, std of the angle reading
     noise_velocity: float = 0.0  # rad/s, std of the velocity reading
     quant_angle: float = 0.0  # rad, angle LSB (0 = no quantisation)
@@ -67,7 +69,7 @@ class RigParams(NamedTuple):
 
 IDEAL = RigParams()
 #: The fitted non-idealities (dead time, lag, dead zone, friction); the rest is the fit's residual.
-FITTED = ("dead_time", "lag", "dead_zone", "friction")
+FITTED = ("dead_time", "lag", "dead_zone", "friction", "supply_deficit")
 
 
 class RigState(NamedTuple):
@@ -97,6 +99,8 @@ def valve(rs: RigState, u_cmd, scenario: Scenario, rp: RigParams):
     u_delayed = (1.0 - frac) * delay[i0] + frac * delay[jnp.minimum(i0 + 1, DELAY_SLOTS - 1)]
     dz = jnp.clip(rp.dead_zone, 0.0, 0.99 * scenario.u_max)
     p_in = jnp.maximum(u_delayed - dz, 0.0) * (scenario.u_max / (scenario.u_max - dz))
+    # The paper's supply sagged under flow (section IV-B): the valve cannot exceed what it gets.
+    p_in = jnp.minimum(p_in, scenario.u_max - jnp.clip(rp.supply_deficit, 0.0, scenario.u_max))
     # exp(-T/lag) with lag -> 0 written so that lag = 0 is exact and differentiable nearby.
     a = 1.0 - jnp.exp(-scenario.T / jnp.maximum(rp.lag, 1e-9))
     # (1 - a) p + a p_in, not p + a (p_in - p): with a = 1 it is p_in exactly (the ideal rig).
