@@ -310,6 +310,7 @@ def render_report(report: dict[str, Any]) -> str:
         ]
     if report["failed"]:
         lines += ["", f"**Sections that failed:** {', '.join(report['failed'])}."]
+    lines += ["", "## Summary", "", readme_table(report, footer=False)]
     for name, data in report["sections"].items():
         lines += ["", f"## {TITLES[name]}", ""]
         if name == "calibration":
@@ -325,8 +326,11 @@ def render_report(report: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def readme_table(report: dict[str, Any]) -> str:
-    """The README's paper-vs-pamjax table, every number taken from `report`."""
+def readme_table(report: dict[str, Any], footer: bool = True) -> str:
+    """The README's paper-vs-pamjax table, every number taken from `report`.
+
+    `footer` adds a line naming the command and version the numbers come from.
+    """
     sec = report["sections"]
     rows: list[list[str]] = []
     g = sec["grid"]
@@ -393,6 +397,8 @@ def readme_table(report: dict[str, Any]) -> str:
                 ]
             )
     lines = _table(["quantity", "paper", "pamjax", "diff"], rows)
+    if not footer:
+        return "\n".join(lines)
     lines += [
         "",
         f"Generated from `{report['command']}` (pamjax {report['pamjax_version']}); "
