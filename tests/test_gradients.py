@@ -67,7 +67,7 @@ def test_kink_flag_is_honest(short):
 
 def test_gradient_wrt_a_field_matches_fdm(short):
     k = 320.0
-    for field in ("K0", "F1", "C3"):
+    for field in ("K0",):  # every field: test_field_gradients_reverse_forward_and_fdm
         g = float(pamjax.cost_gradient(k, short, method="grad", wrt=field))
         f = float(pamjax.cost_gradient(k, short, method="fdm", wrt=field))
         assert g == pytest.approx(f, rel=1e-5, abs=1e-9), field
