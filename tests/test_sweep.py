@@ -199,3 +199,18 @@ def test_cli_sweep_json_and_plot(tmp_path, capsys):
 def test_cli_sweep_bad_dist_exits_2(capsys):
     assert main(["sweep", "--samples", "4", "--dist", "K9=uniform:1"]) == 2
     assert "K9" in capsys.readouterr().err
+
+
+def test_new_values_reuse_the_compiled_program(short):
+    # The scenario, K and seed are operands, not constants: a sweep of another muscle at another
+    # K with another seed runs the program already compiled for these settings and chunk shape.
+    from pamjax._sharding import _compiled, sample_mesh
+    from pamjax._sweep import _one_sample
+
+    pamjax.sweep(short, 64, 1, k=400.0, chunk=64)
+    static = (("spec", DEFAULT_SPEC), ("optimum", False), ("n_fine", 21))
+    program = _compiled(_one_sample, static, sample_mesh())
+    compiled = program._cache_size()
+    assert compiled >= 1
+    pamjax.sweep(dataclasses.replace(short, B0=25.0), 64, 2, k=500.0, chunk=64)
+    assert program._cache_size() == compiled

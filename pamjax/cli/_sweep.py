@@ -35,7 +35,9 @@ def register(sub, common) -> None:
     p = sub.add_parser(
         "sweep", parents=[common], help="Monte Carlo over muscle tolerances: cost at K, optimal K"
     )
-    p.add_argument("--samples", type=positive_int, required=True, metavar="N")
+    p.add_argument(
+        "--samples", type=positive_int, required=True, metavar="N", help="Monte Carlo samples"
+    )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="PRNG seed (default 0)")
     p.add_argument(
         "--k",
