@@ -8,6 +8,7 @@ import time
 from .._gradients import FDM_REL_STEP, grad_check
 from .._scenario import Scenario
 from ._args import finite_float, positive_float, positive_int
+from ._robust import add_robust_arguments, run_robust
 
 METHODS = ("gdm", "grid", "adam", "sgd")
 #: Table III's initial spring constants (N/m).
@@ -53,7 +54,7 @@ def register(sub, common) -> None:
         help="optimise K with other fields, e.g. k,FL (adam/sgd only)",
     )
     p.add_argument("--plot", metavar="FILE.png", help="convergence + landscape with run paths")
-    # Issue 4 adds `--robust` here and dispatches to its own runner at the top of run_optimize.
+    add_robust_arguments(p)  # --robust [--samples N] [--quantile Q] [--dist ...] (issue 4)
     p.set_defaults(handler=run_optimize)
 
     p = sub.add_parser(
@@ -72,6 +73,8 @@ def _progress(message: str) -> None:
 
 
 def run_optimize(args, scenario: Scenario):
+    if args.robust:
+        return run_robust(args, scenario)
     from .._errors import InputError
     from ..optimize._design import parse_design
 

@@ -2,7 +2,8 @@
 
 `add_robust_arguments(parser)` adds `--robust`, `--samples`, `--quantile`, `--dist`,
 `--tolerance-mode` (and `--seed` if the parser has none); `run_robust(args, scenario)` returns
-`(json_dict, text)` shaped like `optimize --json` (`method`, `runs`, `best`) plus `robust`.
+`(json_dict, text)` shaped like `optimize --json` (`method`, `runs`, `best`) plus `robust`; `cost`
+there is the objective (mean or quantile of eq 21 over the samples, rad).
 """
 
 from __future__ import annotations
@@ -59,9 +60,15 @@ def run_robust(args, scenario: Scenario):
         progress=sys.stderr.isatty(),
     )
     robust = result.to_dict()
+    run = {
+        "k_start": None,
+        "k_opt": result.k_robust,
+        "cost": result.objective,
+        "iterations": int(result.ks.size),  # K values judged over all samples
+    }
     data = {
         "method": "robust-grid",
-        "runs": [],
+        "runs": [run],
         "best": {"k_opt": result.k_robust, "cost": result.objective},
         "robust": robust,
     }
