@@ -149,3 +149,14 @@ def test_bad_options():
         gdm_minimize(_quadratic, 1.0, KEY, GdmConfig(grad="bfgs"))
     with pytest.raises(TypeError, match="unknown"):
         gdm_optimum(None, 1.0, KEY, stepsize=2)
+
+
+def test_new_starts_seed_and_coefficients_reuse_the_compiled_program(paper):
+    from pamjax.optimize._gdm import _multistart
+
+    short = paper.replace(horizon=0.5)
+    gdm_multistart(short, [100.0, 200.0], seed=0, max_iter=50)
+    size = _multistart._cache_size()
+    gdm_multistart(short, [300.0, 4000.0], seed=7, max_iter=50)
+    gdm_multistart(short.replace(K0=50.0, C2=20.0), [30.0, 60.0], seed=1, max_iter=50)
+    assert _multistart._cache_size() == size
