@@ -90,3 +90,21 @@ def test_cli_hook(short, robust, monkeypatch):
     assert data["best"] == {"k_opt": robust.k_robust, "cost": robust.objective}
     assert data["robust"]["samples"] == 48 and data["robust"]["seed"] == 5
     assert "robust K" in text and "nominal K*" in text
+
+
+def test_optimize_robust_subcommand(robust, monkeypatch, capsys):
+    import pamjax.cli._robust as cli
+    from pamjax.cli import main
+
+    real = cli.robust_optimum
+    monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
+    sets = [arg for name, value in FIXED.items() for arg in ("--set", f"{name}={value}")]
+    code = main(
+        ["optimize", "--robust", "--samples", "48", "--seed", "5", "--json", *sets,
+         "--dist", "B0=uniform:10%", "--dist", "F1=uniform:5%"]
+    )  # fmt: skip
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["best"] == {"k_opt": robust.k_robust, "cost": robust.objective}
+    assert data["runs"][0]["k_opt"] == robust.k_robust
+    assert main(["optimize", "--robust", "--quantile", "1.5"]) == 2
