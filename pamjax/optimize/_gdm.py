@@ -8,13 +8,13 @@ df/dK is eq 22's central FDM (`grad="fdm"`, the paper) or autodiff (`grad="autod
 read literally, 10 x 10^-5 = 1e-4, as eq 21's "10e10" is read as 1e11 (`INFEASIBLE_COST`).
 
 With the random walk (RPP), the stuck test |K(i) - K(i+1)| < epsilon ends a descent: the K reached
-is compared with the *anchor* (the best stuck point so far): lower cost -> it becomes the anchor and
-the walk schedule restarts; equal cost (a plateau, within `rtol`) -> it becomes the anchor but
-counts as a failure; higher -> back to the anchor, a failure. Then a walk from the anchor
-(`_random_walk`, Table I) starts the next descent with the momentum reset. The run stops when the
-walk schedule is exhausted (its halved steps are below epsilon) or after `max_iter` iterations.
-The result is the lowest-cost K evaluated. One iteration = one gradient evaluation (+ a walk when
-stuck). Without the random walk it is the GDM box alone, stopped by delta.
+is compared with the *anchor* (the best stuck point so far). Lower cost -> it becomes the anchor and
+the walk schedule restarts; equal cost (a plateau, within `rtol`) -> the same, up to `max_sideways`
+such moves per improvement, then a failure; higher -> back to the anchor, a failure. Then a walk
+from the anchor (`_random_walk`, Table I) starts the next descent with the momentum reset. The run
+stops when the walk schedule is exhausted (its halved steps are below epsilon) or after
+`max_iter` iterations. The result is the lowest-cost K evaluated. One iteration = one gradient
+evaluation (+ a walk when stuck). Without the random walk it is the GDM box alone, stopped by delta.
 
 `gdm_minimize` works for any scalar cost of K (tests use a quadratic); `gdm_optimum` is the pure
 per-start core on eq 21 (vmap- and jit-able, also over a traced scenario); `gdm_multistart` is

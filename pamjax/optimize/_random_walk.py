@@ -15,7 +15,8 @@ reading pinned here (documented in docs/optimisers.md) is a variable-neighbourho
   the paper asks of K.
 
 Every stage is tried `tries` times (fresh signs each time) before the next one; an improvement
-returns the schedule to stage 0. All functions act on one start; signs come from a PRNG key.
+(or an allowed plateau move) returns the schedule to stage 0. All functions act on one start;
+signs come from a PRNG key.
 """
 
 from __future__ import annotations
