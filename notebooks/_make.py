@@ -61,7 +61,11 @@ the horizon are not in the paper: they were fitted to Table V's simulation colum
 `pamjax calibrate`, which records what it did:
 """),
     code("""
-pamjax.calibration_record("paper") if hasattr(pamjax, "calibration_record") else "no record"
+from pamjax._report_optional import calibration_source
+
+record, source = calibration_source("paper")  # (the [meta] record, where it was read from)
+print(source)
+record
 """),
     md("""
 ## The cost landscape (eq 21) and its optimum
