@@ -5,15 +5,12 @@ autodiff vs FDM, the calibration, the additional experiments, the unit reading),
 `REPORT.md`, `report.json` (every number of the report) and the PNGs into `out_dir`, and returns
 the report as a dict. Progress goes to stderr, one line per section.
 
-`python -m pamjax._report --readme-table DIR/report.json` prints the README's comparison table
-(markdown), generated from a report so that no number in the README is typed by hand; with
-`--update README.md` it rewrites the part of that file between the `README_BEGIN` and
-`README_END` markers instead.
+The README's comparison table is generated from a report.json by `pamjax._report_readme`
+(`python -m pamjax._report_readme --readme-table DIR/report.json [--update README.md]`).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -172,44 +169,3 @@ def load_report(path: str | Path) -> dict[str, Any]:
         raise InputError(f"report not found: {path}") from None
     except (OSError, json.JSONDecodeError) as exc:
         raise InputError(f"cannot read report {path}: {exc}") from None
-
-
-#: The README block that `--update` rewrites.
-README_BEGIN = "<!-- BEGIN GENERATED: comparison -->"
-README_END = "<!-- END GENERATED: comparison -->"
-
-
-def update_readme(path: str | Path, table: str) -> None:
-    """Replace the text between README_BEGIN and README_END in `path` by `table`."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    head, sep, rest = text.partition(README_BEGIN)
-    _, sep2, tail = rest.partition(README_END)
-    if not sep or not sep2:
-        raise InputError(f"{path} has no {README_BEGIN} ... {README_END} block")
-    path.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`python -m pamjax._report --readme-table DIR/report.json [--update README.md]`."""
-    parser = argparse.ArgumentParser(prog="python -m pamjax._report")
-    parser.add_argument("--readme-table", metavar="REPORT.json", required=True)
-    parser.add_argument("--update", metavar="README.md", help="rewrite its generated block")
-    args = parser.parse_args(argv)
-    try:
-        table = markdown.readme_table(load_report(args.readme_table))
-        if args.update:
-            update_readme(args.update, table)
-        else:
-            print(table)
-    except InputError as exc:
-        print(f"pamjax: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -10,15 +10,8 @@ import pytest
 import pamjax
 from pamjax import _paper_values as pv
 from pamjax import _report_optional
-from pamjax._report import (
-    README_BEGIN,
-    README_END,
-    SECTIONS,
-    figures,
-    load_report,
-    main,
-    reproduce,
-)
+from pamjax._report import SECTIONS, figures, load_report, reproduce
+from pamjax._report_readme import README_BEGIN, README_END, main
 from pamjax.cli import main as cli_main
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
