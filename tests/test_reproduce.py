@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import pamjax
+import pamjax._report_core
 from pamjax import _paper_values as pv
 from pamjax import _report_optional
 from pamjax._report import SECTIONS, figures, load_report, reproduce
@@ -216,3 +217,19 @@ def test_sensitivity_section_has_both_modes_beside_table_vii(report_dir):
     for mode in data["modes"]:
         assert rows["B0"]["diff"][mode] == pytest.approx(rows["B0"]["pamjax"][mode] - 4.175)
     assert data["table_vi"]["paper"] == list(pv.TABLE_VI_K_SHIFTS_B0)
+
+
+def test_a_section_that_raises_is_recorded_and_the_cli_exits_1(tmp_path, monkeypatch, capsys):
+    def broken(*_args):
+        raise RuntimeError("simulated failure")
+
+    monkeypatch.setattr(pamjax._report_core, "section_fig5", broken)
+    out = tmp_path / "broken"
+    assert cli_main(["reproduce", "--out", str(out), "--quick"]) == 1
+    err = capsys.readouterr().err
+    assert "run failed: sections failed: fig5" in err
+    report = load_report(out / "report.json")
+    assert report["failed"] == ["fig5"]
+    assert "simulated failure" in report["sections"]["fig5"]["error"]
+    assert report["sections"]["tables_iv_v"]["available"]  # the other sections still ran
+    assert "**Failed:** `RuntimeError: simulated failure`" in (out / "REPORT.md").read_text()
