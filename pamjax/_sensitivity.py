@@ -29,21 +29,22 @@ import numpy as np
 
 from ._cost import total_cost
 from ._errors import InputError
+from ._paper_values import TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
 from ._scenario import MUSCLE_FIELDS, Scenario
 from .optimize._grid import k_grid
 
 #: The coefficients of Table VII, in its order.
 PARAMS = ("K0", "K1", "B0", "B1", "F0", "F1")
 #: Eq 23's perturbations (Table VI), in the coefficient's own unit, applied to every coefficient.
-DELTAS = (20.0, 10.0, -10.0, -20.0)
+DELTAS = TABLE_VI_DELTAS
 MODES = ("matched", "mismatch")
 METHODS = ("grid", "gdm")
 #: Table III's initial K (N/m): the starts of `method="gdm"`.
 GDM_STARTS = (10.0, 100.0, 2000.0, 5000.0, 10000.0)
 
 #: Table VII as printed, and Table VI's shifts of K* for B0 (N/m), for side-by-side reports.
-PAPER_TABLE_VII = {"K0": 1.000, "K1": 5.612, "B0": 4.175, "B1": 17.062, "F0": 0.686, "F1": 1.088}
-PAPER_TABLE_VI_B0 = (74.0, 40.0, -80.0, -20.0)
+PAPER_TABLE_VII = TABLE_VII
+PAPER_TABLE_VI_B0 = TABLE_VI_K_SHIFTS_B0
 
 
 def refined_optimum(scenario: Scenario, ks: jnp.ndarray, n_fine: int = 101):
@@ -172,8 +173,10 @@ def sensitivity_table(
     `deltas` are in each coefficient's unit (the paper's +20, +10, -10, -20), or in % of its
     nominal value with `relative=True`. `mode` is "matched" or "mismatch" (module docstring).
     `method="grid"` re-finds K* on `ks` (default `k_grid(4001)`, N/m) refined by `n_fine`
-    points; `method="gdm"` runs the paper's GDM from the nominal K* (`gdm_options` are passed to
-    `pamjax.optimize.gdm_optimum`). All re-optimisations run in one batched call.
+    points; `method="gdm"` runs the paper's GDM + random walk from Table III's five starts and
+    keeps the best (`gdm_options`: `starts`, `seed`, and `pamjax.optimize.gdm_optimum`'s
+    keywords). All re-optimisations run in one batched call. S is in N/m per unit of the
+    coefficient whichever way the deltas are given.
     """
     if method not in METHODS:
         raise InputError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -192,6 +195,8 @@ def sensitivity_table(
     steps = []  # (param, absolute delta), in row-major order of the table
     for p in params:
         nominal = float(getattr(base, p))
+        if relative and nominal == 0:
+            raise InputError(f"{p} is 0: relative deltas would not move it")
         steps += [(p, nominal * d / 100.0 if relative else d) for d in deltas]
     scenarios = [base] + [perturb(base, p, d, matched) for p, d in steps]
     shifts = [0.0] + [d if (p == "K0" and shift_k0) else 0.0 for p, d in steps]

@@ -113,6 +113,7 @@ def test_to_dict_contract(short):
         {"deltas": (10.0, 0.0)},
         {"params": ("C1",)},
         {"params": ()},
+        {"params": ("M",), "relative": True},  # M = 0: a % of it moves nothing
     ],
 )
 def test_bad_input(short, kwargs):
