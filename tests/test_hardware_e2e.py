@@ -149,9 +149,9 @@ def test_each_fault_aborts_vents_and_keeps_the_log(emulators, tmp_path, fault, c
     assert _validate(port, tmp_path, "--sample-timeout", "0.5") == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err and "aborted" in err
-    # Every sample before the fault is in the CSV, in order, none missing.
-    assert [int(r["index"]) for r in _rows(tmp_path)] == list(range(FAULT_AT))
     report = json.loads((tmp_path / "validate.json").read_text())
+    # Every sample before the fault is in the CSV, in order, none missing.
+    assert [int(r["index"]) for r in _rows(tmp_path)] == list(range(FAULT_AT)), report["reason"]
     assert report["status"] == "aborted" and report["vent"]["attempted"]
     if fault == "disconnect":
         assert "lost" in report["reason"]  # nothing left to send VENT to

@@ -118,3 +118,37 @@ def test_other_version_answers_hello_only(scenario):
     rig.feed(P.encode_raw(1, int(P.Type.HELLO), 0, 0, b""))
     (info,) = _frames(rig)
     assert info.version == 2 and info.payload[0] == 2 and info.message is None
+
+
+class _FakePort:
+    """A pyserial stand-in that delivers one prepared burst of bytes."""
+
+    def __init__(self, data: bytes):
+        self.data, self.timeout, self.written = bytearray(data), 0.0, []
+
+    @property
+    def in_waiting(self):
+        return len(self.data)
+
+    def read(self, n):
+        out = bytes(self.data[:n])
+        del self.data[:n]
+        return out
+
+    def write(self, data):
+        self.written.append(data)
+
+
+def test_samples_before_a_fault_or_a_lost_link_are_kept():
+    # A burst holding five SAMPLEs and a FAULT: the SAMPLEs come out first, the FAULT next call.
+    from pamjax._errors import RunFailed
+    from pamjax.hardware._experiment import Experiment
+    from pamjax.hardware._link import Link
+
+    burst = b"".join(P.encode_frame(P.Sample(i, 0.1 * i, 0.0, 10.0, 700, 0), i) for i in range(5))
+    burst += P.encode_frame(P.FaultMsg(int(P.Fault.SENSOR), 0.0), 5)
+    exp = Experiment(Link(_FakePort(burst), "fake"))
+    frames = exp._frames(0.01)
+    assert [f.message.index for f in frames] == list(range(5))
+    with pytest.raises(RunFailed, match="SENSOR"):
+        exp._frames(0.01)

@@ -130,17 +130,23 @@ class Experiment:
         self.vent_sent = False
         self.vent_acked = False
         self._pending: list[P.Frame] = []
+        self._fault: str | None = None
         self._mode = P.Mode.RIG
         self._control: tuple | None = None
 
     # -- frames -----------------------------------------------------------------------------
 
     def _frames(self, timeout: float) -> list[P.Frame]:
+        """Frames up to (not including) a FAULT; the FAULT is raised on the next call, after the
+        caller has logged the SAMPLEs that came before it."""
+        if self._fault is not None:
+            raise RunFailed(self._fault)
         frames = self._pending + self.link.poll(timeout)
         self._pending = []
-        for f in frames:
+        for i, f in enumerate(frames):
             if f.type == P.Type.FAULT and isinstance(f.message, P.FaultMsg):
-                raise RunFailed(fault_text(f.message.reason, f.message.value))
+                self._fault = fault_text(f.message.reason, f.message.value)
+                return frames[:i]
             if f.type == P.Type.HEARTBEAT and f.message is not None:
                 self.link.send(P.Heartbeat())
         return frames

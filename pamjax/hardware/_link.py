@@ -61,6 +61,7 @@ class Link:
         self.frames_in = 0
         self.frames_out = 0
         self.bytes_in = 0
+        self._lost: LinkLost | None = None
 
     @property
     def crc_errors(self) -> int:
@@ -85,17 +86,26 @@ class Link:
             raise LinkLost(f"link to {self.url} lost while writing: {exc}") from None
 
     def poll(self, timeout: float) -> list[P.Frame]:
-        """Frames received within `timeout` s (returns as soon as some bytes arrived)."""
+        """Frames received within `timeout` s (returns as soon as some bytes arrived).
+
+        A link that fails after some bytes arrived returns their frames first and raises
+        `LinkLost` on the next call, so that no sample that made it across is dropped.
+        """
+        if self._lost is not None:
+            raise self._lost
+        data = b""
         try:
-            self.port.timeout = timeout
+            if self.port.timeout != timeout:  # pyserial reconfigures the tty on every change
+                self.port.timeout = timeout
             data = self.port.read(1)
-            if data:
-                self.port.timeout = 0
-                data += self.port.read(self.port.in_waiting or 0)
-        except (serial.SerialException, OSError) as exc:
-            raise LinkLost(f"link to {self.url} lost: {exc}") from None
-        except TypeError as exc:  # pyserial on a pty the other side closed mid-read
-            raise LinkLost(f"link to {self.url} lost: {exc}") from None
+            waiting = self.port.in_waiting if data else 0
+            if waiting:
+                data += self.port.read(waiting)  # already buffered: returns at once
+        except (serial.SerialException, OSError, TypeError) as exc:
+            # (TypeError: pyserial on a pty whose other side closed mid-read.)
+            self._lost = LinkLost(f"link to {self.url} lost: {exc}")
+            if not data:
+                raise self._lost from None
         self.bytes_in += len(data)
         frames = self.decoder.feed(data) if data else []
         for frame in frames:

@@ -24,7 +24,9 @@ import fcntl
 import os
 import select
 import signal
+import struct
 import sys
+import termios
 import time
 import tty
 
@@ -102,6 +104,19 @@ def _write(master: int, data: bytearray) -> None:
             raise
         n = len(data)
     del data[:n]
+
+
+def _drain(slave: int, limit_s: float = 3.0) -> None:
+    """Wait (up to `limit_s`) until the host has read every byte we wrote: what the rig sent before
+    the "cable" is pulled must reach the host, as it would have on a real line."""
+    deadline = time.monotonic() + limit_s
+    empty = 0
+    # The kernel moves pty bytes to the reader's queue asynchronously, so an empty queue only
+    # counts after it has stayed empty a while.
+    while time.monotonic() < deadline and empty < 5:
+        time.sleep(0.01)
+        pending = struct.unpack("i", fcntl.ioctl(slave, termios.FIONREAD, b"\0\0\0\0"))[0]
+        empty = empty + 1 if pending == 0 else 0
 
 
 def serve(
@@ -185,7 +200,7 @@ def main(argv=None) -> int:
         pass
     finally:
         if rig.disconnected:
-            time.sleep(0.2)  # let the host read what was sent before the "cable" is pulled
+            _drain(slave)
         os.close(master)
         os.close(slave)
         if log:
