@@ -214,3 +214,15 @@ def test_new_values_reuse_the_compiled_program(short):
     assert compiled >= 1
     pamjax.sweep(dataclasses.replace(short, B0=25.0), 64, 2, k=500.0, chunk=64)
     assert program._cache_size() == compiled
+
+
+def test_matched_mode_redesigns_the_controller_per_sample(short):
+    frozen = short.with_mismatched_model()  # even a frozen model is dropped in matched mode
+    r = pamjax.sweep(frozen, 64, SEED, k=400.0, chunk=64, mode="matched")
+    s = sample_scenario(
+        dataclasses.replace(short, model=None), DEFAULT_SPEC, jax.random.key(SEED), 3
+    )
+    assert s.model is None  # the controller designs with the sampled muscle itself
+    assert r.costs[3] == pytest.approx(float(pamjax.total_cost(400.0, s)), rel=1e-12)
+    mismatch = pamjax.sweep(short, 64, SEED, k=400.0, chunk=64)
+    assert not np.allclose(r.costs, mismatch.costs)
