@@ -43,16 +43,41 @@ def _gdm(cfg: Config, scenario, grad: str) -> dict[str, Any]:
     return res
 
 
+def _replayed_signs(seed: int, n_starts: int):
+    """A `sign_source` for the Python port that replays pamjax's PRNG walk draws, memoised.
+
+    The first (untimed) run fills the memo through JAX; the timed runs then read plain lists,
+    so the port does the same iterations as pamjax without paying for JAX calls.
+    """
+    keys = pamjax.optimize.start_keys(seed, n_starts)
+    signs_at = jax.jit(pamjax.optimize.walk_signs_at, static_argnums=2)
+    length = pamjax.optimize.GdmConfig().max_walk_length
+    memo: dict[tuple[int, int], list] = {}
+
+    def replay(i: int, it: int):
+        if (i, it) not in memo:
+            memo[(i, it)] = np.asarray(signs_at(keys[i], it, length)).tolist()
+        return memo[(i, it)]
+
+    return replay
+
+
 def _python_gdm(cfg: Config, scenario) -> dict[str, Any]:
     try:
         from .baselines import python_gdm
     except ImportError as exc:
         return skipped(f"benchmarks/baselines/python_gdm.py is not there yet ({exc})")
-    repeats = 1 if cfg.quick else 3
-    res = time_call(lambda: python_gdm.gdm_multistart(scenario, STARTS, seed=0), repeats, 0)
-    result = python_gdm.gdm_multistart(scenario, STARTS, seed=0)
+    replay = _replayed_signs(0, len(STARTS))
+    repeats = 1 if cfg.quick else 2
+
+    def run():
+        return python_gdm.gdm_multistart(scenario, STARTS, seed=0, sign_source=replay)
+
+    res = time_call(run, repeats, warmup=1)
+    result = run()
     res["k_opt"] = [float(k) for k in _field(result, "k_opt")]
     res["iterations"] = [int(i) for i in _field(result, "iterations")]
+    res["walk_signs"] = "pamjax's PRNG draws replayed (same iterations as pamjax)"
     return res
 
 
