@@ -28,13 +28,17 @@ def drift_and_gain(state: State, k, scenario: Scenario, muscle: Muscle, b_a, b_b
     """
     s, mu = scenario, muscle
     x1, x2 = state
+    # Divide once per scenario, not once per sample and step: XLA hoists these loop-invariant
+    # scalars out of the scan, while `x1 / m` would stay a vector divide (no fast-math).
+    two_m = 2.0 / s.m
+    two_mr = two_m / s.r
     f = (
-        2.0 * (mu.F0 - s.FL) / (s.m * s.r)
-        - 2.0 * (mu.K0 + k) * x1 / s.m
-        - 2.0 * b_a * x2 / s.m
-        - 2.0 * s.M * s.g0 * s.L * jnp.sin(x1) / (s.m * s.r**2)
+        (mu.F0 - s.FL) * two_mr
+        - (mu.K0 + k) * two_m * x1
+        - b_a * two_m * x2
+        - s.M * s.g0 * s.L * (two_mr / s.r) * jnp.sin(x1)
     )
-    g = 2.0 * (mu.F1 - mu.K1 * x1 * s.r - b_b * x2 * s.r) / (s.m * s.r)
+    g = mu.F1 * two_mr - mu.K1 * two_m * x1 - b_b * two_m * x2
     return f, g
 
 
