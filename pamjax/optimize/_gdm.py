@@ -102,7 +102,9 @@ class _State(NamedTuple):
 
 def _value_and_gradient(fun: Callable, k, config: GdmConfig):
     if config.grad == "autodiff":
-        return jax.value_and_grad(fun)(k)
+        # Forward mode: one scalar K in, so jvp costs about one rollout; reverse mode
+        # (value_and_grad) would store the whole scan for its backward pass.
+        return jax.jvp(fun, (k,), (jnp.ones_like(k),))
     h = fdm_step(k, config.rel_step)
     # One batched rollout for the three points (eq 22's stencil and K itself).
     f = jax.vmap(fun)(jnp.stack([k, k + h / 2, k - h / 2]))
