@@ -14,6 +14,8 @@ import jax as _jax
 if _os.environ.get("PAMJAX_X64", "1") != "0":
     _jax.config.update("jax_enable_x64", True)
 
+from ._calibrate import calibrate as calibrate
+from ._calibrate import calibration_record as calibration_record
 from ._controller import smc as smc
 from ._cost import INFEASIBLE_COST as INFEASIBLE_COST
 from ._cost import total_cost as total_cost
