@@ -93,13 +93,26 @@ def check_spec(spec: Sequence[Dist]) -> tuple[Dist, ...]:
     return spec
 
 
-def sample_scenario(scenario: Scenario, spec: tuple[Dist, ...], key, index) -> Scenario:
+def structure(spec: Sequence[Dist]) -> tuple[Dist, ...]:
+    """The spec without its widths (names, kinds, relative flags): what a compiled sampler needs
+    to know statically. The widths travel as an array operand, so new widths do not recompile."""
+    return tuple(Dist(d.name, d.kind, 0.0, d.relative) for d in spec)
+
+
+def widths(spec: Sequence[Dist]):
+    """The widths of a spec, as a float array (the operand beside `structure(spec)`)."""
+    return jnp.asarray([float(d.width) for d in spec], float)
+
+
+def sample_scenario(scenario: Scenario, spec: tuple[Dist, ...], key, index, width=None):
     """Sample `index` of the sweep: `scenario` with each field of `spec` drawn (one example).
 
-    `key` is a PRNG key, `index` an integer scalar (traced is fine; vmap over it). Fields not in
-    `spec` keep their values; `scenario.model` (the controller's model) is left alone, so with a
-    frozen model only the plant varies.
+    `key` is a PRNG key, `index` an integer scalar (traced is fine; vmap over it). `width`
+    (shape (len(spec),), traced is fine) overrides the spec's widths. Fields not in `spec` keep
+    their values; `scenario.model` (the controller's model) is left alone, so with a frozen
+    model only the plant varies.
     """
+    width = widths(spec) if width is None else width
     k = jax.random.fold_in(key, index)
     k_u, k_n = jax.random.split(k)
     n = len(spec)
@@ -111,7 +124,7 @@ def sample_scenario(scenario: Scenario, spec: tuple[Dist, ...], key, index) -> S
     for j, d in enumerate(spec):
         draw = u[j] if d.kind == "uniform" else z[j]
         nominal = jnp.asarray(getattr(scenario, d.name), float)
-        step = nominal * (d.width / 100.0) if d.relative else d.width
+        step = nominal * (width[j] / 100.0) if d.relative else width[j]
         changes[d.name] = nominal + step * draw
     return dataclasses.replace(scenario, **changes)
 

@@ -20,7 +20,15 @@ import jax
 import numpy as np
 
 from ._cost import total_cost
-from ._distributions import DEFAULT_SPEC, Dist, check_spec, sample_scenario, spec_to_list
+from ._distributions import (
+    DEFAULT_SPEC,
+    Dist,
+    check_spec,
+    sample_scenario,
+    spec_to_list,
+    structure,
+    widths,
+)
 from ._errors import InputError
 from ._scenario import Scenario
 from ._sensitivity import mode_scenario
@@ -92,17 +100,17 @@ def _objective(costs: np.ndarray, quantile: float | None) -> np.ndarray:
 
 def _sample_costs(index, operands, *, spec):
     """Sample `index`'s cost at every K of the grid (one example; vmapped over samples)."""
-    base, seed, ks = operands
-    s = sample_scenario(base, spec, jax.random.key(seed), index)
+    base, seed, ks, width = operands
+    s = sample_scenario(base, spec, jax.random.key(seed), index, width)
     return jax.vmap(total_cost, in_axes=(0, None))(ks, s)
 
 
 def _costs_over(base, spec, seed, ks, samples, chunk, mesh, progress, label) -> np.ndarray:
     """The samples x len(ks) cost matrix, chunked and sharded over the sample axis."""
     out = np.empty((samples, ks.shape[0]))
-    operands = (base, np.int64(seed), ks)
+    operands = (base, np.int64(seed), ks, widths(spec))
     for start, stop, block in map_chunks(
-        _sample_costs, samples, operands, (("spec", spec),), chunk=chunk, mesh=mesh,
+        _sample_costs, samples, operands, (("spec", structure(spec)),), chunk=chunk, mesh=mesh,
         progress=progress, label=label,
     ):  # fmt: skip
         out[start:stop] = block

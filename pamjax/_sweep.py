@@ -20,7 +20,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._cost import total_cost
-from ._distributions import DEFAULT_SPEC, Dist, check_spec, sample_scenario, spec_to_list
+from ._distributions import (
+    DEFAULT_SPEC,
+    Dist,
+    check_spec,
+    sample_scenario,
+    spec_to_list,
+    structure,
+    widths,
+)
 from ._errors import InputError
 from ._scenario import Scenario
 from ._sensitivity import mode_scenario, refined_optimum
@@ -136,8 +144,8 @@ def _describe(label: str, stats: dict) -> str:
 
 def _one_sample(index, operands, *, spec, optimum, n_fine):
     """Sample `index`: its cost at K and, with `optimum`, its own K* (one example; vmapped)."""
-    base, k, seed, ks = operands
-    s = sample_scenario(base, spec, jax.random.key(seed), index)
+    base, k, seed, ks, width = operands
+    s = sample_scenario(base, spec, jax.random.key(seed), index, width)
     out = {"cost": total_cost(k, s)}
     if optimum:
         out["k_opt"] = refined_optimum(s, ks, n_fine)[0]
@@ -193,8 +201,8 @@ def sweep(
         raise InputError(f"k must be > 0, got {k!r}")
     k = float(k)
     names = ("cost", "k_opt") if optimum else ("cost",)
-    operands = (base, k, np.int64(seed), k_grid(grid_points))
-    static = (("spec", spec), ("optimum", optimum), ("n_fine", n_fine))
+    operands = (base, k, np.int64(seed), k_grid(grid_points), widths(spec))
+    static = (("spec", structure(spec)), ("optimum", optimum), ("n_fine", n_fine))
     mesh = sample_mesh() if mesh is None else mesh
     stats = {name: _Stats() for name in names}
     kept = {name: np.empty(samples) for name in stats} if keep_samples else None

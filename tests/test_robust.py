@@ -48,7 +48,7 @@ def test_robust_k_is_the_grid_minimum(robust):
 def test_without_tolerance_robust_is_nominal(short):
     # Zero-width distribution: J(K) is the nominal cost, so the robust K is the nominal K*
     # (up to the grids' resolution) and its objective is the nominal cost.
-    flat = (Dist("B0", "uniform", 0.0),)
+    flat = tuple(d._replace(width=0.0) for d in SPEC)  # same structure: no recompile
     r = pamjax.robust_optimum(short, 4, seed=0, spec=flat, **SMALL)
     assert r.objective == pytest.approx(r.nominal_cost, rel=1e-6)
     assert r.objective_at_nominal == pytest.approx(r.nominal_cost, rel=1e-12)

@@ -13,7 +13,14 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax._distributions import DEFAULT_SPEC, Dist, parse_dist, parse_spec, sample_scenario
+from pamjax._distributions import (
+    DEFAULT_SPEC,
+    Dist,
+    parse_dist,
+    parse_spec,
+    sample_scenario,
+    structure,
+)
 from pamjax.cli import main
 
 SEED = 7
@@ -202,17 +209,19 @@ def test_cli_sweep_bad_dist_exits_2(capsys):
 
 
 def test_new_values_reuse_the_compiled_program(short):
-    # The scenario, K and seed are operands, not constants: a sweep of another muscle at another
-    # K with another seed runs the program already compiled for these settings and chunk shape.
+    # The scenario, K, seed and widths are operands, not constants: a sweep of another muscle at
+    # another K with another seed and wider tolerances runs the program already compiled for
+    # these settings and chunk shape.
     from pamjax._sharding import _compiled, sample_mesh
     from pamjax._sweep import _one_sample
 
     pamjax.sweep(short, 64, 1, k=400.0, chunk=64)
-    static = (("spec", DEFAULT_SPEC), ("optimum", False), ("n_fine", 21))
+    static = (("spec", structure(DEFAULT_SPEC)), ("optimum", False), ("n_fine", 21))
     program = _compiled(_one_sample, static, sample_mesh())
     compiled = program._cache_size()
     assert compiled >= 1
-    pamjax.sweep(dataclasses.replace(short, B0=25.0), 64, 2, k=500.0, chunk=64)
+    wider = tuple(d._replace(width=2 * d.width) for d in DEFAULT_SPEC)
+    pamjax.sweep(dataclasses.replace(short, B0=25.0), 64, 2, k=500.0, chunk=64, spec=wider)
     assert program._cache_size() == compiled
 
 
