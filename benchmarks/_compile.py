@@ -56,9 +56,10 @@ def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dic
         if "first_s" in grid_case:
             derived[f"sensitivity_table {mode} grid"] = grid_case["first_s"] - grid_case["median_s"]
     sweep = sections.get("sweep", {}).get("pamjax", {})
-    if "steady_rollouts_per_s" in sweep:
-        fixed = sweep["warmup_s"] - sweep["warmup_samples"] / sweep["steady_rollouts_per_s"]
-        derived["sweep fixed cost per call (trace + compile + dispatch)"] = fixed
+    if "first_warmup_s" in sweep:
+        # One-chunk sweeps in a fresh process: the first call compiles, the second is cached.
+        name = f"sweep, first call minus second ({sweep['warmup_samples']} samples)"
+        derived[name] = sweep["first_warmup_s"] - sweep["warmup_s"]
     return {
         "aot": aot,
         "first_call_minus_steady_s": derived,

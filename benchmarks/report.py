@@ -370,6 +370,21 @@ def _diagnose(sec: dict[str, Any]) -> list[str]:
         sec["about"],
         "",
         *_table(["variant", "time", "rollouts/s", "vs pamjax", "what it changes"], rows),
+        *_small_batches(sec.get("small_batches", [])),
+    ]
+
+
+def _small_batches(cases: list[dict[str, Any]]) -> list[str]:
+    if not cases:
+        return []
+    parts = [
+        f"batch {c['batch']}: {_t(c['median_s'])} a call, {c['per_step_us']:.2f} µs per step"
+        for c in cases
+    ]
+    return [
+        "",
+        "Small batches, where an optimiser lives: " + "; ".join(parts) + ". This fixed cost per "
+        "scan step bounds every sequential optimiser: the GDM's iterations x steps x it.",
     ]
 
 
