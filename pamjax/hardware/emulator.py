@@ -154,6 +154,16 @@ def serve(
             _write(master, rig.outbox)
 
 
+def _paper_rig_current(plant) -> bool:
+    from ._rigpresets import PAPER_RIG_META
+
+    gains = PAPER_RIG_META.get("scenario_gains", {})
+    same = all(
+        abs(float(getattr(plant, n)) - v) <= 1e-9 * max(1.0, abs(v)) for n, v in gains.items()
+    )
+    return bool(gains) and same and plant.horizon == PAPER_RIG_META.get("horizon_s")
+
+
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
@@ -187,6 +197,13 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
     print(f"PORT {path}", flush=True)
     print(f"emulating rig {args.rig}: {dataclasses.asdict(faults)}", file=sys.stderr, flush=True)
+    if args.rig == "paper-rig" and not _paper_rig_current(plant):
+        print(
+            "emulator: warning: paper-rig was fitted with other controller gains than this "
+            "scenario's; re-run `python -m pamjax.hardware.fit_rig --write`",
+            file=sys.stderr,
+            flush=True,
+        )
     try:
         serve(
             rig,
