@@ -49,7 +49,10 @@ def test_smoothed_autodiff_equals_smoothed_fdm_everywhere(short, eps):
     # The default relative step (1e-6 K): the smoothed cost still varies on scales ~1e-4 K at
     # eps = 0.01 (tanh(Delta / eps) is steep), so a wider stencil would measure curvature.
     fdm = jax.vmap(lambda k: pamjax.cost_gradient(k, smooth, method="fdm"))(ks)
-    scale = jnp.maximum(jnp.abs(grad), 1e-8)
-    rel = np.asarray(jnp.abs(grad - fdm) / scale)
+    # Where the slope is ~0 (plateaus) the FDM's own round-off, ~eps64 |f| / dK per evaluation,
+    # is all that is left of its value: allow 10x that bound on top of the relative tolerance.
+    costs = jax.vmap(pamjax.total_cost, (0, None))(ks, smooth)
+    roundoff = 10 * jnp.finfo(jnp.float64).eps * jnp.abs(costs) / pamjax._gradients.fdm_step(ks)
+    excess = np.asarray(jnp.abs(grad - fdm) / (1e-4 * jnp.abs(grad) + roundoff))
     # No kinks any more: every point agrees, not only the median.
-    assert rel.max() < 1e-4, (np.asarray(ks)[rel.argmax()], rel.max())
+    assert excess.max() < 1.0, (np.asarray(ks)[excess.argmax()], excess.max())
