@@ -6,9 +6,12 @@ one example; batch them with `jax.vmap`.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
+from jax.custom_derivatives import SymbolicZero
 
 from ._scenario import Muscle, Scenario
 
@@ -18,6 +21,37 @@ class State(NamedTuple):
 
     x1: jnp.ndarray
     x2: jnp.ndarray
+
+
+@jax.custom_jvp
+def load_torque(c, x1):
+    """c sin(x1), the load term of eq 8, without evaluating the sine when c == 0.
+
+    The `paper` preset has no load (M = 0), and the float64 sine is the most expensive operation
+    of a step. The branch is a real `lax.cond` whenever `c` is not batched (a vmap over K), and a
+    select (both sides computed) when it is. The custom JVP keeps the derivative with respect to
+    `c` (hence M, g0, L) exact at c = 0, where the untaken branch would otherwise hide it.
+    """
+    return jax.lax.cond(c == 0, lambda: jnp.zeros_like(x1), lambda: c * jnp.sin(x1))
+
+
+@functools.partial(load_torque.defjvp, symbolic_zeros=True)
+def _load_torque_jvp(primals, tangents):
+    c, x1 = primals
+    dc, dx1 = tangents
+    value = load_torque(c, x1)
+
+    def tangent():
+        out = jnp.zeros_like(value)
+        if not isinstance(dx1, SymbolicZero):
+            out = out + c * jnp.cos(x1) * dx1
+        if not isinstance(dc, SymbolicZero):
+            out = out + dc * jnp.sin(x1)
+        return out
+
+    if isinstance(dc, SymbolicZero):  # differentiating in K or the state only: c cos(x1) dx1
+        return value, jax.lax.cond(c == 0, lambda: jnp.zeros_like(value), tangent)
+    return value, tangent()
 
 
 def drift_and_gain(state: State, k, scenario: Scenario, muscle: Muscle, b_a, b_b):
@@ -36,7 +70,7 @@ def drift_and_gain(state: State, k, scenario: Scenario, muscle: Muscle, b_a, b_b
         (mu.F0 - s.FL) * two_mr
         - (mu.K0 + k) * two_m * x1
         - b_a * two_m * x2
-        - s.M * s.g0 * s.L * (two_mr / s.r) * jnp.sin(x1)
+        - load_torque(s.M * s.g0 * s.L * (two_mr / s.r), x1)
     )
     g = mu.F1 * two_mr - mu.K1 * two_m * x1 - b_b * two_m * x2
     return f, g

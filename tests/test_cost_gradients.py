@@ -4,6 +4,7 @@ import dataclasses
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from pamjax import total_cost
@@ -51,3 +52,22 @@ def test_exact_cost_grad_matches_fd_on_a_smooth_piece(paper):
     fd = central_difference(lambda v: float(f(v)), 5.0)
     assert float(jax.grad(f)(5.0)) == pytest.approx(fd, rel=1e-5)
     assert abs(fd) > 1e-3  # a real slope, not a flat piece
+
+
+@pytest.mark.parametrize("m_load", [0.0, 0.25])
+def test_load_derivative_is_exact_at_zero_load(smooth, m_load):
+    # The load term skips its sine when M = 0 (a custom JVP keeps d/dM); check grad and jvp in M
+    # against a central difference, at M = 0 and away from it, and under a batch of loads.
+    s = dataclasses.replace(smooth, L=50.0)  # a lever long enough that the load matters
+
+    def f(m):
+        return total_cost(300.0, dataclasses.replace(s, M=m))
+
+    fd = central_difference(lambda v: float(f(v)), m_load)
+    assert abs(fd) > 1e-6
+    assert float(jax.grad(f)(m_load)) == pytest.approx(fd, rel=1e-5)
+    _, tangent = jax.jvp(f, (jnp.asarray(m_load),), (jnp.asarray(1.0),))
+    assert float(tangent) == pytest.approx(fd, rel=1e-5)
+    loads = jnp.asarray([0.0, m_load, 0.5])
+    batched = jax.vmap(f)(loads)
+    assert np.allclose(np.asarray(batched), [float(f(v)) for v in loads], rtol=1e-12)
