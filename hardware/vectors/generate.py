@@ -22,6 +22,9 @@ import pamjax
 from pamjax.hardware import _protocol as P
 from pamjax.hardware._rigmodel import pressure_to_pwm
 
+#: The CONFIG fields the SMC step reads from the scenario (the spring k and g_min come separately).
+SMC_FIELDS = tuple(n for n in P.CONFIG_FLOATS[: P.CONFIG_FLOATS.index("u_max") + 1] if n != "k")
+
 PATH = Path(__file__).with_name("protocol_vectors.json")
 
 BASE = dict(
@@ -55,28 +58,7 @@ def _smc_cases() -> list[dict]:
             delta = s.C1 * (s.xd - x1) - x2
             if 0 < abs(delta) < 1e-6:  # skip cases whose sgn() a rounding difference could flip
                 continue
-            params = {
-                n: float(fields[n])
-                for n in (
-                    "F0",
-                    "F1",
-                    "K0",
-                    "K1",
-                    "B0",
-                    "B1",
-                    "m",
-                    "r",
-                    "FL",
-                    "M",
-                    "L",
-                    "g0",
-                    "C1",
-                    "C2",
-                    "C3",
-                    "xd",
-                    "u_max",
-                )
-            }
+            params = {n: float(fields[n]) for n in SMC_FIELDS}
             params.update(k=float(k), g_min=float(s.g_min))
             cases.append(
                 {
