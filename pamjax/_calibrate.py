@@ -32,13 +32,14 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from . import _paper_values as _paper
 from ._cost import total_cost
 from ._errors import InputError
 from ._progress import progress
 from ._scenario import Scenario
 
-TABLE_V_K = (60.0, 300.0, 600.0, 2000.0, 8000.0)  # N/m
-TABLE_V_SIMULATION = (22.573, 11.084, 11.241, 11.637, 28.027)  # rad, Table V "Simulation"
+TABLE_V_K = _paper.TABLE_KS  # N/m
+TABLE_V_SIMULATION = _paper.TABLE_V_SIM  # rad, Table V "Simulation"
 
 #: log10 bounds of the global search for (C1, C2, C3).
 GAIN_BOX = ((-1.0, 2.0), (-2.0, 4.0), (-2.0, 4.0))

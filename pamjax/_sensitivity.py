@@ -29,7 +29,7 @@ import numpy as np
 
 from ._cost import total_cost
 from ._errors import InputError
-from ._paper_values import TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
+from ._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
 from ._scenario import MUSCLE_FIELDS, Scenario
 from .optimize._grid import k_grid
 
@@ -40,7 +40,7 @@ DELTAS = TABLE_VI_DELTAS
 MODES = ("matched", "mismatch")
 METHODS = ("grid", "gdm")
 #: Table III's initial K (N/m): the starts of `method="gdm"`.
-GDM_STARTS = (10.0, 100.0, 2000.0, 5000.0, 10000.0)
+GDM_STARTS = TABLE_III_STARTS
 
 #: Table VII as printed, and Table VI's shifts of K* for B0 (N/m), for side-by-side reports.
 PAPER_TABLE_VII = TABLE_VII

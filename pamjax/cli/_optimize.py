@@ -6,13 +6,19 @@ import sys
 import time
 
 from .._gradients import FDM_REL_STEP, grad_check
+from .._paper_values import (
+    TABLE_III_COST,
+    TABLE_III_K_OPT,
+    TABLE_III_MAX_ITERATIONS,
+    TABLE_III_STARTS,
+)
 from .._scenario import Scenario
 from ._args import finite_float, positive_float, positive_int
 from ._robust import add_robust_arguments, run_robust
 
 METHODS = ("gdm", "grid", "adam", "sgd")
 #: Table III's initial spring constants (N/m).
-PAPER_STARTS = (10.0, 100.0, 2000.0, 5000.0, 10000.0)
+PAPER_STARTS = TABLE_III_STARTS
 
 
 def _non_negative_int(text: str) -> int:
@@ -149,7 +155,11 @@ def _run_gdm(args, scenario):
         "max_iter": args.max_iter,
         "walk": args.walk,
         "runs": runs,
-        "paper": {"iterations": "within 350", "k_opt": [318, 317, 320, 321, 319], "cost": 11.08},
+        "paper": {
+            "iterations": f"within {TABLE_III_MAX_ITERATIONS}",
+            "k_opt": list(TABLE_III_K_OPT),
+            "cost": TABLE_III_COST,
+        },
     }
     return data, paths, None
 
