@@ -75,9 +75,15 @@ def _compiled(fn: Callable, static: tuple, mesh: Mesh):
     sweeps with the same settings reuse it instead of tracing a new closure each time."""
     sharding = NamedSharding(mesh, PartitionSpec(AXIS))
 
-    def batch(indices, operands):
-        return jax.vmap(lambda i, ops: fn(i, ops, **dict(static)))(indices, operands)
+    def local(indices, operands):
+        # Every row of the operands holds the same shared values: take this device's first one,
+        # so inside the vmap they are unbatched scalars (the plant's `lax.cond` on the load stays
+        # a branch, loop invariants stay scalars) in the same program on every device.
+        shared = jax.tree.map(lambda a: a[0], operands)
+        return jax.vmap(lambda i: fn(i, shared, **dict(static)))(indices)
 
+    spec = PartitionSpec(AXIS)
+    batch = jax.shard_map(local, mesh=mesh, in_specs=(spec, spec), out_specs=spec)
     return jax.jit(batch, in_shardings=(sharding, sharding), out_shardings=sharding)
 
 
