@@ -130,6 +130,27 @@ def _run_grid(args, scenario):
     return data, [], (g.ks, g.costs)
 
 
+def _runs(r, **extra) -> list[dict]:
+    """One `runs[]` row per start of a batched result `r`: the JSON contract's four fields, then
+    `extra` (name -> per-start array) as plain Python numbers."""
+    rows = []
+    for i in range(r.k_start.size):
+        row = {
+            "k_start": float(r.k_start[i]),
+            "k_opt": float(r.k_opt[i]),
+            "cost": float(r.cost[i]),
+            "iterations": int(r.iterations[i]),
+        }
+        row.update({name: values[i].item() for name, values in extra.items()})
+        rows.append(row)
+    return rows
+
+
+def _paths(r) -> list[tuple]:
+    """(start, K history, cost history) per start, for the landscape plot."""
+    return [(r.k_start[i], r.k_history[i], r.cost_history[i]) for i in range(r.k_start.size)]
+
+
 def _run_gdm(args, scenario):
     from ..optimize._gdm import LITERAL_WALK, gdm_multistart
 
@@ -137,17 +158,7 @@ def _run_gdm(args, scenario):
     r = gdm_multistart(
         scenario, args.starts, grad=args.grad, seed=args.seed, max_iter=args.max_iter, **walk
     )
-    runs = [
-        {
-            "k_start": float(r.k_start[i]),
-            "k_opt": float(r.k_opt[i]),
-            "cost": float(r.cost[i]),
-            "iterations": int(r.iterations[i]),
-            "walks": int(r.walks[i]),
-        }
-        for i in range(r.k_start.size)
-    ]
-    paths = [(r.k_start[i], r.k_history[i], r.cost_history[i]) for i in range(r.k_start.size)]
+    runs, paths = _runs(r, walks=r.walks), _paths(r)
     data = {
         "method": "gdm",
         "grad": args.grad,
@@ -169,17 +180,7 @@ def _run_optax(args, scenario, design):
         from ..optimize._optax import optax_optimize
 
         r = optax_optimize(scenario, args.starts, optimizer=args.method, steps=args.steps)
-        runs = [
-            {
-                "k_start": float(r.k_start[i]),
-                "k_opt": float(r.k_opt[i]),
-                "cost": float(r.cost[i]),
-                "iterations": int(r.iterations[i]),
-                "smoothed_cost": float(r.smoothed_cost[i]),
-            }
-            for i in range(r.k_start.size)
-        ]
-        paths = [(r.k_start[i], r.k_history[i], r.cost_history[i]) for i in range(r.k_start.size)]
+        runs, paths = _runs(r, smoothed_cost=r.smoothed_cost), _paths(r)
     else:
         from ..optimize._design import design_optimize
 
