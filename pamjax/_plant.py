@@ -97,7 +97,7 @@ def euler_step(state: State, u, k, scenario: Scenario, deflating=False) -> State
     `damping="switching"`).
     The plant always uses the scenario's own coefficients, never `scenario.model`.
     """
-    plant = Muscle(**{n: getattr(scenario, n) for n in Muscle.__dataclass_fields__})
+    plant = scenario.plant_muscle()
     b_a, b_b = damping(scenario, plant, deflating)
     f, g = drift_and_gain(state, k, scenario, plant, b_a, b_b)
     return State(state.x1 + scenario.T * state.x2, state.x2 + scenario.T * (f + g * u))

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import jax
+import numpy as np
 
 from ._errors import InputError
 
@@ -163,8 +164,10 @@ class Scenario:
 
     def controller_muscle(self) -> Muscle:
         """The muscle coefficients the controller designs with (eq 14): `model` or the plant's."""
-        if self.model is not None:
-            return self.model
+        return self.model if self.model is not None else self.plant_muscle()
+
+    def plant_muscle(self) -> Muscle:
+        """The plant's own muscle coefficients (eqs 1-4), whatever the controller assumes."""
         return Muscle(**{name: getattr(self, name) for name in MUSCLE_FIELDS})
 
     def with_mismatched_model(self) -> Scenario:
@@ -244,8 +247,6 @@ def _is_real(value: Any) -> bool:
 def _flat(value: Any) -> list[float]:
     if isinstance(value, int | float):
         return [float(value)]
-    import numpy as np
-
     arr = np.asarray(value)
     if arr.dtype.kind not in "iuf":
         raise TypeError(value)
