@@ -24,8 +24,13 @@ import numpy as np
 
 from ._errors import InputError
 
-DAMPING_LAWS = ("inflation", "switching")
+DAMPING_LAWS = ("inflation", "switching", "velocity")
 UNIT_READINGS = ("paper", "si")
+#: Model readings (docs/readings.md): terms the controller's model of eqs 8-9 may leave out, how it
+#: gets e', and what the sign of eq 14 acts on.
+MODEL_TERMS = ("KL", "K0", "B0", "K1", "B1")
+E_DOT_READINGS = ("velocity", "difference")
+SIGN_READINGS = ("delta", "error", "angle")
 
 #: Numeric fields, in the order `pamjax params` prints them, with their unit in each reading.
 NUMERIC_FIELDS: dict[str, tuple[str, str]] = {
@@ -65,6 +70,13 @@ STATIC_FIELDS: dict[str, type] = {
     "smoothing": float,
     "units": str,
     "g_min": float,
+    # model readings (docs/readings.md); the defaults are the paper's equations as written
+    "model_omits": str,
+    "ctrl_delay": int,
+    "e_dot": str,
+    "sign_of": str,
+    "valve_tau": float,
+    "substeps": int,
 }
 
 MUSCLE_FIELDS = ("F0", "F1", "K0", "K1", "B0", "B1", "B2", "B3")
@@ -108,12 +120,21 @@ class Scenario:
 
     - T: Euler step (s), eq 19. horizon: simulated time (s); the cost sums eq 20 over the
       `n_steps + 1` samples x(0) ... x(n_steps), with n_steps = round(horizon / T).
-    - damping: "inflation" (eq 7: B0 + B1 P always) or "switching" (eq 3 while the pressure falls).
+    - damping: "inflation" (eq 7: B0 + B1 P always), "switching" (eq 3 while the pressure falls)
+      or "velocity" (eq 3 while the angle falls, x2 < 0).
     - smoothing: 0 for the paper's exact cost; eps > 0 replaces sgn, the valve clip and the
       branch of eq 20 by smooth functions of width eps (see `pamjax._smooth`).
     - units: "paper" (Table II's numbers used as printed) or "si"; documentation only, no conversion
       is done on the fly.
     - g_min: the controller treats |g(x)| < g_min as singular and saturates instead of dividing.
+    - Model readings (docs/readings.md; the defaults are eqs 8-19 as written):
+      model_omits: comma-separated terms of `MODEL_TERMS` the controller's f, g leave out ("KL":
+      the spring in f, "K0", "B0": in f, "K1", "B1": in g), e.g. "K1,B1" for g = 2 F1/(m r);
+      ctrl_delay: samples between a measurement and the valve acting on its command;
+      e_dot: "velocity" (e' = -x2) or "difference" (e' = (e(i) - e(i-1)) / T);
+      sign_of: what eq 14's sgn acts on, "delta" (D), "error" (e) or "angle" (x1, "sgn(x)");
+      valve_tau: first-order lag (s) of the pressure behind the command, 0 = none;
+      substeps: Euler steps of the plant per sample T (the controller still runs every T).
 
     `model` is the controller's model of the muscle; None means it is the plant's own coefficients.
     """
@@ -146,6 +167,12 @@ class Scenario:
     smoothing: float = dataclasses.field(default=0.0, metadata=dict(static=True))
     units: str = dataclasses.field(default="paper", metadata=dict(static=True))
     g_min: float = dataclasses.field(default=1e-6, metadata=dict(static=True))
+    model_omits: str = dataclasses.field(default="", metadata=dict(static=True))
+    ctrl_delay: int = dataclasses.field(default=0, metadata=dict(static=True))
+    e_dot: str = dataclasses.field(default="velocity", metadata=dict(static=True))
+    sign_of: str = dataclasses.field(default="delta", metadata=dict(static=True))
+    valve_tau: float = dataclasses.field(default=0.0, metadata=dict(static=True))
+    substeps: int = dataclasses.field(default=1, metadata=dict(static=True))
     model: Muscle | None = None
 
     @property
@@ -161,6 +188,11 @@ class Scenario:
         new = dataclasses.replace(self, **changes)
         validate(new)
         return new
+
+    @property
+    def omitted_terms(self) -> frozenset[str]:
+        """The terms of `MODEL_TERMS` that the controller's f, g leave out (`model_omits`)."""
+        return frozenset(t.strip() for t in self.model_omits.split(",") if t.strip())
 
     def controller_muscle(self) -> Muscle:
         """The muscle coefficients the controller designs with (eq 14): `model` or the plant's."""
@@ -215,6 +247,8 @@ def validate(scenario: Scenario) -> Scenario:
             raise InputError(f"{name} must be a number, got {value!r}")
         if kind is str and not isinstance(value, str):
             raise InputError(f"{name} must be a string, got {value!r}")
+        if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
+            raise InputError(f"{name} must be an integer, got {value!r}")
     for name in ("T", "horizon", "smoothing", "g_min"):
         if not math.isfinite(getattr(scenario, name)):
             raise InputError(f"{name} must be finite, got {getattr(scenario, name)!r}")
@@ -233,7 +267,29 @@ def validate(scenario: Scenario) -> Scenario:
         raise InputError(f"damping must be one of {DAMPING_LAWS}, got {scenario.damping!r}")
     if scenario.units not in UNIT_READINGS:
         raise InputError(f"units must be one of {UNIT_READINGS}, got {scenario.units!r}")
+    _validate_readings(scenario)
     return scenario
+
+
+def _validate_readings(scenario: Scenario) -> None:
+    """The model-reading fields (docs/readings.md)."""
+    terms = [t.strip() for t in scenario.model_omits.split(",") if t.strip()]
+    bad = sorted(set(terms) - set(MODEL_TERMS))
+    if bad or len(set(terms)) != len(terms):
+        raise InputError(
+            f"model_omits must be distinct terms of {MODEL_TERMS} separated by commas, "
+            f"got {scenario.model_omits!r}"
+        )
+    if not 0 <= scenario.ctrl_delay <= 100:
+        raise InputError(f"ctrl_delay must be 0 ... 100 samples, got {scenario.ctrl_delay!r}")
+    if not 1 <= scenario.substeps <= 1000:
+        raise InputError(f"substeps must be 1 ... 1000, got {scenario.substeps!r}")
+    if scenario.e_dot not in E_DOT_READINGS:
+        raise InputError(f"e_dot must be one of {E_DOT_READINGS}, got {scenario.e_dot!r}")
+    if scenario.sign_of not in SIGN_READINGS:
+        raise InputError(f"sign_of must be one of {SIGN_READINGS}, got {scenario.sign_of!r}")
+    if not (math.isfinite(scenario.valve_tau) and scenario.valve_tau >= 0):
+        raise InputError(f"valve_tau must be a finite number >= 0, got {scenario.valve_tau!r}")
 
 
 def _is_real(value: Any) -> bool:
@@ -318,6 +374,8 @@ def dumps_toml(scenario: Scenario) -> str:
 def _toml_value(value: Any) -> str:
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, int) and not isinstance(value, bool):
+        return str(value)
     if isinstance(value, float):
         return repr(value)
     raise InputError(f"cannot write {value!r} to TOML (batched scenarios are not saved)")
@@ -351,6 +409,11 @@ def parse_assignment(text: str) -> tuple[str, Any]:
         raise InputError(f"--set expects NAME=VALUE, got {text!r}")
     if name not in NUMERIC_FIELDS and name not in STATIC_FIELDS:
         raise InputError(f"unknown scenario field: {name}")
+    if name in STATIC_FIELDS and STATIC_FIELDS[name] is int:
+        try:
+            return name, int(raw)
+        except ValueError:
+            raise InputError(f"{name} must be an integer, got {raw!r}") from None
     if name in NUMERIC_FIELDS or STATIC_FIELDS[name] is float:
         try:
             value = float(raw)
