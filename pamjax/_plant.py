@@ -7,6 +7,7 @@ one example; batch them with `jax.vmap`.
 from __future__ import annotations
 
 import functools
+import math
 from typing import NamedTuple
 
 import jax
@@ -81,7 +82,8 @@ def damping(scenario: Scenario, muscle: Muscle, deflating):
 
     The paper gives B2, B3 < 0 and says the sign marks the direction of motion, so eq 3 enters as a
     damping of magnitude -(B2 + B3 P). With `damping="inflation"` (the paper's eq 7) eq 2 is used
-    throughout and `deflating` is ignored.
+    throughout and `deflating` is ignored. `deflating` is whatever the law switches on: the
+    pressure falling ("switching") or the angle falling ("velocity", see `euler_step`).
     """
     if scenario.damping == "inflation":
         return muscle.B0, muscle.B1
@@ -90,14 +92,43 @@ def damping(scenario: Scenario, muscle: Muscle, deflating):
     return b_a, b_b
 
 
-def euler_step(state: State, u, k, scenario: Scenario, deflating=False) -> State:
+def euler_step(state: State, u, k, scenario: Scenario, deflating=False, dt=None) -> State:
     """One forward-Euler step of the plant, eq 19: x(i+1) = x(i) + T (A x + B u + C).
 
     `u` is the applied pressure; `deflating` says the pressure is falling (used by
-    `damping="switching"`).
+    `damping="switching"`; `damping="velocity"` switches on x2 < 0 instead). `dt` is the step
+    (default the scenario's T; `sample_step` passes T / substeps).
     The plant always uses the scenario's own coefficients, never `scenario.model`.
     """
     plant = scenario.plant_muscle()
+    if scenario.damping == "velocity":
+        deflating = state.x2 < 0
     b_a, b_b = damping(scenario, plant, deflating)
     f, g = drift_and_gain(state, k, scenario, plant, b_a, b_b)
-    return State(state.x1 + scenario.T * state.x2, state.x2 + scenario.T * (f + g * u))
+    h = scenario.T if dt is None else dt
+    return State(state.x1 + h * state.x2, state.x2 + h * (f + g * u))
+
+
+def sample_step(state: State, command, pressure, u_prev, k, scenario: Scenario):
+    """The plant over one sample T when it is sub-stepped or its valve lags (model readings).
+
+    `command` is the valve's input, held over the sample. Without a lag it is the pressure, and it
+    is falling when `command < u_prev` (the previous sample's command), for the whole sample. With
+    `valve_tau > 0`, `pressure` is the valve's output at the sample's start; the muscle sees it,
+    it falls when `command < pressure` (the sign of dP), and after each step it relaxes towards
+    the command by the exact discretisation p <- (1 - a) p + a u, a = 1 - exp(-h / tau).
+    Runs `scenario.substeps` Euler steps of h = T / substeps. Returns (state, pressure).
+    """
+    s = scenario
+    h = s.T / s.substeps
+    lag = s.valve_tau > 0
+    a = 1.0 - math.exp(-h / s.valve_tau) if lag else 1.0
+
+    def body(_, carry):
+        x, p = carry
+        if lag:
+            return euler_step(x, p, k, s, command < p, dt=h), (1.0 - a) * p + a * command
+        return euler_step(x, command, k, s, command < u_prev, dt=h), p
+
+    init = (state, jnp.zeros_like(state.x1) if pressure is None else pressure)
+    return jax.lax.fori_loop(0, s.substeps, body, init)

@@ -8,7 +8,14 @@ Two paths share one step function:
 - `rollout` stacks the samples (time, angle, velocity, pressure, flags) for plots and metrics.
 
 Sample i is the state x(i) at t = i T, i = 0 ... n_steps; pressure[i] is the controller's output at
-x(i), applied over [t_i, t_i+1) (the last one would be applied next).
+x(i), applied over [t_i, t_i+1) (the last one would be applied next). With a model reading that
+delays the command (`ctrl_delay`) or lags the valve (`valve_tau`) it is still the controller's
+output, not the muscle's pressure.
+
+The model readings that need memory between samples (the previous angle for
+`e_dot="difference"`, the commands in flight for `ctrl_delay`, the valve's pressure for
+`valve_tau`) keep it in the carry's `memory`; with the paper's equations it is empty, and the
+step is exactly the plain one.
 """
 
 from __future__ import annotations
@@ -20,7 +27,7 @@ import jax.numpy as jnp
 
 from . import _smooth
 from ._controller import Control, smc
-from ._plant import State, euler_step
+from ._plant import State, euler_step, sample_step
 from ._scenario import Scenario
 
 
@@ -35,27 +42,56 @@ class Trajectory(NamedTuple):
     singular: jnp.ndarray  # bool: |g(x)| < g_min, the controller saturated instead of dividing
 
 
+class _Memory(NamedTuple):
+    """What a model reading carries between samples; None (no leaves) where it is not used."""
+
+    x1_prev: jnp.ndarray | None = None  # the previous sample's angle (e_dot="difference")
+    queue: jnp.ndarray | None = None  # (ctrl_delay,) commands in flight, newest first
+    pressure: jnp.ndarray | None = None  # the valve's output (valve_tau > 0)
+
+
 class _Carry(NamedTuple):
     state: State
     u_prev: jnp.ndarray
     cost: jnp.ndarray
+    memory: _Memory = _Memory()
 
 
 def _initial(scenario: Scenario, k) -> _Carry:
-    dtype = jnp.result_type(k, scenario.x1_0, float)
-    x1 = jnp.asarray(scenario.x1_0, dtype)
+    s = scenario
+    dtype = jnp.result_type(k, s.x1_0, float)
+    x1 = jnp.asarray(s.x1_0, dtype)
     zero = jnp.zeros_like(x1)
-    return _Carry(State(x1, jnp.asarray(scenario.x2_0, dtype)), zero, zero)
+    memory = _Memory(
+        x1 if s.e_dot == "difference" else None,
+        jnp.zeros(s.ctrl_delay, dtype) if s.ctrl_delay else None,
+        zero if s.valve_tau > 0 else None,
+    )
+    return _Carry(State(x1, jnp.asarray(s.x2_0, dtype)), zero, zero, memory)
+
+
+def _control(carry: _Carry, k, scenario: Scenario) -> Control:
+    return smc(carry.state, k, scenario, carry.memory.x1_prev)
 
 
 def _advance(carry: _Carry, k, scenario: Scenario) -> tuple[_Carry, Control]:
     """Add eq 20 at x(i), apply eq 14 and step the plant to x(i+1)."""
     s = scenario
     error = _smooth.step_error(carry.state.x1, s.xd, s.alpha, s.smoothing)
-    control = smc(carry.state, k, s)
-    deflating = control.u < carry.u_prev
-    state = euler_step(carry.state, control.u, k, s, deflating)
-    return _Carry(state, control.u, carry.cost + error), control
+    control = _control(carry, k, s)
+    mem = carry.memory
+    command, queue = control.u, mem.queue
+    if queue is not None:  # the valve acts on the command of ctrl_delay samples ago
+        command, queue = queue[-1], jnp.concatenate([control.u[None], queue[:-1]])
+    pressure = mem.pressure
+    if s.substeps == 1 and pressure is None:  # eq 19 as written: one Euler step per sample
+        state = euler_step(carry.state, command, k, s, command < carry.u_prev)
+    else:
+        state, p = sample_step(carry.state, command, pressure, carry.u_prev, k, s)
+        pressure = None if pressure is None else p
+    x1_prev = None if mem.x1_prev is None else carry.state.x1
+    memory = _Memory(x1_prev, queue, pressure)
+    return _Carry(state, command, carry.cost + error, memory), control
 
 
 def cost_rollout(k, scenario: Scenario):
@@ -82,7 +118,7 @@ def rollout(k, scenario: Scenario) -> Trajectory:
         return new, (carry.state, control)
 
     carry, (states, controls) = jax.lax.scan(body, _initial(s, k), length=s.n_steps)
-    last = smc(carry.state, k, s)
+    last = _control(carry, k, s)
     angle = jnp.append(states.x1, carry.state.x1)
     velocity = jnp.append(states.x2, carry.state.x2)
     u = jnp.append(controls.u, last.u)
