@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "_sensitivity",
     "_sweep",
     "_identify",
+    "_readings",
 )
 
 

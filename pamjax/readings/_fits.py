@@ -1,0 +1,175 @@
+"""Each reading's fit of C1, C2, C3 and the horizon to Table V, stored with its provenance.
+
+The fits live in `pamjax/presets/readings.toml`, one table per reading: the four fitted values
+and a `meta` table in the same form as the `paper` preset's `[meta]` (the command, Table V's K
+and targets, the fitted totals, the residuals, the loss per candidate horizon) plus the
+calibration's settings, so the fit can be recomputed from its record. The `paper` reading is the
+`paper` preset itself: its record is the preset's own `[meta]` (`pamjax calibrate`), and the
+readings study never rewrites it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .. import InputError, Scenario, calibrate, calibration_record, preset
+from .._calibrate import CalibrationResult
+from ._registry import Reading
+
+FITS_FILE = "readings.toml"
+#: The calibration's settings (`pamjax.calibrate`'s defaults, as for the `paper` preset).
+SETTINGS: dict[str, Any] = {"samples": 20000, "refine": 64, "steps": 200, "seed": 0}
+FITTED = ("C1", "C2", "C3", "horizon")
+
+
+@dataclasses.dataclass(frozen=True)
+class Fit:
+    """A reading's fitted gains and horizon, and the record they came with."""
+
+    C1: float
+    C2: float
+    C3: float
+    horizon: float
+    meta: Mapping[str, Any]
+
+    @property
+    def rms_rel(self) -> float:
+        return float(self.meta["loss"]) ** 0.5
+
+    def apply(self, scenario: Scenario) -> Scenario:
+        return scenario.replace(C1=self.C1, C2=self.C2, C3=self.C3, horizon=self.horizon)
+
+    def to_dict(self) -> dict:
+        """The `calibration` object of `pamjax readings --json`."""
+        m = self.meta
+        return {
+            "targets": list(m["targets"]),
+            "C1": self.C1,
+            "C2": self.C2,
+            "C3": self.C3,
+            "horizon_s": self.horizon,
+            "rms_rel": self.rms_rel,
+            "ks": list(m["ks"]),
+            "fitted": list(m["fitted"]),
+            "command": m.get("command"),
+            "horizon_losses": dict(zip(map(str, m["horizons"]), m["horizon_losses"], strict=True)),
+        }
+
+
+def unfitted(reading: Reading) -> Scenario:
+    """The reading's scenario before its fit: the `paper` preset plus the reading's changes."""
+    return preset("paper").replace(**reading.changes)
+
+
+def scenario(reading: Reading, fits: Mapping[str, Fit]) -> Scenario:
+    """The reading's fitted scenario."""
+    if reading.name not in fits:
+        raise InputError(f"no stored fit for reading {reading.name!r}; run with --refit")
+    return fits[reading.name].apply(unfitted(reading))
+
+
+def _from_result(result: CalibrationResult, command: str, changes: Mapping) -> Fit:
+    meta = {
+        "command": command,
+        "changes": dict(changes),
+        **SETTINGS,
+        "ks": list(result.ks),
+        "targets": list(result.targets),
+        "fitted": list(result.fitted),
+        "relative_residuals": list(result.relative_residuals),
+        "loss": result.loss,
+        "horizons": list(result.per_horizon),
+        "horizon_losses": list(result.per_horizon.values()),
+    }
+    return Fit(result.C1, result.C2, result.C3, result.horizon, meta)
+
+
+def refit(reading: Reading, command: str, show_progress: bool = False) -> Fit:
+    """Fit the reading's gains and horizon to Table V's simulation column (and nothing else)."""
+    if reading.name == "paper":  # the preset's own fit, by `pamjax calibrate`
+        return paper_fit()
+    result = calibrate(unfitted(reading), show_progress=show_progress, **SETTINGS)
+    return _from_result(result, command, reading.changes)
+
+
+def paper_fit() -> Fit:
+    s = preset("paper")
+    return Fit(s.C1, s.C2, s.C3, s.horizon, calibration_record("paper"))
+
+
+def recompute(reading: Reading, fit: Fit) -> Fit:
+    """The fit again from its record (settings and targets), for checking a stored one."""
+    m = fit.meta
+    result = calibrate(
+        unfitted(reading),
+        horizons=m["horizons"],
+        ks=m["ks"],
+        targets=m["targets"],
+        show_progress=False,
+        **{k: m[k] for k in SETTINGS},
+    )
+    return _from_result(result, m["command"], reading.changes)
+
+
+def load_fits(path: str | Path | None = None) -> dict[str, Fit]:
+    """The stored fits: {reading name: Fit}, the `paper` reading's from its preset."""
+    try:
+        if path is None:
+            text = resources.files("pamjax").joinpath("presets", FITS_FILE).read_text()
+        else:
+            text = Path(path).read_text()
+        data = tomllib.loads(text)
+    except FileNotFoundError:
+        raise InputError(f"fits file not found: {path}") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"cannot read fits file {path}: {exc}") from None
+    fits = {"paper": paper_fit()}
+    for name, table in data.items():
+        try:
+            values = {k: float(table[k]) for k in FITTED}
+            meta = dict(table["meta"])
+            meta["loss"] = float(meta["loss"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"fits file: reading {name!r} is incomplete ({exc})") from None
+        fits[name] = Fit(**values, meta=meta)
+    return fits
+
+
+_HEADER = """\
+# Each model reading's fit of C1, C2, C3 and the horizon to Table V's simulation column (and
+# nothing else), written by the command in its meta table; docs/readings.md explains the readings.
+# The `paper` reading is the `paper` preset (pamjax/presets/paper.toml) and is not repeated here.
+"""
+
+
+def dumps(fits: Mapping[str, Fit]) -> str:
+    """The fits as TOML text that `load` reads back (the `paper` reading left out)."""
+    lines = [_HEADER]
+    for name, fit in fits.items():
+        if name == "paper":
+            continue
+        lines.append(f"[{name}]")
+        lines += [f"{k} = {getattr(fit, k)!r}" for k in FITTED]
+        lines.append(f"\n[{name}.meta]")
+        for key, value in fit.meta.items():
+            lines.append(f"{key} = {_toml(value)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml(value: Any) -> str:
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise InputError(f"cannot write {value!r} to a fits file")
+    return repr(value)
