@@ -224,6 +224,44 @@ ax.set_ylabel("mean total error (rad)")
 ax.legend()
 plt.show()
 """),
+    md("""
+## What the controller's model decides (the designer's lesson)
+
+Table VII is measured *through the controller*. With eq 14's full model (the `paper` preset,
+matched mode) the controller cancels K1, B1 and F1, so the optimal spring does not depend on
+them at all. The model readings of `pamjax.readings` change what the controller knows; each is
+fitted to Table V and can be used as any scenario. Here: the full model, a g(x) without K1, and
+a g(x) without B1 with the plant integrated in 10 steps per sample (docs/readings.md).
+"""),
+    code("""
+import pamjax.readings
+
+names = ("paper", "omit_K1", "omit_B1_sub10")
+by_reading = {}
+for name in names:
+    s = pamjax.readings.reading_scenario(name)
+    result = pamjax.sensitivity_table(s, mode="matched", method="grid", ks=k_grid(401), n_fine=21)
+    by_reading[name] = {row.param: row.sensitivity for row in result.rows}
+    print(f"{name:>14}: K* = {result.k_opt:6.1f} N/m   "
+          + "  ".join(f"{p} {v:7.3f}" for p, v in by_reading[name].items()))
+
+fig, ax = plt.subplots(figsize=(7, 3.5))
+width = 0.8 / (len(names) + 1)
+ax.bar(x, [paper.TABLE_VII[p] for p in params], width, label="paper, Table VII", color="k")
+for i, name in enumerate(names, 1):
+    ax.bar(x + i * width, [max(by_reading[name][p], 1e-3) for p in params], width, label=name)
+ax.set_xticks(x + 0.4 - width / 2, params)
+ax.set_yscale("log")
+ax.set_ylabel("S (N/m per unit), matched")
+ax.legend(fontsize=8)
+plt.show()
+"""),
+    md("""
+Whatever the controller does not cancel, the optimal spring follows: leave B1 out of g and
+S(B1) becomes the largest, as in the paper's Table VII. So identify carefully the coefficients
+your controller does *not* cancel; with an exact model-based controller, the spring depends only
+on the passive terms K0, B0 and F0.
+"""),
 ]
 
 
