@@ -3,11 +3,16 @@
 import dataclasses
 import json
 import math
+import signal
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import pamjax
 import pamjax.readings as pr
@@ -87,14 +92,27 @@ def test_fits_file_round_trip(fits, tmp_path):
         assert dataclasses.astuple(back[name])[:4] == dataclasses.astuple(fit)[:4]
 
 
+_GOOD = (
+    "[a]\nC1 = 1.0\nC2 = 1.0\nC3 = 1.0\nhorizon = 5.0\n[a.meta]\nloss = 0.1\n"
+    "ks = [60.0]\ntargets = [22.5]\nfitted = [22.4]\nhorizons = [5.0]\nhorizon_losses = [0.1]\n"
+)
+
+
 @pytest.mark.parametrize(
     "text, message",
     [
         ("[a]\nC1 = 1.0\n", "incomplete"),
-        ('[a]\nC1 = "x"\nC2 = 1.0\nC3 = 1.0\nhorizon = 5.0\n[a.meta]\nloss = 0.1\n', "incomplete"),
-        ("[a]\nC1 = 1.0\nC2 = 1.0\nC3 = 1.0\nhorizon = 5.0\n", "incomplete"),
+        (_GOOD.replace("C1 = 1.0", 'C1 = "x"'), "C1 must be a finite number > 0"),
+        (_GOOD.replace("C2 = 1.0", "C2 = -1.0"), "C2 must be a finite number > 0"),
+        (_GOOD.replace("C3 = 1.0", "C3 = nan"), "C3 must be a finite number > 0"),
+        (_GOOD.replace("horizon = 5.0", "horizon = 1e9"), "horizon must be at most"),
+        (_GOOD.replace("horizon = 5.0", "horizon = true"), "horizon must be a finite number"),
+        (_GOOD.replace("loss = 0.1", 'loss = "low"'), "meta.loss must be numbers"),
+        (_GOOD.replace("ks = [60.0]", "ks = [60.0, 300.0]"), "same, non-zero length"),
+        (_GOOD.replace("horizons = [5.0]", "horizons = 5.0"), "meta.horizons must be numbers"),
+        (_GOOD.replace("[a.meta]\n", "").replace("loss = 0.1\n", ""), "incomplete"),
         ("[a\n", "cannot read"),
-        ("a = 1\n", "incomplete"),
+        ("a = 1\n", "is not a table"),
     ],
 )
 def test_bad_fits_files_are_named(tmp_path, text, message):
@@ -102,6 +120,41 @@ def test_bad_fits_files_are_named(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises(pamjax.InputError, match=message):
         _fits.load_fits(path)
+
+
+def test_a_fit_of_another_reading_is_refused(fits):
+    other = dataclasses.replace(fits["omit_B1"], meta={**fits["omit_B1"].meta, "changes": {}})
+    with pytest.raises(pamjax.InputError, match="was made with changes"):
+        pr.reading_scenario("omit_B1", {**fits, "omit_B1": other})
+
+
+def test_a_good_fits_file_loads(tmp_path):
+    path = tmp_path / "good.toml"
+    path.write_text(_GOOD)
+    assert _fits.load_fits(path)["a"].horizon == 5.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.binary(max_size=400))
+def test_fuzzed_fits_files_never_crash(tmp_path_factory, raw):
+    """Any bytes: loaded, or one InputError; never another exception."""
+    path = tmp_path_factory.mktemp("fuzz") / "fits.toml"
+    path.write_bytes(raw)
+    try:
+        _fits.load_fits(path)
+    except pamjax.InputError:
+        pass
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.dictionaries(st.sampled_from([*_fits.FITTED, "meta", "x"]), st.one_of(
+    st.floats(allow_nan=True), st.integers(), st.text(max_size=3), st.booleans(),
+    st.lists(st.floats(), max_size=3)), max_size=6))  # fmt: skip
+def test_fuzzed_fit_tables_never_crash(table):
+    try:
+        _fits._checked("a", table)
+    except pamjax.InputError:
+        pass
 
 
 @pytest.fixture(scope="module")
@@ -241,3 +294,23 @@ def test_settling_delay_search(paper):
         assert best["ratio"] == pytest.approx(best["settling_ms"] / best["delay_ms"])
         assert best["ratio"] >= 1.0
     assert res["paper_ratio"] == pytest.approx(770 / 400)
+
+
+def test_cli_readings_interrupted(tmp_path):
+    """SIGINT mid-study: exit 1 with one line, no traceback, no further progress, no file."""
+    out = tmp_path / "fits.toml"
+    argv = [sys.executable, "-m", "pamjax", "readings", "--only", "paper", "omit_KL", "sgn_x",
+            "--write", str(out)]  # fmt: skip
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
+    first = proc.stderr.readline()  # the first reading is done: the others are under way
+    assert first.startswith("readings [1/3]"), first
+    proc.send_signal(signal.SIGINT)
+    stdout, rest = proc.communicate(timeout=300)
+    lines = rest.strip().splitlines()
+    assert proc.returncode == 1 and stdout == "" and lines[-1] == "pamjax: interrupted", rest
+    # at most the reading running beside the first one had finished before the signal
+    assert all(line.startswith("readings [2/3]") for line in lines[:-1]), rest
+    assert not out.exists()

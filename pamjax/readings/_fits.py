@@ -67,11 +67,22 @@ def unfitted(reading: Reading) -> Scenario:
     return preset("paper").replace(**reading.changes)
 
 
+def fitted(reading: Reading, fit: Fit) -> Scenario:
+    """The reading's scenario with `fit` applied, once the fit is known to be this reading's."""
+    recorded = fit.meta.get("changes", {}) if reading.name != "paper" else {}
+    if dict(recorded) != dict(reading.changes):
+        raise InputError(
+            f"the fit of reading {reading.name!r} was made with changes {dict(recorded)}, "
+            f"the reading is {dict(reading.changes)}; re-fit it (--refit --only {reading.name})"
+        )
+    return fit.apply(unfitted(reading))
+
+
 def scenario(reading: Reading, fits: Mapping[str, Fit]) -> Scenario:
     """The reading's fitted scenario."""
     if reading.name not in fits:
         raise InputError(f"no stored fit for reading {reading.name!r}; run with --refit")
-    return fits[reading.name].apply(unfitted(reading))
+    return fitted(reading, fits[reading.name])
 
 
 def _from_result(result: CalibrationResult, command: str, changes: Mapping) -> Fit:
@@ -131,14 +142,51 @@ def load_fits(path: str | Path | None = None) -> dict[str, Fit]:
         raise InputError(f"cannot read fits file {path}: {exc}") from None
     fits = {"paper": paper_fit()}
     for name, table in data.items():
-        try:
-            values = {k: float(table[k]) for k in FITTED}
-            meta = dict(table["meta"])
-            meta["loss"] = float(meta["loss"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"fits file: reading {name!r} is incomplete ({exc})") from None
-        fits[name] = Fit(**values, meta=meta)
+        fits[name] = _checked(name, table)
     return fits
+
+
+#: The longest horizon a stored fit may have (s): the calibration's candidates are 2-6 s, and a
+#: horizon is what bounds the work of evaluating a reading.
+MAX_HORIZON = 60.0
+
+
+def _checked(name: str, table: Any) -> Fit:
+    """One reading's table of a fits file, checked field by field (`InputError` naming it)."""
+
+    def bad(what: str) -> InputError:
+        return InputError(f"fits file: reading {name!r}: {what}")
+
+    if not isinstance(table, Mapping):
+        raise bad("is not a table")
+    missing = [k for k in (*FITTED, "meta") if k not in table]
+    if missing:
+        raise bad(f"is incomplete (no {', '.join(missing)})")
+    values = {}
+    for key in FITTED:
+        v = table[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < float("inf"):
+            raise bad(f"{key} must be a finite number > 0, got {v!r}")
+        values[key] = float(v)
+    if values["horizon"] > MAX_HORIZON:
+        raise bad(f"horizon must be at most {MAX_HORIZON:g} s, got {values['horizon']!r}")
+    meta = table["meta"]
+    if not isinstance(meta, Mapping):
+        raise bad("meta is not a table")
+    lists = ("ks", "targets", "fitted", "horizons", "horizon_losses")
+    for key in (*lists, "loss"):
+        if key not in meta:
+            raise bad(f"meta is incomplete (no {key})")
+        items = meta[key] if key in lists else [meta[key]]
+        if not isinstance(items, list) or not all(
+            isinstance(x, int | float) and not isinstance(x, bool) for x in items
+        ):
+            raise bad(f"meta.{key} must be numbers, got {meta[key]!r}")
+    if not len(meta["ks"]) == len(meta["targets"]) == len(meta["fitted"]) > 0:
+        raise bad("meta.ks, targets and fitted must have the same, non-zero length")
+    if len(meta["horizons"]) != len(meta["horizon_losses"]):
+        raise bad("meta.horizons and horizon_losses must have the same length")
+    return Fit(**values, meta={**meta, "loss": float(meta["loss"])})
 
 
 _HEADER = """\

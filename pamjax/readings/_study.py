@@ -38,8 +38,7 @@ TOGETHER = ("table_iii", "table_v", "table_vii")
 
 def evaluate_reading(reading: Reading, fit: _fits.Fit, **options) -> dict:
     """One reading's entry of the study (see the module docstring)."""
-    scenario = fit.apply(_fits.unfitted(reading))
-    ev = _evaluate.evaluate(scenario, **options)
+    ev = _evaluate.evaluate(_fits.fitted(reading, fit), **options)
     d = ev.distances
     return {
         "name": reading.name,
@@ -116,7 +115,7 @@ def study(
         missing = [r.name for r in readings if r.name not in fits]
         if missing:
             raise InputError(f"no stored fit for reading(s) {', '.join(missing)}; use --refit")
-    lock = threading.Lock()
+    lock, stopped = threading.Lock(), threading.Event()
     done = []
 
     def run(reading: Reading) -> tuple[dict, _fits.Fit, float]:
@@ -126,12 +125,19 @@ def study(
         seconds = time.perf_counter() - start
         with lock:
             done.append(reading.name)
-            log(_progress_line(entry, seconds, len(done), len(readings)))
+            if not stopped.is_set():
+                log(_progress_line(entry, seconds, len(done), len(readings)))
         return entry, fit, seconds
 
     # Two threads: while one reading compiles, the other runs (XLA releases the GIL).
-    with ThreadPoolExecutor(max(1, workers)) as pool:
+    pool = ThreadPoolExecutor(max(1, workers))
+    try:
         results = list(pool.map(run, readings))
+    except BaseException:  # an interrupt: start no further reading, report no more
+        stopped.set()
+        raise
+    finally:
+        pool.shutdown(wait=False, cancel_futures=True)
     entries = [entry for entry, _, _ in results]
     timings = {r.name: seconds for r, (_, _, seconds) in zip(readings, results, strict=True)}
     fits.update({r.name: fit for r, (_, fit, _) in zip(readings, results, strict=True)})
