@@ -299,12 +299,15 @@ def test_settling_delay_search(paper):
 def test_cli_readings_interrupted(tmp_path):
     """SIGINT mid-study: exit 1 with one line, no traceback, no further progress, no file."""
     out = tmp_path / "fits.toml"
-    argv = [sys.executable, "-m", "pamjax", "readings", "--only", "paper", "omit_KL", "sgn_x",
+    # SIGINT's default handler set in the child itself (it may inherit SIG_IGN from a
+    # background job), without preexec_fn: forking a process that runs JAX is unsafe.
+    boot = (
+        "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+        "from pamjax.cli import main; sys.exit(main(sys.argv[1:]))"
+    )
+    argv = [sys.executable, "-c", boot, "readings", "--only", "paper", "omit_KL", "sgn_x",
             "--write", str(out)]  # fmt: skip
-    proc = subprocess.Popen(
-        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = proc.stderr.readline()  # the first reading is done: the others are under way
     assert first.startswith("readings [1/3]"), first
     proc.send_signal(signal.SIGINT)
