@@ -2,7 +2,9 @@
 
 The emulators run 3x faster than real time and the host scenario is cut to a 1 s horizon, so
 each run takes a fraction of a second. All emulator processes start together (module fixture),
-since most of their start-up is importing JAX.
+since most of their start-up is importing JAX. Nothing here waits on a fixed sleep: signals are
+sent when the CSV or the emulator's log shows the moment they are meant for, so the tests hold on
+a loaded machine (one test loads it on purpose).
 """
 
 import csv
@@ -22,6 +24,7 @@ import serial
 import pamjax
 import pamjax.cli
 from pamjax import validate
+from pamjax.hardware._log import RUN_FILES
 
 SCALE = "3"
 HOST = ["--set", "horizon=1.0"]
@@ -43,6 +46,8 @@ EMULATORS = {
     "stall": ["--stall-at", str(FAULT_AT)],
     "disconnect": ["--disconnect-at", str(FAULT_AT)],
     "sensor": ["--sensor-fail-at", str(FAULT_AT)],
+    "nan": ["--nan-at", str(FAULT_AT)],
+    "stall2": ["--stall-at", str(FAULT_AT)],  # for the second Ctrl-C during the VENT
     # A rig whose muscle is not the one the host's scenario (and controller) assumes.
     "muscle": ["--set", "K0=52", "--set", "B1=7.6", "--set", "F1=186"],
 }
@@ -112,26 +117,41 @@ def test_ideal_rig_matches_simulation_despite_garbage(emulators, tmp_path):
     assert _received(log)[-1] == "VENT"
 
 
+def _replay(k, scenario, pressure):
+    """Samples 0..n of the plant (eq 19) from rest, driven by `pressure[i]` from i to i + 1."""
+    state, angles = pamjax.State(np.float64(0.0), np.float64(0.0)), [0.0]
+    for u in pressure:
+        state = pamjax.euler_step(state, u, k, scenario)
+        angles.append(float(state.x1))
+    return np.array(angles)
+
+
 def test_host_in_the_loop_two_targets_two_repeats(emulators, tmp_path):
     port, _ = emulators["ideal"]
     code = _validate(port, tmp_path, "--mode", "host", "--xd", "0.698", "1.047", "--repeats", "2")
     assert code == 0
     report = json.loads((tmp_path / "validate.json").read_text())
     assert len(report["runs"]) == 4 and [row["repeats"] for row in report["summary"]] == [2, 2]
-    late = {}
+    runs = {}
     for r in _rows(tmp_path):
-        key = (float(r["xd_rad"]), int(r["repeat"]))
-        late[key] = late.get(key, 0) + bool(int(r["flags"]) & 0x04)
+        runs.setdefault((float(r["xd_rad"]), int(r["repeat"])), []).append(r)
+    late = {key: sum(bool(int(r["flags"]) & 0x04) for r in rows) for key, rows in runs.items()}
     assert sum(late.values()) == report["timing"]["host_late_samples"]
-    # A PRESSURE that misses its period (a loaded machine) is flagged and the rig holds the last
-    # one; runs where none was late are the simulation, to float32 rounding of the state.
-    on_time = [run for run in report["runs"] if late[(run["xd"], run["repeat"])] == 0]
-    assert on_time, "every host-in-the-loop run had late samples"
-    for run in on_time:
-        sim = _sim(xd=run["xd"])
-        assert run["rig"]["total_error_rad"] == pytest.approx(
-            sim.metrics["total_error_rad"], rel=1e-4
-        )
+    # In host mode SAMPLE i reports the pressure the rig held up to sample i (the host's answer
+    # to sample i - 1, or an older one when that answer came late: flag 0x04). So on a loaded
+    # machine too, the logged angles are the plant driven by the logged pressures, shifted by one.
+    for (xd, _), rows in runs.items():
+        pressure = np.array([float(r["pressure_kpa"]) for r in rows])
+        angle = np.array([float(r["angle_rad"]) for r in rows])
+        scenario = pamjax.paper_scenario().replace(horizon=1.0, xd=xd)
+        np.testing.assert_allclose(angle, _replay(300.0, scenario, pressure[1:]), atol=1e-5)
+    # Runs where no answer was late are the simulation, to float32 rounding of the state.
+    for run in report["runs"]:
+        if late[(run["xd"], run["repeat"])] == 0:
+            sim = _sim(xd=run["xd"])
+            assert run["rig"]["total_error_rad"] == pytest.approx(
+                sim.metrics["total_error_rad"], rel=1e-4
+            )
 
 
 def test_non_ideal_rig_shows_a_gap(emulators, tmp_path):
@@ -143,16 +163,23 @@ def test_non_ideal_rig_shows_a_gap(emulators, tmp_path):
     assert rig["delay_time_s"] > sim["delay_time_s"]  # dead time and lag slow the rise
 
 
-@pytest.mark.parametrize("fault", ["drop", "corrupt", "stall", "disconnect", "sensor"])
+@pytest.mark.parametrize("fault", ["drop", "corrupt", "stall", "disconnect", "sensor", "nan"])
 def test_each_fault_aborts_vents_and_keeps_the_log(emulators, tmp_path, fault, capsys):
     port, log = emulators[fault]
     assert _validate(port, tmp_path, "--sample-timeout", "0.5") == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err and "aborted" in err
     report = json.loads((tmp_path / "validate.json").read_text())
-    # Every sample before the fault is in the CSV, in order, none missing.
-    assert [int(r["index"]) for r in _rows(tmp_path)] == list(range(FAULT_AT)), report["reason"]
+    # Every sample before the fault is in the CSV, in order, none missing, every value finite.
+    rows = _rows(tmp_path)
+    assert [int(r["index"]) for r in rows] == list(range(FAULT_AT)), report["reason"]
+    assert all(np.isfinite(float(v)) for r in rows for v in r.values())
     assert report["status"] == "aborted" and report["vent"]["attempted"]
+    # The aborted run has its own report, which says why, and the partial run is not scored.
+    assert "**aborted**" in (tmp_path / "report.md").read_text()
+    (run,) = report["runs"]
+    assert run["samples"] == FAULT_AT and not run["complete"] and run["rig"] is None
+    assert run["note"].startswith(f"incomplete: {FAULT_AT} of ")
     if fault == "disconnect":
         assert "lost" in report["reason"]  # nothing left to send VENT to
     else:
@@ -160,35 +187,137 @@ def test_each_fault_aborts_vents_and_keeps_the_log(emulators, tmp_path, fault, c
         assert any(r.startswith("VENT") for r in _received(log))
     assert "WATCHDOG" not in report["reason"]
     expected = {"drop": "lost sample", "corrupt": "lost sample", "stall": "stopped sending",
-                "sensor": "SENSOR"}  # fmt: skip
+                "sensor": "SENSOR", "nan": "non-finite angle in SAMPLE"}  # fmt: skip
     if fault in expected:
         assert expected[fault] in report["reason"]
 
 
-def test_ctrl_c_vents_and_keeps_partial_log(emulators, tmp_path):
-    port, log = emulators["ideal"]
+def _lines(path) -> int:
+    try:
+        return len(path.read_text().splitlines())
+    except FileNotFoundError:
+        return 0
+
+
+def _when(condition, timeout=60.0):
+    """Wait (polling) until `condition()` holds; fails the test after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, "timed out waiting"
+        time.sleep(0.002)
+
+
+def _ctrl_c_after(csv_path, rows: int) -> threading.Thread:
+    """A thread that sends this process SIGINT once `csv_path` has more than `rows` lines."""
 
     def interrupt():
-        deadline = time.monotonic() + 20
-        while time.monotonic() < deadline:
-            path = tmp_path / "rig.csv"
-            if path.exists() and len(path.read_text().splitlines()) > 6:
-                os.kill(os.getpid(), signal.SIGINT)
-                return
-            time.sleep(0.002)
+        _when(lambda: _lines(csv_path) > rows)
+        os.kill(os.getpid(), signal.SIGINT)
 
     thread = threading.Thread(target=interrupt)
     thread.start()
+    return thread
+
+
+def test_ctrl_c_vents_and_keeps_partial_log(emulators, tmp_path):
+    port, log = emulators["ideal"]
+    thread = _ctrl_c_after(tmp_path / "rig.csv", 6)
     code = validate.main(
-        ["--port", port, "--spring-k", "300", "--out", str(tmp_path), "--set", "horizon=3"]
+        ["--port", port, "--spring-k", "300", "--out", str(tmp_path), "--set", "horizon=20"]
     )
     thread.join()
     assert code == 1
     report = json.loads((tmp_path / "validate.json").read_text())
-    assert report["reason"] == "interrupted (Ctrl-C)" and report["vent"]["acknowledged"]
+    assert report["reason"].startswith("interrupted (Ctrl-C); stopped in step 0, repeat 0")
+    assert report["vent"]["acknowledged"] and report["signals"] == ["Ctrl-C"]
     indices = [int(r["index"]) for r in _rows(tmp_path)]
     assert len(indices) >= 5 and indices == list(range(len(indices)))
+    assert f"after {len(indices)} of 572 samples" in report["reason"]
     assert _received(log)[-1] == "VENT"
+
+
+def _validate_process(port, out, *extra):
+    cmd = [sys.executable, "-m", "pamjax.validate", "--port", port, "--spring-k", "300"]
+    cmd += ["--out", str(out), *extra]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_and_sighup_are_handled_like_ctrl_c(emulators, tmp_path, signum):
+    port, log = emulators["ideal"]
+    proc = _validate_process(port, tmp_path, "--set", "horizon=20")
+    _when(lambda: _lines(tmp_path / "rig.csv") > 6)
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and err.count("\n") == 1 and "Traceback" not in err
+    name = signal.Signals(signum).name
+    assert f"run aborted: interrupted ({name})" in err
+    report = json.loads((tmp_path / "validate.json").read_text())
+    assert report["reason"].startswith(f"interrupted ({name})") and report["signals"] == [name]
+    assert report["vent"]["acknowledged"] and _received(log)[-1] == "VENT"
+    indices = [int(r["index"]) for r in _rows(tmp_path)]
+    assert len(indices) >= 6 and indices == list(range(len(indices)))
+    assert "**aborted**" in (tmp_path / "report.md").read_text()
+
+
+def test_a_second_ctrl_c_during_the_vent_is_held_until_the_files_are_written(emulators, tmp_path):
+    # The stalled rig never ACKs the VENT, so the host waits for it; the second Ctrl-C arrives
+    # then (the emulator's log shows the VENT arrived), and the shutdown still completes.
+    port, log = emulators["stall2"]
+    proc = _validate_process(port, tmp_path, "--sample-timeout", "30", *HOST)
+    _when(lambda: _lines(tmp_path / "rig.csv") > FAULT_AT)
+    proc.send_signal(signal.SIGINT)
+    _when(lambda: "VENT (while stalled)" in _received(log))
+    assert proc.poll() is None, "validate finished before the second Ctrl-C"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1 and err.count("\n") == 1 and "Traceback" not in err
+    assert "run aborted: interrupted (Ctrl-C)" in err and "then Ctrl-C during the shutdown" in err
+    assert "before the run started" not in err
+    report = json.loads((tmp_path / "validate.json").read_text())
+    assert report["vent"]["sent"] and not report["vent"]["acknowledged"]
+    assert [int(r["index"]) for r in _rows(tmp_path)] == list(range(FAULT_AT))
+    for name in ("report.md", "rig_vs_sim.png"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_a_second_signal_during_the_vent_deterministic(emulators, tmp_path, monkeypatch, capsys):
+    # The same, in process, with the second signal raised inside the VENT itself.
+    from pamjax.hardware._experiment import Experiment
+
+    vent = Experiment.vent
+
+    def vent_interrupted(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        vent(self)
+
+    monkeypatch.setattr(Experiment, "vent", vent_interrupted)
+    port, log = emulators["ideal"]
+    thread = _ctrl_c_after(tmp_path / "rig.csv", 3)
+    code = _validate(port, tmp_path, "--set", "horizon=20")
+    thread.join()
+    err = capsys.readouterr().err
+    assert code == 1 and "interrupted (Ctrl-C)" in err and "then SIGTERM during the shutdown" in err
+    report = json.loads((tmp_path / "validate.json").read_text())
+    assert report["signals"] == ["Ctrl-C", "SIGTERM"] and report["vent"]["acknowledged"]
+    assert _received(log)[-1] == "VENT"
+
+
+def test_runs_under_cpu_load_lose_no_sample(emulators, tmp_path):
+    # Three busy processes on top of the emulators (CI has two cores): the host reads late and
+    # gets ACKs and SAMPLEs in bursts; no sample may be lost for that.
+    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(3)]
+    try:
+        port, _ = emulators["ideal"]
+        code = _validate(port, tmp_path, "--xd", "0.698", "1.047", "--repeats", "2")
+    finally:
+        for p in busy:
+            p.kill()
+            p.wait()
+    report = json.loads((tmp_path / "validate.json").read_text())
+    assert code == 0, report["reason"]
+    assert report["link"]["lost_samples"] == 0 and len(report["runs"]) == 4
+    assert all(run["complete"] and run["samples"] == 30 for run in report["runs"])
 
 
 def _bad(capsys, argv):
@@ -230,6 +359,13 @@ def test_version_mismatch_is_bad_input(in_process_emulator, tmp_path, capsys):
     port = in_process_emulator(protocol_version=2)
     err = _bad(capsys, ["--port", port, "--spring-k", "300", "--out", str(tmp_path)])
     assert "version mismatch" in err and "v2" in err
+
+
+def test_a_simulation_the_rig_cannot_follow_is_bad_input(in_process_emulator, tmp_path, capsys):
+    # K = 1e6 N/m is far past the forward-Euler bound: the simulated angle runs off to 1e27 rad.
+    port = in_process_emulator()
+    err = _bad(capsys, ["--port", port, "--spring-k", "1e6", "--out", str(tmp_path), *HOST])
+    assert "outside the rig's range" in err and not list(tmp_path.iterdir())
 
 
 def test_a_line_of_garbage_is_not_a_rig(in_process_emulator, tmp_path, capsys):
@@ -284,14 +420,80 @@ def test_busy_port(emulators, tmp_path, capsys):
     assert "busy" in err
 
 
-def test_bad_values(tmp_path, capsys):
-    _bad(capsys, ["--port", "/dev/null", "--spring-k", "-3", "--out", str(tmp_path)])
-    _bad(capsys, ["--spring-k", "300", "--out", str(tmp_path)])
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--spring-k", "-3"], "--spring-k"),
+        (["--spring-k", "inf"], "--spring-k"),
+        (["--spring-k", "1e200"], "not finite"),  # far past the forward-Euler bound
+        (["--xd", "0"], "xd = 0 rad"),
+        (["--xd", "0.5", "-1"], "xd = -1 rad"),
+        (["--xd", "nan"], "--xd"),
+        (["--set", "xd=0"], "xd = 0 rad"),
+        (["--set", "horizon=1e7"], "the limit is 2e+06 samples"),
+        (["--set", "T=1e-9"], "the limit is 2e+06 samples"),
+        (["--set", "horizon=1e300", "--set", "T=1e-300"], "inf samples per run"),
+        (["--repeats", "100000000000"], "x 100000000000 run(s)"),
+        (["--repeats", "0"], "--repeats"),
+        (["--max-lost", "-1"], "--max-lost"),
+        (["--max-samples", "0"], "--max-samples"),
+        (["--load-kg", "-1"], "--load-kg"),
+        (["--baud", "0"], "--baud"),
+        (["--sample-timeout", "nan"], "--sample-timeout"),
+        (["--set", "u_max=-5"], "u_max"),
+    ],
+)
+def test_bad_values(tmp_path, capsys, args, needle):
+    argv = ["--port", "/dev/ttyDOESNOTEXIST", "--spring-k", "300", "--out", str(tmp_path), *args]
+    assert needle in _bad(capsys, argv)
+    assert not (tmp_path / "rig.csv").exists()
+
+
+def test_unusable_out(tmp_path, capsys):
     blocked = tmp_path / "file"
     blocked.write_text("")
     assert "cannot write" in _bad(
         capsys, ["--port", "x", "--spring-k", "300", "--out", str(blocked / "d")]
     )
+    _bad(capsys, ["--spring-k", "300", "--out", str(tmp_path)])  # no --port
+
+
+@pytest.mark.parametrize("overwrite", [[], ["--overwrite"]])
+def test_a_used_out_is_refused(tmp_path, capsys, overwrite):
+    argv = ["--port", "/dev/ttyDOESNOTEXIST", "--spring-k", "300", "--out", str(tmp_path)]
+    (tmp_path / "notes.txt").write_text("mine")  # not a run's file: no reason to refuse
+    assert "not found" in _bad(capsys, argv + overwrite)
+    (tmp_path / "report.md").write_text("an earlier run")
+    if overwrite:  # checked, refused later for the port; nothing deleted before the rig answers
+        assert "not found" in _bad(capsys, argv + overwrite)
+        assert (tmp_path / "report.md").read_text() == "an earlier run"
+    else:
+        err = _bad(capsys, argv)
+        assert str(tmp_path) in err and "report.md" in err and "--overwrite" in err
+    # A directory named like a run's file is never deleted: a clean refusal either way.
+    (tmp_path / "rig.csv").mkdir()
+    err = _bad(capsys, argv + overwrite)
+    assert "rig.csv" in err and "directory" in err and (tmp_path / "rig.csv").is_dir()
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_overwrite_leaves_only_the_new_run(emulators, tmp_path, capsys):
+    port, _ = emulators["ideal"]
+    for name in RUN_FILES:
+        (tmp_path / name).write_text("an earlier run")
+    # The new run aborts before its first sample (a rest timeout): it writes no plot, and the
+    # old plot must not be left beside its report.
+    code = _validate(port, tmp_path, "--overwrite", "--rest-timeout", "0.001")
+    assert code == 1 and "did not come to rest" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md", "rig.csv", "validate.json"]
+    report = json.loads((tmp_path / "validate.json").read_text())
+    assert report["status"] == "aborted" and "did not come to rest" in report["reason"]
+    assert "did not come to rest" in (tmp_path / "report.md").read_text()
+    assert _rows(tmp_path) == [] and report["runs"] == []
+    # Then a good run over the aborted one.
+    assert _validate(port, tmp_path, "--overwrite") == 0
+    assert json.loads((tmp_path / "validate.json").read_text())["status"] == "ok"
+    assert len(_rows(tmp_path)) == 30 and (tmp_path / "rig_vs_sim.png").stat().st_size > 0
 
 
 def test_identify_recovers_the_emulated_muscle(emulators, tmp_path, capsys):

@@ -1,6 +1,9 @@
 """The Python codec: known answers, the shared vectors, and hypothesis fuzzing."""
 
+import dataclasses
 import json
+import math
+import struct
 from pathlib import Path
 
 import pytest
@@ -68,8 +71,8 @@ def test_decode_never_crashes_on_garbage(data):
 @settings(max_examples=200, deadline=None)
 @given(
     st.integers(0, 2**32 - 1),
-    st.floats(width=32, allow_nan=False),
-    st.floats(width=32, allow_nan=False),
+    st.floats(width=32, allow_nan=False, allow_infinity=False),
+    st.floats(width=32, allow_nan=False, allow_infinity=False),
     st.floats(0, 200, width=32), st.integers(0, 1000), st.integers(0, 255),
     st.integers(0, 0xFFFF), st.integers(0, 2**32 - 1),
 )  # fmt: skip
@@ -114,3 +117,86 @@ def test_oversized_frame_is_dropped_and_counted():
     dec = P.Decoder()
     good = P.encode_frame(P.Stop(), 1)
     assert dec.feed(b"\x01" * 1000 + b"\x00" + good) and dec.errors == 1
+
+
+def _float_fields(cls):
+    """(name, width) of each float field of a message class, from its struct layout."""
+    codes = cls.FORMAT.format.lstrip("<")
+    fields = dataclasses.fields(cls)
+    return [
+        (f.name, 32 if c == "f" else 64) for f, c in zip(fields, codes, strict=True) if c in "fd"
+    ]
+
+
+WITH_FLOATS = [cls for cls in P.MESSAGES.values() if _float_fields(cls)]
+
+
+@st.composite
+def _messages_with_any_floats(draw):
+    """A message of every type that has floats, with floats drawn from all of them: NaN, +-inf,
+    subnormals, signed zeros; the integer fields within their struct ranges."""
+    cls = draw(st.sampled_from(WITH_FLOATS))
+    floats = dict(_float_fields(cls))
+    codes = cls.FORMAT.format.lstrip("<")
+    values = {}
+    for f, c in zip(dataclasses.fields(cls), codes, strict=True):
+        if f.name in floats:
+            values[f.name] = draw(st.floats(width=floats[f.name], allow_nan=True))
+        else:
+            values[f.name] = draw(st.integers(0, 2 ** (8 * struct.calcsize(c)) - 1))
+    return cls(**values)
+
+
+@settings(max_examples=400, deadline=None)
+@given(_messages_with_any_floats(), st.integers(0, 0xFFFF))
+def test_decoded_frames_never_carry_non_finite_floats(message, seq):
+    wire = P.encode_frame(message, seq)  # the codec itself frames anything (the emulator's faults)
+    dec = P.Decoder()
+    frames = dec.feed(wire)
+    finite = all(math.isfinite(getattr(message, n)) for n, _ in _float_fields(type(message)))
+    for frame in frames:
+        for name, _ in _float_fields(type(frame.message)):
+            assert math.isfinite(getattr(frame.message, name))
+    # A non-finite value costs the frame, counted like a CRC error, and says which field.
+    assert (len(frames), dec.errors) == ((1, 0) if finite else (0, 1))
+    if not finite:
+        assert dec.last_error.startswith("non-finite ") and message.TYPE.name in dec.last_error
+        # The firmware's view (finite=False) still decodes it: its handlers reject the value.
+        assert P.Decoder(finite=False).feed(wire)[0].message.nonfinite_field() is not None
+
+
+def test_decode_frame_enforces_the_payload_limit():
+    # A body one byte over the 255-byte limit, with a valid CRC: rejected by decode_frame itself,
+    # not only by the stream Decoder's length cut.
+    body = P.HEADER.pack(1, int(P.Type.INFO), 0, 0) + bytes(P.MAX_PAYLOAD + 1)
+    encoded = P.cobs_encode(body + P.CRC.pack(P.crc16_ccitt(body)))
+    assert len(encoded) <= P.MAX_ENCODED
+    with pytest.raises(P.ProtocolError, match="exceeds"):
+        P.decode_frame(encoded)
+    with pytest.raises(P.ProtocolError, match="exceeds"):
+        P.decode_frame(b"\x01" * (P.MAX_ENCODED + 1))
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(st.binary(max_size=40), st.integers(0, 0xFFFF)), min_size=1, max_size=10),
+    st.lists(st.integers(1, 64), min_size=1, max_size=20),
+)
+def test_bytes_fuzzed_on_the_line_split_anywhere(pieces, chunks):
+    # Random bytes (each ended by a delimiter, as the host's 0x00 ends a partial frame) between
+    # valid frames, fed in chunks of random sizes: every valid frame comes through, in order, and
+    # nothing but frames and counted errors ever comes out.
+    stream = bytearray()
+    expected = []
+    for noise, seq in pieces:
+        stream += noise + b"\x00"
+        stream += P.encode_frame(P.Sample(seq, 0.25, -1.0, 12.5, 700, 0), seq)
+        expected.append(seq)
+    dec, got, i = P.Decoder(), [], 0
+    while i < len(stream):
+        size = chunks[len(got) % len(chunks)]
+        got += dec.feed(bytes(stream[i : i + size]))
+        i += size
+    good = [f.seq for f in got if f.message == P.Sample(f.seq, 0.25, -1.0, 12.5, 700, 0)]
+    assert good == expected
+    assert all(math.isfinite(f.message.angle) for f in got if isinstance(f.message, P.Sample))

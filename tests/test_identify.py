@@ -10,7 +10,7 @@ import pytest
 import pamjax
 from pamjax._identify import Runs, identify
 from pamjax.cli import main
-from pamjax.hardware._experiment import CSV_COLUMNS
+from pamjax.hardware._log import CSV_COLUMNS
 
 TRUE = dict(K0=52.0, K1=2.3, B0=17.0, B1=7.6, F0=16.0, F1=186.0)
 

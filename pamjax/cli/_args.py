@@ -39,3 +39,23 @@ def positive_int(text: str) -> int:
 finite_float.__name__ = "number"
 positive_float.__name__ = "positive number"
 positive_int.__name__ = "positive integer"
+
+
+def nonnegative_float(text: str) -> float:
+    """A finite number >= 0."""
+    value = finite_float(text)
+    if value < 0:
+        raise ValueError(f"must be >= 0: {text!r}")
+    return value
+
+
+def nonnegative_int(text: str) -> int:
+    """An integer >= 0."""
+    try:
+        return 0 if int(text) == 0 else positive_int(text)
+    except ValueError:
+        raise ValueError(f"not an integer >= 0: {text!r}") from None
+
+
+nonnegative_float.__name__ = "non-negative number"
+nonnegative_int.__name__ = "non-negative integer"

@@ -45,7 +45,7 @@ def _spring_k(args) -> float:
 
 
 def run_identify(args, scenario: Scenario):
-    from ..hardware._experiment import read_csv
+    from ..hardware._log import read_csv
 
     try:
         columns = read_csv(args.log)

@@ -11,20 +11,23 @@
    the jitted `pamjax.smc` step), which keeps the rig's three-period watchdog fed on the rig's own
    clock. STOP after the last sample.
 3. `vent()`: VENT -> ACK. The runner's caller vents on every exit path: a FAULT, a lost sample,
-   a timeout, a lost link or Ctrl-C (`RunFailed`/`KeyboardInterrupt` propagate after the CSV has
-   every sample that arrived).
+   a timeout, a lost link or a signal (`RunFailed`, of which `Interrupted` is one, propagates after
+   the CSV has every sample that arrived; `records` holds them too, complete or not).
+
+Every frame that arrives is used once, in order: a read that returns an ACK and the SAMPLEs after
+it (a loaded host reads late and gets both at once) keeps the SAMPLEs for the step that follows.
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
+import math
+import signal
+import threading
 import time
 from collections.abc import Callable
-from typing import IO
 
 import jax
-import numpy as np
 
 from .._controller import smc
 from .._errors import InputError, RunFailed
@@ -32,23 +35,15 @@ from .._plant import State
 from .._scenario import Scenario
 from . import _protocol as P
 from ._link import Link
+from ._log import Recording, RunLog
 
-CSV_COLUMNS = (
-    "step",
-    "xd_rad",
-    "repeat",
-    "index",
-    "t_s",
-    "rig_t_us",
-    "angle_rad",
-    "velocity_rad_s",
-    "pressure_kpa",
-    "pwm",
-    "flags",
-    "host_t_s",
-)
+SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP"}
 
 _host_smc = jax.jit(lambda x1, x2, k, s: smc(State(x1, x2), k, s).u)
+
+
+class Interrupted(RunFailed):
+    """A signal (Ctrl-C, SIGTERM, SIGHUP) asked the run to stop; raised where frames are read."""
 
 
 @dataclasses.dataclass
@@ -59,23 +54,6 @@ class Timeouts:
     ack: float = 1.0
     sample: float = 1.0
     rest: float = 20.0
-
-
-@dataclasses.dataclass
-class RunLog:
-    """One step response as the rig reported it (numpy arrays, sample order)."""
-
-    step: int
-    xd: float
-    repeat: int
-    t: np.ndarray
-    angle: np.ndarray
-    velocity: np.ndarray
-    pressure: np.ndarray
-    flags: np.ndarray
-    rig_dt_ms: np.ndarray  # intervals between the rig's sample timestamps
-    host_dt_ms: np.ndarray  # intervals between arrivals on the host
-    host_late: int  # host-in-the-loop samples whose PRESSURE arrived too late
 
 
 def _fault_name(reason: int) -> str:
@@ -116,33 +94,61 @@ def config_message(
     return P.Config(**values, n_samples=int(n_samples), mode=int(mode))
 
 
-class Experiment:
-    """Protocol driver for one rig on `link` (see the module docstring)."""
+def _is_ack(frame: P.Frame, seq: int) -> bool:
+    return (
+        frame.type == P.Type.ACK
+        and isinstance(frame.message, P.Ack)
+        and (frame.message.acked_seq == seq)
+    )
 
-    def __init__(self, link: Link, timeouts: Timeouts | None = None, max_lost: int = 0):
+
+class Experiment:
+    """Protocol driver for one rig on `link` (see the module docstring).
+
+    `interrupted()` is polled wherever frames are read: when it returns a reason (a signal's
+    name), the run stops there with `Interrupted(reason)`, between two samples, never inside one.
+    """
+
+    def __init__(
+        self,
+        link: Link,
+        timeouts: Timeouts | None = None,
+        max_lost: int = 0,
+        interrupted: Callable[[], str | None] = lambda: None,
+    ):
         self.link = link
         self.timeouts = timeouts or Timeouts()
         self.max_lost = max_lost
+        self.interrupted = interrupted
         self.info: P.Info | None = None
         self.rig_version: int | None = None
         self.lost_samples = 0
         self.vent_attempted = False
         self.vent_sent = False
         self.vent_acked = False
+        self.records: list[Recording] = []
         self._pending: list[P.Frame] = []
         self._fault: str | None = None
-        self._mode = P.Mode.RIG
-        self._control: tuple | None = None
 
     # -- frames -----------------------------------------------------------------------------
 
+    def _check_interrupt(self) -> None:
+        reason = self.interrupted()
+        if reason is not None:
+            raise Interrupted(f"interrupted ({reason})")
+
     def _frames(self, timeout: float) -> list[P.Frame]:
-        """Frames up to (not including) a FAULT; the FAULT is raised on the next call, after the
-        caller has logged the SAMPLEs that came before it."""
+        """The frames not yet used, in arrival order: those a command left over first, else what
+        the link brings within `timeout`. Reading stops at a FAULT, which is raised on the next
+        call, after the caller has logged the SAMPLEs that came before it. Each rig HEARTBEAT is
+        answered once, when it arrives."""
+        self._check_interrupt()
         if self._fault is not None:
             raise RunFailed(self._fault)
-        frames = self._pending + self.link.poll(timeout)
-        self._pending = []
+        if self._pending:
+            frames, self._pending = self._pending, []
+            return frames
+        frames = self.link.poll(timeout)
         for i, f in enumerate(frames):
             if f.type == P.Type.FAULT and isinstance(f.message, P.FaultMsg):
                 self._fault = fault_text(f.message.reason, f.message.value)
@@ -157,6 +163,7 @@ class Experiment:
         deadline = time.monotonic() + self.timeouts.handshake
         next_hello = 0.0
         while time.monotonic() < deadline:
+            self._check_interrupt()
             if time.monotonic() >= next_hello:
                 # A leading delimiter ends whatever partial frame the rig's decoder holds.
                 self.link.write(b"\x00")
@@ -177,8 +184,9 @@ class Experiment:
         if self.link.bytes_in:
             raise InputError(
                 f"no pamjax rig answered on {self.link.url}: {self.link.bytes_in} bytes arrived, "
-                "none "
-                "a valid frame (wrong port, wrong baud rate, or other firmware?)"
+                f"none a valid frame (wrong port, wrong baud rate, or other firmware?"
+                + (f" last error: {self.link.last_error}" if self.link.last_error else "")
+                + ")"
             )
         raise InputError(
             f"no answer from {self.link.url} within {self.timeouts.handshake:g} s "
@@ -186,27 +194,48 @@ class Experiment:
         )
 
     def command(self, message: P.Message) -> None:
-        """Send a command, wait for its ACK; a rejection is bad input for CONFIG, else a failure."""
+        """Send a command, wait for its ACK; a rejection is bad input for CONFIG, else a failure.
+
+        Whatever arrived with the ACK or before it is kept for the next reader: the SAMPLEs that
+        follow START's ACK in the same read are the run's first samples. A SAMPLE also says that
+        START was accepted (the rig streams only then), should its ACK have been lost.
+        """
         seq = self.link.send(message)
         deadline = time.monotonic() + self.timeouts.ack
+        early: list[P.Frame] = []
         while time.monotonic() < deadline:
-            for f in self._frames(0.02):
-                if (
-                    f.type == P.Type.ACK
-                    and isinstance(f.message, P.Ack)
-                    and f.message.acked_seq == seq
-                ):
-                    if f.message.status == 0:
-                        return
-                    text = f"the rig rejected {message.TYPE.name}: {_fault_name(f.message.status)}"
-                    if message.TYPE == P.Type.CONFIG:
-                        raise InputError(text)
-                    raise RunFailed(text)
+            frames = self._frames(0.02)
+            for i, f in enumerate(frames):
                 if f.type == P.Type.SAMPLE:
-                    self._pending.append(f)
+                    early.append(f)
+                if not _is_ack(f, seq):
+                    continue
+                self._pending = early + frames[i + 1 :]
+                if f.message.status == 0:
+                    return
+                text = f"the rig rejected {message.TYPE.name}: {_fault_name(f.message.status)}"
+                if message.TYPE == P.Type.CONFIG:
+                    raise InputError(text)
+                raise RunFailed(text)
+            if early and message.TYPE == P.Type.START:
+                self._pending = early
+                return
         raise RunFailed(
-            f"no ACK for {message.TYPE.name} within {self.timeouts.ack:g} s (rig unresponsive)"
+            f"no ACK for {message.TYPE.name} within {self.timeouts.ack:g} s (rig unresponsive; "
+            f"{self.link.errors_text()})"
         )
+
+    def _heartbeat(self, f: P.Frame) -> P.Heartbeat | None:
+        """A rig HEARTBEAT's status; one that reports a latched fault ends the run (the FAULT
+        frame itself may have been lost on the line)."""
+        if f.type != P.Type.HEARTBEAT or not isinstance(f.message, P.Heartbeat):
+            return None
+        if f.message.state == P.RigState.FAULTED:
+            raise RunFailed(
+                f"rig FAULT {_fault_name(f.message.fault)} (reported by its HEARTBEAT; "
+                f"{self.link.errors_text()})"
+            )
+        return f.message
 
     # -- runs -------------------------------------------------------------------------------
 
@@ -216,8 +245,8 @@ class Experiment:
         deadline = time.monotonic() + self.timeouts.rest
         while time.monotonic() < deadline:
             for f in self._frames(0.05):
-                if f.type == P.Type.HEARTBEAT and isinstance(f.message, P.Heartbeat):
-                    hb = f.message
+                hb = self._heartbeat(f)
+                if hb is not None:
                     at_rest = abs(hb.angle - x0) < tol_angle and abs(hb.velocity) < tol_velocity
                     calm = calm + 1 if at_rest else 0
                     if calm >= 3:
@@ -228,14 +257,13 @@ class Experiment:
         self,
         scenario: Scenario,
         k: float,
-        writer: csv.writer,
-        fh: IO[str],
+        write_row: Callable[[tuple], None],
         step: int,
         repeat: int,
         mode: P.Mode = P.Mode.RIG,
-        on_sample: Callable[[P.Sample], None] | None = None,
     ) -> RunLog:
-        """One step response of `scenario.n_steps + 1` samples, each logged and flushed."""
+        """One step response of `scenario.n_steps + 1` samples, each passed to `write_row` (which
+        writes and flushes it) as it arrives; the samples are also in `records[-1]`."""
         n_samples = scenario.n_steps + 1
         if mode == P.Mode.HOST:
             if not self.info.capabilities & P.CAP_HOST_MODE:
@@ -244,79 +272,74 @@ class Experiment:
         self.command(config_message(scenario, k, n_samples, mode, self.info))
         self.command(P.Arm())
         self.wait_rest(float(scenario.x1_0))
+        record = Recording(step, float(scenario.xd), repeat, n_samples, scenario.T)
+        self.records.append(record)
         self.command(P.Start())
-        rows: list[tuple] = []
-        arrivals: list[float] = []
-        late = 0
         expected = 0
         last_frame = time.monotonic()
         while expected < n_samples:
             frames = self._frames(0.02)
             now = time.monotonic()
-            samples = [
-                f for f in frames if f.type == P.Type.SAMPLE and isinstance(f.message, P.Sample)
-            ]
-            if not samples and now - last_frame > self.timeouts.sample:
+            samples, finished = [], False
+            for f in frames:
+                hb = self._heartbeat(f)
+                finished |= hb is not None and hb.state == P.RigState.ARMED
+                if f.type == P.Type.SAMPLE and isinstance(f.message, P.Sample):
+                    samples.append(f)
+            if not samples and not finished and now - last_frame > self.timeouts.sample:
                 raise RunFailed(
                     f"the rig stopped sending samples: none for {self.timeouts.sample:g} s "
-                    f"after sample {expected - 1} (rig stalled or link down)"
+                    f"after sample {expected - 1} of step {step} ({self.link.errors_text()})"
                 )
             for f in samples:
                 s = f.message
-                if s.index != expected:
-                    missing = s.index - expected
-                    self.lost_samples += max(missing, 0)
-                    if missing < 0 or self.lost_samples > self.max_lost:
-                        raise RunFailed(
-                            f"lost sample(s) {expected}..{s.index - 1} of step {step} "
-                            f"({self.link.crc_errors} CRC errors on the link)"
-                        )
+                self._check_index(s, expected, n_samples, step)
                 if mode == P.Mode.HOST:
                     u = float(_host_smc(s.angle, s.velocity, float(k), scenario))
+                    if not math.isfinite(u):
+                        raise RunFailed(
+                            f"the host's controller gave a non-finite pressure ({u}) for sample "
+                            f"{s.index} of step {step}; nothing was sent"
+                        )
                     self.link.send(P.Pressure(s.index, u))
                 else:
                     self.link.send(P.Heartbeat())
-                late += bool(s.flags & P.FLAG_HOST_LATE)
-                row = (
-                    step,
-                    float(scenario.xd),
-                    repeat,
-                    s.index,
-                    s.index * scenario.T,
-                    f.t_us,
-                    s.angle,
-                    s.velocity,
-                    s.pressure,
-                    s.pwm,
-                    s.flags,
-                    now,
-                )
-                writer.writerow(row)
-                fh.flush()
-                rows.append(row)
-                arrivals.append(now)
+                write_row(record.add(f, s, now))
                 last_frame = now
-                if on_sample is not None:
-                    on_sample(s)
                 expected = s.index + 1
-                if s.flags & P.FLAG_LAST:
-                    expected = max(expected, n_samples)
+            if finished and expected < n_samples:  # back to ARMED: the rest never made it
+                self._lose(expected, n_samples, step)
+                expected = n_samples
+        record.complete = True
         self.command(P.Stop())
-        data = np.array([r[4:11] for r in rows], dtype=float).reshape(-1, 7)
-        rig_t = np.unwrap(data[:, 1], period=2**32) if len(data) else data[:, 1]
-        return RunLog(
-            step=step,
-            xd=float(scenario.xd),
-            repeat=repeat,
-            t=data[:, 0],
-            angle=data[:, 2],
-            velocity=data[:, 3],
-            pressure=data[:, 4],
-            flags=data[:, 6].astype(int),
-            rig_dt_ms=np.diff(rig_t) / 1e3,
-            host_dt_ms=np.diff(np.asarray(arrivals)) * 1e3,
-            host_late=late,
-        )
+        return record.log()
+
+    def _check_index(self, s: P.Sample, expected: int, n_samples: int, step: int) -> None:
+        """A SAMPLE must be the next one; a gap is a lost sample, anything else a broken run."""
+        if s.index < expected:
+            raise RunFailed(
+                f"sample {s.index} of step {step} arrived again or out of order (expected "
+                f"{expected}; {self.link.errors_text()})"
+            )
+        if s.index >= n_samples:
+            raise RunFailed(
+                f"the rig sent sample {s.index} of step {step}, past the {n_samples} configured"
+            )
+        if s.index > expected:
+            self._lose(expected, s.index, step)
+        if s.flags & P.FLAG_LAST and s.index != n_samples - 1:
+            raise RunFailed(
+                f"the rig ended step {step} at sample {s.index} (flag LAST), before the "
+                f"{n_samples} samples configured"
+            )
+
+    def _lose(self, first: int, stop: int, step: int) -> None:
+        """Samples first..stop-1 never arrived: counted, and the end of the run past `max_lost`."""
+        self.lost_samples += stop - first
+        if self.lost_samples > self.max_lost:
+            raise RunFailed(
+                f"lost sample(s) {first}..{stop - 1} of step {step} ({self.link.errors_text()})"
+            )
 
     def vent(self) -> None:
         """VENT and wait briefly for its ACK; never raises (it runs on the way out of failures)."""
@@ -326,45 +349,38 @@ class Experiment:
             self.vent_sent = True
             deadline = time.monotonic() + 0.5
             while time.monotonic() < deadline:
-                for f in self.link.poll(0.02):
-                    if (
-                        f.type == P.Type.ACK
-                        and isinstance(f.message, P.Ack)
-                        and f.message.acked_seq == seq
-                    ):
-                        self.vent_acked = True
-                        return
+                if any(_is_ack(f, seq) for f in self.link.poll(0.02)):
+                    self.vent_acked = True
+                    return
         except RunFailed:
             pass
 
 
-def open_csv(path) -> tuple[IO[str], csv.writer]:
-    fh = open(path, "w", newline="")
-    writer = csv.writer(fh)
-    writer.writerow(CSV_COLUMNS)
-    fh.flush()
-    return fh, writer
+class Signals:
+    """SIGINT, SIGTERM and SIGHUP as requests to stop the run, never as exceptions.
 
+    The first one stops the runner where it next reads frames (between two samples); every one is
+    recorded in `received` and none is acted on again, so the VENT and the files always finish and
+    the message can name what arrived. Outside the main thread (no handlers possible) Ctrl-C
+    stays a KeyboardInterrupt.
+    """
 
-def read_csv(path) -> dict[str, np.ndarray]:
-    """A validate CSV as columns (numpy arrays)."""
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    if not rows or tuple(rows[0][: len(CSV_COLUMNS)]) != CSV_COLUMNS:
-        raise InputError(
-            f"{path} is not a pamjax validate log (expected columns {', '.join(CSV_COLUMNS)})"
-        )
-    body = np.array(rows[1:], dtype=float).reshape(-1, len(CSV_COLUMNS))
-    return {name: body[:, i] for i, name in enumerate(CSV_COLUMNS)}
+    def __init__(self):
+        self.received: list[str] = []
+        self._old: dict = {}
 
+    def first(self) -> str | None:
+        return self.received[0] if self.received else None
 
-def timing_stats(values: list[np.ndarray]) -> dict[str, float | None]:
-    v = np.concatenate([np.asarray(x, float) for x in values]) if values else np.zeros(0)
-    if v.size == 0:
-        return {"mean_ms": None, "std_ms": None, "min_ms": None, "max_ms": None}
-    return {
-        "mean_ms": float(v.mean()),
-        "std_ms": float(v.std()),
-        "min_ms": float(v.min()),
-        "max_ms": float(v.max()),
-    }
+    def _handle(self, signum, _frame) -> None:
+        self.received.append(SIGNAL_NAMES.get(signum, f"signal {signum}"))
+
+    def __enter__(self) -> Signals:
+        if threading.current_thread() is threading.main_thread():
+            for signum in SIGNAL_NAMES:
+                self._old[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for signum, old in self._old.items():
+            signal.signal(signum, old)

@@ -21,9 +21,11 @@ class LinkLost(RunFailed):
     """The port went away mid-run (unplugged, the rig reset, the emulator exited)."""
 
 
-def _open_error(url: str, exc: Exception) -> InputError:
+def _open_error(url: str, exc: Exception, baudrate: int) -> InputError:
     code = getattr(exc, "errno", None)
     text = str(exc)
+    if isinstance(exc, OverflowError) or "baud" in text.lower():
+        return InputError(f"cannot open serial port {url} at {baudrate} baud: {text}")
     if code == errno.ENOENT or "No such file" in text:
         return InputError(
             f"serial port not found: {url} (is the rig plugged in? try `ls /dev/tty*`)"
@@ -71,8 +73,28 @@ class Link:
     def garbage_bytes(self) -> int:
         return self.decoder.dropped_bytes
 
+    @property
+    def last_error(self) -> str | None:
+        """What was wrong with the last undecodable frame (None if there was none)."""
+        return self.decoder.last_error
+
+    def errors_text(self) -> str:
+        """The link's damage in words: "3 bad frame(s) on the link, last: CRC mismatch"."""
+        n = self.crc_errors
+        return f"{n} bad frame(s) on the link" + (f", last: {self.last_error}" if n else "")
+
     def send(self, message: P.Message, t_us: int = 0) -> int:
-        """Frame and write `message`; returns the sequence number it went out with."""
+        """Frame and write `message`; returns the sequence number it went out with.
+
+        A message with a non-finite float is never sent (the rig would reject it, or worse): that
+        is a `RunFailed` naming the field.
+        """
+        bad = message.nonfinite_field()
+        if bad is not None:
+            raise RunFailed(
+                f"refusing to send {message.TYPE.name} with a non-finite {bad} "
+                f"({getattr(message, bad)})"
+            )
         seq = self.seq
         self.write(P.encode_frame(message, seq, t_us))
         self.seq = (self.seq + 1) & 0xFFFF
@@ -143,17 +165,23 @@ class Link:
 
 def open_link(url: str, baudrate: int = 115200) -> Link:
     """Open `url` exclusively with pyserial's `serial_for_url`; InputError on the usual failures."""
+    if not url:
+        raise InputError("--port is empty: give a serial port (/dev/ttyUSB0) or a pyserial URL")
     try:
         port = serial.serial_for_url(url, baudrate=baudrate, timeout=0.05, exclusive=True)
     except TypeError:  # a URL handler without the `exclusive` option
         port = _open_plain(url, baudrate)
-    except (serial.SerialException, OSError, ValueError) as exc:
-        raise _open_error(url, exc) from None
+    except _OPEN_ERRORS as exc:
+        raise _open_error(url, exc, baudrate) from None
     return Link(port, url)
+
+
+#: What pyserial raises for a port it cannot open (OverflowError: a baud rate past a C int).
+_OPEN_ERRORS = (serial.SerialException, OSError, ValueError, OverflowError)
 
 
 def _open_plain(url: str, baudrate: int):
     try:
         return serial.serial_for_url(url, baudrate=baudrate, timeout=0.05)
-    except (serial.SerialException, OSError, ValueError) as exc:
-        raise _open_error(url, exc) from None
+    except _OPEN_ERRORS as exc:
+        raise _open_error(url, exc, baudrate) from None

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import math
 import struct
 from typing import Any, ClassVar
 
@@ -32,7 +33,8 @@ MAX_ENCODED = 255 + 255 // 254 + 1
 
 
 class ProtocolError(ValueError):
-    """A frame that cannot be decoded: bad COBS, bad CRC, short header, bad payload."""
+    """A frame that cannot be decoded: bad COBS, bad CRC, short header, bad payload, or a payload
+    carrying a non-finite float (no message of this protocol has a use for NaN or inf)."""
 
 
 class Type(enum.IntEnum):
@@ -167,6 +169,14 @@ class Message:
                 f"{cls.TYPE.name} payload has {len(payload)} bytes, expected {cls.FORMAT.size}"
             )
         return cls(*cls.FORMAT.unpack(payload))
+
+    def nonfinite_field(self) -> str | None:
+        """The name of the first float field that is NaN or infinite, or None."""
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, float) and not math.isfinite(value):
+                return field.name
+        return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -378,15 +388,23 @@ def encode_raw(version: int, type_: int, seq: int, t_us: int, payload: bytes) ->
     return cobs_encode(body + CRC.pack(crc16_ccitt(body))) + b"\x00"
 
 
-def decode_frame(encoded: bytes) -> Frame:
+def decode_frame(encoded: bytes, finite: bool = True) -> Frame:
     """Decode one frame (COBS bytes without the delimiter); raises ProtocolError.
 
     A frame of another protocol version is returned with `message=None` (its payload layout is
     unknown), except INFO, whose first payload byte is the sender's version in every version.
+    With `finite` (the host's default) a message with a NaN or infinite float is a protocol error;
+    the rig's firmware decodes with `finite=False` and rejects such values itself (CONFIG gets
+    ACK BAD_CONFIG, PRESSURE a FAULT PRESSURE_LIMIT), as `hardware/firmware/` does.
     """
+    if len(encoded) > MAX_ENCODED:
+        raise ProtocolError(f"frame of {len(encoded)} encoded bytes exceeds {MAX_ENCODED}")
     body = cobs_decode(encoded)
     if len(body) < HEADER.size + CRC.size:
         raise ProtocolError(f"frame of {len(body)} bytes is shorter than header + CRC")
+    n_payload = len(body) - HEADER.size - CRC.size
+    if n_payload > MAX_PAYLOAD:
+        raise ProtocolError(f"payload of {n_payload} bytes exceeds {MAX_PAYLOAD}")
     (crc,) = CRC.unpack(body[-CRC.size :])
     if crc16_ccitt(body[: -CRC.size]) != crc:
         raise ProtocolError("CRC mismatch")
@@ -395,10 +413,10 @@ def decode_frame(encoded: bytes) -> Frame:
     message = None
     if version == PROTOCOL_VERSION and type_ in MESSAGES.keys():
         cls = MESSAGES[Type(type_)]
-        if cls is Heartbeat and not payload:
-            message = Heartbeat()
-        else:
-            message = cls.unpack(payload)
+        message = Heartbeat() if cls is Heartbeat and not payload else cls.unpack(payload)
+        bad = message.nonfinite_field() if finite else None
+        if bad is not None:
+            raise ProtocolError(f"non-finite {bad} in {cls.TYPE.name}")
     return Frame(version, type_, seq, t_us, payload, message)
 
 
@@ -406,11 +424,13 @@ class Decoder:
     """Splits a byte stream into frames at 0x00 and decodes them; counts what it had to drop.
 
     `feed(data)` returns the frames completed by `data`; `errors` counts undecodable frames (CRC,
-    COBS, length), `dropped_bytes` the bytes they held. Frames longer than `MAX_ENCODED` are
-    discarded as noise without buffering them.
+    COBS, length, a non-finite float unless `finite=False`: see `decode_frame`), `dropped_bytes`
+    the bytes they held, `last_error` says what was wrong with the last one. Frames longer than
+    `MAX_ENCODED` are discarded as noise without buffering them.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, finite: bool = True) -> None:
+        self.finite = finite
         self._buffer = bytearray()
         self._overflow = False
         self.errors = 0
@@ -438,7 +458,7 @@ class Decoder:
                 raw = bytes(self._buffer)
                 self._buffer.clear()
                 try:
-                    frames.append(decode_frame(raw))
+                    frames.append(decode_frame(raw, self.finite))
                 except ProtocolError as exc:
                     self.errors += 1
                     self.dropped_bytes += len(raw)

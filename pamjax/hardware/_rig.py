@@ -6,7 +6,8 @@ to `EmulatedRig.outbox`. No I/O here: `emulator.py` moves the bytes through a ps
 
 Faults are injected through `Faults` (sample counts are over the emulator's whole life, 0-based):
 drop one byte of SAMPLE n, corrupt one byte of SAMPLE n, stall (stop talking and listening) after
-n SAMPLEs, disconnect after n SAMPLEs, IMU failure at SAMPLE n.
+n SAMPLEs, disconnect after n SAMPLEs, IMU failure at SAMPLE n, SAMPLE n's angle sent as NaN (a
+firmware bug or a corrupted float that still has a valid CRC).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ class Faults:
     stall_at: int | None = None
     disconnect_at: int | None = None
     sensor_fail_at: int | None = None
+    nan_at: int | None = None
 
 
 @jax.jit
@@ -84,7 +86,8 @@ class EmulatedRig:
         self.log = log
         self.watchdog_periods = watchdog_periods
         self.outbox = bytearray()
-        self.decoder = P.Decoder()
+        # As the C firmware: non-finite values are decoded and rejected by the handlers below.
+        self.decoder = P.Decoder(finite=False)
         self.state = P.RigState.IDLE
         self.fault = P.Fault.NONE
         self.config: P.Config | None = None
@@ -287,14 +290,9 @@ class EmulatedRig:
         if self.index >= c.n_samples:
             flags |= P.FLAG_LAST
         u32 = float(np.float32(u))
-        sample = P.Sample(self.index - 1, x1m, x2m, u32, pressure_to_pwm(u32), flags)
-        mangle = (
-            "drop"
-            if n == self.faults.drop_at
-            else "corrupt"
-            if n == self.faults.corrupt_at
-            else None
-        )
+        angle = math.nan if n == self.faults.nan_at else x1m
+        sample = P.Sample(self.index - 1, angle, x2m, u32, pressure_to_pwm(u32), flags)
+        mangle = {self.faults.drop_at: "drop", self.faults.corrupt_at: "corrupt"}.get(n)
         self._send(sample, mangle)
         self.samples_sent += 1
         if c.mode == P.Mode.RIG:

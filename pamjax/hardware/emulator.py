@@ -10,9 +10,11 @@ non-idealities of `_rigmodel.py` (`--rig ideal|paper-rig`, or each one by flag).
 35 ms periods), so tests run whole experiments in a fraction of a second. Fault injection:
 `--drop-at N`, `--corrupt-at N` (one byte of SAMPLE N), `--stall-at N` (falls silent after N
 SAMPLEs), `--disconnect-at N` (closes the pty after N SAMPLEs), `--sensor-fail-at N` (IMU failure at
-SAMPLE N); `--garbage N` writes N random bytes before it answers; `--not-a-rig` only ever writes
-garbage; `--protocol-version V` emulates firmware that speaks another version. `--log FILE`
-appends every frame it receives as a JSON line (tests check that VENT arrived).
+SAMPLE N), `--nan-at N` (SAMPLE N carries a NaN angle); `--garbage N` writes N random bytes before
+it answers; `--not-a-rig` only ever writes garbage; `--protocol-version V` emulates firmware that
+speaks another version. `--log FILE` appends every frame it receives as a JSON line (tests check
+that VENT arrived). Every option is checked before the port opens: a bad value is exit 2 with
+one line on stderr.
 """
 
 from __future__ import annotations
@@ -34,16 +36,35 @@ import numpy as np
 
 from .._errors import InputError
 from .._scenario import PRESETS, load_toml, parse_assignment, preset
+from ..cli._args import nonnegative_float, nonnegative_int, positive_float, positive_int
+from ..cli._main import _Parser
 from . import _protocol as P
 from ._rig import EmulatedRig, Faults
-from ._rigmodel import RigParams
+from ._rigmodel import DELAY_SLOTS, RigParams
 from ._rigpresets import RIG_PRESETS
+
+#: Time scales the emulator can keep: one period costs it about 0.2 ms of CPU, so above 100x
+#: (0.35 ms periods) it falls behind; below 0.01x a period is minutes long.
+TIME_SCALE_RANGE = (0.01, 100.0)
+FAULT_FLAGS = ("drop-at", "corrupt-at", "stall-at", "disconnect-at", "sensor-fail-at", "nan-at")
+
+
+def _int_in(low: int, high: int, what: str):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise ValueError(text) from None
+        if not low <= value <= high:
+            raise ValueError(text)
+        return value
+
+    parse.__name__ = what
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="python -m pamjax.hardware.emulator", description=__doc__.split("\n")[0]
-    )
+    p = _Parser(prog="python -m pamjax.hardware.emulator", description=__doc__.split("\n")[0])
     p.add_argument(
         "--preset", default="paper", choices=PRESETS, help="the emulated plant's scenario"
     )
@@ -54,23 +75,47 @@ def build_parser() -> argparse.ArgumentParser:
     )
     for name in RigParams._fields:
         p.add_argument(
-            "--" + name.replace("_", "-"), type=float, metavar="X", help=f"override {name}"
+            "--" + name.replace("_", "-"),
+            type=nonnegative_float,
+            metavar="X",
+            help=f"override {name} (>= 0)",
         )
+    low, high = TIME_SCALE_RANGE
     p.add_argument(
-        "--time-scale", type=float, default=1.0, help="run X times faster than real time"
+        "--time-scale",
+        type=positive_float,
+        default=1.0,
+        help=f"run X times faster than real time ({low:g} to {high:g})",
     )
-    p.add_argument("--seed", type=int, default=0, help="sensor-noise and garbage PRNG seed")
-    p.add_argument("--protocol-version", type=int, default=P.PROTOCOL_VERSION)
-    p.add_argument("--spring-k", type=float, help="the installed spring (N/m); default: CONFIG's k")
-    p.add_argument("--load-kg", type=float, help="the installed load (kg); default: CONFIG's M")
-    for name in ("drop-at", "corrupt-at", "stall-at", "disconnect-at", "sensor-fail-at"):
-        p.add_argument("--" + name, type=int, metavar="N")
     p.add_argument(
-        "--garbage", type=int, default=0, metavar="N", help="random bytes before answering"
+        "--seed",
+        type=_int_in(0, 2**32 - 1, "seed (0 to 2^32 - 1)"),
+        default=0,
+        help="sensor-noise and garbage PRNG seed",
+    )
+    p.add_argument(
+        "--protocol-version",
+        type=_int_in(0, 255, "protocol version (0 to 255)"),
+        default=P.PROTOCOL_VERSION,
+    )
+    p.add_argument(
+        "--spring-k", type=positive_float, help="the installed spring (N/m); default: CONFIG's k"
+    )
+    p.add_argument(
+        "--load-kg", type=nonnegative_float, help="the installed load (kg); default: CONFIG's M"
+    )
+    for name in FAULT_FLAGS:
+        p.add_argument("--" + name, type=nonnegative_int, metavar="N")
+    p.add_argument(
+        "--garbage",
+        type=_int_in(0, 10**6, "byte count (0 to 1e6)"),
+        default=0,
+        metavar="N",
+        help="random bytes before answering",
     )
     p.add_argument(
         "--watchdog-periods",
-        type=int,
+        type=positive_int,
         default=3,
         metavar="N",
         help="silent periods before the watchdog trips (the firmware's 3; more for a loaded host)",
@@ -80,10 +125,25 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def rig_from_args(args) -> RigParams:
+def rig_from_args(args, plant) -> RigParams:
+    """The preset with the flags' overrides, within what the rig model can represent."""
     rig = RIG_PRESETS[args.rig]
     changes = {n: getattr(args, n) for n in RigParams._fields if getattr(args, n) is not None}
-    return rig._replace(**changes)
+    rig = rig._replace(**changes)
+    limits = {
+        "dead_time": (
+            (DELAY_SLOTS - 1) * plant.T,
+            f"the delay line's {DELAY_SLOTS - 1} periods",
+            "s",
+        ),
+        "dead_zone": (0.99 * float(plant.u_max), "0.99 u_max", "kPa"),
+        "supply_deficit": (float(plant.u_max), "u_max", "kPa"),
+    }
+    for name, (limit, what, unit) in limits.items():
+        if getattr(rig, name) > limit:
+            flag = "--" + name.replace("_", "-")
+            raise InputError(f"{flag} {getattr(rig, name):g} exceeds {what} ({limit:g} {unit})")
+    return rig
 
 
 def _open_pty() -> tuple[int, int, str]:
@@ -164,26 +224,37 @@ def _paper_rig_current(plant) -> bool:
     return bool(gains) and same and plant.horizon == PAPER_RIG_META.get("horizon_s")
 
 
+def _setup(argv):
+    """Parse and check every option (InputError: exit 2 before the port opens)."""
+    args = build_parser().parse_args(argv)
+    low, high = TIME_SCALE_RANGE
+    if not low <= args.time_scale <= high:
+        raise InputError(
+            f"--time-scale must be within [{low:g}, {high:g}], got {args.time_scale:g}"
+        )
+    plant = preset(args.preset)
+    if args.config:
+        plant = load_toml(args.config, base=plant)
+    changes = dict(parse_assignment(t) for t in args.assignments)
+    plant = plant.replace(**changes) if changes else plant
+    rig = rig_from_args(args, plant)
+    faults = Faults(*(getattr(args, n.replace("-", "_")) for n in FAULT_FLAGS))
+    try:
+        log = open(args.log, "a") if args.log else None
+    except OSError as exc:
+        raise InputError(f"cannot open --log {args.log}: {exc.strerror or exc}") from None
+    return args, plant, rig, faults, log
+
+
 def main(argv=None) -> int:
     try:
-        args = build_parser().parse_args(argv)
-        plant = preset(args.preset)
-        if args.config:
-            plant = load_toml(args.config, base=plant)
-        changes = dict(parse_assignment(t) for t in args.assignments)
-        plant = plant.replace(**changes) if changes else plant
-        if not args.time_scale > 0:
-            raise InputError(f"--time-scale must be > 0, got {args.time_scale}")
+        args, plant, rig_params, faults, log = _setup(argv)
     except InputError as exc:
         print(f"emulator: error: {exc}", file=sys.stderr)
         return 2
-    faults = Faults(
-        args.drop_at, args.corrupt_at, args.stall_at, args.disconnect_at, args.sensor_fail_at
-    )
-    log = open(args.log, "a") if args.log else None
     rig = EmulatedRig(
         plant,
-        rig_from_args(args),
+        rig_params,
         faults,
         seed=args.seed,
         protocol_version=args.protocol_version,
@@ -194,7 +265,8 @@ def main(argv=None) -> int:
     )
     rig.warm_up()  # compile before announcing the port, so the first periods keep time
     master, slave, path = _open_pty()
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(0))
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, lambda *_: sys.exit(0))
     print(f"PORT {path}", flush=True)
     print(f"emulating rig {args.rig}: {dataclasses.asdict(faults)}", file=sys.stderr, flush=True)
     if args.rig == "paper-rig" and not _paper_rig_current(plant):

@@ -1,0 +1,220 @@
+"""A validate run's record: the log (`rig.csv`), its writer and reader, the runs in it, the run
+directory.
+
+One row per SAMPLE, written and flushed as it arrives, so that a run that fails keeps every sample
+that made it across. Columns (`CSV_COLUMNS`): step, xd_rad, repeat (which run), index, t_s (index
+* T), rig_t_us (the rig's clock), angle_rad, velocity_rad_s, pressure_kpa, pwm, flags (SAMPLE
+flags, `hardware/PROTOCOL.md`), host_t_s (arrival on the host, monotonic clock).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import InputError
+from . import _protocol as P
+
+#: The files of one run; a directory holds one run's, never a mix of two.
+RUN_FILES = ("rig.csv", "validate.json", "report.md", "rig_vs_sim.png")
+CSV_COLUMNS = (
+    "step",
+    "xd_rad",
+    "repeat",
+    "index",
+    "t_s",
+    "rig_t_us",
+    "angle_rad",
+    "velocity_rad_s",
+    "pressure_kpa",
+    "pwm",
+    "flags",
+    "host_t_s",
+)
+
+
+class LogWriter:
+    """Streams rows to a new CSV file; `rows` counts what was written.
+
+    The file is created exclusively: a path that exists (another run's log, or a run writing to
+    the same place right now) is `FileExistsError`, never overwritten.
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self._fh = open(self.path, "x", newline="")
+        self._writer = csv.writer(self._fh)
+        self.rows = 0
+        self._writer.writerow(CSV_COLUMNS)
+        self._fh.flush()
+
+    def write(self, row: tuple) -> None:
+        self._writer.writerow(row)
+        self._fh.flush()
+        self.rows += 1
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """A validate CSV as columns (numpy arrays)."""
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or tuple(rows[0][: len(CSV_COLUMNS)]) != CSV_COLUMNS:
+        raise InputError(
+            f"{path} is not a pamjax validate log (expected columns {', '.join(CSV_COLUMNS)})"
+        )
+    body = np.array(rows[1:], dtype=float).reshape(-1, len(CSV_COLUMNS))
+    return {name: body[:, i] for i, name in enumerate(CSV_COLUMNS)}
+
+
+@dataclasses.dataclass
+class RunLog:
+    """One step response as the rig reported it (numpy arrays, sample order).
+
+    `complete` is False for the step a failure or a signal cut short: its samples are real, but
+    metrics over them would not be comparable with the simulation's. A complete run may still
+    miss up to `--max-lost` samples (`n_expected - len(t)`).
+    """
+
+    step: int
+    xd: float
+    repeat: int
+    n_expected: int
+    t: np.ndarray
+    angle: np.ndarray
+    velocity: np.ndarray
+    pressure: np.ndarray
+    flags: np.ndarray
+    rig_dt_ms: np.ndarray  # intervals between the rig's sample timestamps
+    host_dt_ms: np.ndarray  # intervals between arrivals on the host
+    host_late: int  # host-in-the-loop samples whose PRESSURE arrived too late
+    complete: bool
+
+
+class Recording:
+    """The samples of one step as they arrive (the CSV rows, and arrival times)."""
+
+    def __init__(self, step: int, xd: float, repeat: int, n_expected: int, T: float):
+        self.step, self.xd, self.repeat, self.n_expected, self.T = step, xd, repeat, n_expected, T
+        self.rows: list[tuple] = []
+        self.arrivals: list[float] = []
+        self.late = 0
+        self.complete = False
+
+    def add(self, frame: P.Frame, s: P.Sample, now: float) -> tuple:
+        row = (
+            self.step,
+            self.xd,
+            self.repeat,
+            s.index,
+            s.index * self.T,
+            frame.t_us,
+            s.angle,
+            s.velocity,
+            s.pressure,
+            s.pwm,
+            s.flags,
+            now,
+        )
+        self.rows.append(row)
+        self.arrivals.append(now)
+        self.late += bool(s.flags & P.FLAG_HOST_LATE)
+        return row
+
+    def log(self) -> RunLog:
+        data = np.array([r[4:11] for r in self.rows], dtype=float).reshape(-1, 7)
+        rig_t = np.unwrap(data[:, 1], period=2**32) if len(data) else data[:, 1]
+        return RunLog(
+            step=self.step,
+            xd=self.xd,
+            repeat=self.repeat,
+            n_expected=self.n_expected,
+            t=data[:, 0],
+            angle=data[:, 2],
+            velocity=data[:, 3],
+            pressure=data[:, 4],
+            flags=data[:, 6].astype(int),
+            rig_dt_ms=np.diff(rig_t) / 1e3,
+            host_dt_ms=np.diff(np.asarray(self.arrivals)) * 1e3,
+            host_late=self.late,
+            complete=self.complete,
+        )
+
+
+def timing_stats(values: list[np.ndarray]) -> dict[str, float | None]:
+    v = np.concatenate([np.asarray(x, float) for x in values]) if values else np.zeros(0)
+    if v.size == 0:
+        return {"mean_ms": None, "std_ms": None, "min_ms": None, "max_ms": None}
+    return {
+        "mean_ms": float(v.mean()),
+        "std_ms": float(v.std()),
+        "min_ms": float(v.min()),
+        "max_ms": float(v.max()),
+    }
+
+
+class RunDir:
+    """`--out`: created if missing; refused when it holds a run, unless `overwrite`.
+
+    `check()` runs before anything else; `claim()` (just before the rig is driven) deletes the
+    old run's files with `overwrite` and creates `rig.csv` exclusively, so that a second validate
+    writing to the same directory right now is refused too.
+    """
+
+    def __init__(self, path: str, overwrite: bool):
+        self.raw, self.path = path, Path(path)
+        self.overwrite = overwrite
+
+    def check(self) -> None:
+        out = self.path
+        if not str(self.raw).strip():
+            raise InputError("--out is empty: give the directory for this run's files")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            probe = out / ".write-test"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as exc:
+            raise InputError(f"cannot write to --out {out}: {exc.strerror or exc}") from None
+        used = []
+        for name in RUN_FILES:
+            path = out / name
+            if path.is_symlink() or path.is_file():
+                used.append(name)
+            elif os.path.lexists(path):
+                raise InputError(
+                    f"--out {out}: {name} there is a directory or other non-file, not a run's "
+                    "file; remove it or choose another --out"
+                )
+        if used and not self.overwrite:
+            raise InputError(
+                f"--out {out} already holds a run ({', '.join(used)}): choose another directory, "
+                "or pass --overwrite to delete that run first"
+            )
+
+    def claim(self) -> LogWriter:
+        if self.overwrite:
+            for name in RUN_FILES:
+                path = self.path / name
+                if path.is_symlink() or path.is_file():
+                    path.unlink()
+        try:
+            return LogWriter(self.path / "rig.csv")
+        except FileExistsError:
+            raise InputError(
+                f"--out {self.path}: another run is writing rig.csv there right now"
+            ) from None
+        except OSError as exc:
+            raise InputError(f"cannot write to --out {self.path}: {exc.strerror or exc}") from None
+
+    def write(self, name: str, text: str) -> None:
+        """Write a whole file or nothing: a kill mid-write leaves no truncated validate.json."""
+        tmp = self.path / f".{name}.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, self.path / name)
