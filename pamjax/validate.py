@@ -251,18 +251,31 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
         "host_arrival_interval": timing_stats([r.host_dt_ms for r in runs]),
         "host_late_samples": int(sum(r.host_late for r in runs)),
     }
+    # Each run against the simulation from its own start (the rig is vented: no loop to stall).
+    run_sims = [_from_start(k, scenario, r) for r in runs]
     alpha = float(scenario.alpha)
-    report["runs"] = [run_entry(r, sims[r.xd], alpha) for r in runs]
-    report["summary"] = summary(report["runs"], sims)
-    return code, _write_outputs(out, report, runs, sims, k, signals)
+    report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
+    report["summary"] = summary(report["runs"], xds)
+    return code, _write_outputs(out, report, runs, run_sims, k, signals)
 
 
-def _write_outputs(out: RunDir, report: dict, runs, sims, k: float, signals: Signals) -> dict:
+def _from_start(k: float, scenario, r):
+    """The simulation of run `r`'s target from its start state; None without one."""
+    if r.start is None:
+        return None
+    x1_0, x2_0 = r.start
+    try:
+        return simulate(k, scenario.replace(xd=r.xd, x1_0=x1_0, x2_0=x2_0))
+    except (ValueError, InputError):
+        return None
+
+
+def _write_outputs(out: RunDir, report: dict, runs, run_sims, k: float, signals: Signals) -> dict:
     """The plot, then report.md and validate.json, which name every signal received until then
     (one that arrives during these writes is only named on stderr)."""
     try:
         if any(len(r.t) for r in runs):
-            _plot(runs, sims, out.path / "rig_vs_sim.png")
+            _plot(runs, run_sims, k, out.path / "rig_vs_sim.png")
         report = _jsonable({**report, "signals": list(signals.received)})
         out.write("report.md", markdown(report, k))
         out.write("validate.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
@@ -280,31 +293,25 @@ def _pamjax_version() -> str:
     return __version__
 
 
-def _plot(runs, sims, path) -> None:
+def _plot(runs, run_sims, k: float, path) -> None:
+    """Fig 6 style: each run (solid) and its simulation from the same start (dashed)."""
     from ._plots import plt
 
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
-    for i, (xd, sim) in enumerate(sims.items()):
-        color = f"C{i}"
+    colors = {xd: f"C{i}" for i, xd in enumerate(dict.fromkeys(r.xd for r in runs))}
+    for r, sim in zip(runs, run_sims, strict=True):
+        first = r.repeat == 0
+        color = colors[r.xd]
+        if sim is not None:
+            label = f"simulation, xd = {r.xd:g}" if first else None
+            ax.plot(sim.trajectory.t, sim.trajectory.angle, color=color, ls="--", label=label)
         ax.plot(
-            sim.trajectory.t,
-            sim.trajectory.angle,
-            color=color,
-            ls="--",
-            label=f"simulation, xd = {xd:g}",
+            r.t, r.angle, color=color, alpha=0.8, label=f"rig, xd = {r.xd:g}" if first else None
         )
-        for r in (r for r in runs if r.xd == xd):
-            ax.plot(
-                r.t,
-                r.angle,
-                color=color,
-                alpha=0.8,
-                label=f"rig, xd = {xd:g}" if r.repeat == 0 else None,
-            )
-        ax.axhline(xd, color="k", lw=0.8, ls=":")
+        ax.axhline(r.xd, color="k", lw=0.8, ls=":")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("angle (rad)")
-    ax.set_title(f"Rig vs simulation, K = {next(iter(sims.values())).k:g} N/m")
+    ax.set_title(f"Rig vs simulation, K = {k:g} N/m")
     ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)

@@ -48,6 +48,7 @@ EMULATORS = {
     "sensor": ["--sensor-fail-at", str(FAULT_AT)],
     "nan": ["--nan-at", str(FAULT_AT)],
     "stall2": ["--stall-at", str(FAULT_AT)],  # for the second Ctrl-C during the VENT
+    "paper-rig": ["--rig", "paper-rig"],
     # A rig whose muscle is not the one the host's scenario (and controller) assumes.
     "muscle": ["--set", "K0=52", "--set", "B1=7.6", "--set", "F1=186"],
 }
@@ -117,9 +118,10 @@ def test_ideal_rig_matches_simulation_despite_garbage(emulators, tmp_path):
     assert _received(log)[-1] == "VENT"
 
 
-def _replay(k, scenario, pressure):
-    """Samples 0..n of the plant (eq 19) from rest, driven by `pressure[i]` from i to i + 1."""
-    state, angles = pamjax.State(np.float64(0.0), np.float64(0.0)), [0.0]
+def _replay(k, scenario, start, pressure):
+    """Samples 0..n of the plant (eq 19) from `start`, driven by `pressure[i]` from i to i + 1."""
+    state = pamjax.State(np.float64(start[0]), np.float64(start[1]))
+    angles = [start[0]]
     for u in pressure:
         state = pamjax.euler_step(state, u, k, scenario)
         angles.append(float(state.x1))
@@ -140,18 +142,44 @@ def test_host_in_the_loop_two_targets_two_repeats(emulators, tmp_path):
     # In host mode SAMPLE i reports the pressure the rig held up to sample i (the host's answer
     # to sample i - 1, or an older one when that answer came late: flag 0x04). So on a loaded
     # machine too, the logged angles are the plant driven by the logged pressures, shifted by one.
-    for (xd, _), rows in runs.items():
+    # Each run starts where the last one left the joint: SAMPLE 0's reading is its start.
+    for run in report["runs"]:
+        rows = runs[(run["xd"], run["repeat"])]
+        start = (float(rows[0]["angle_rad"]), float(rows[0]["velocity_rad_s"]))
+        assert (run["start"]["angle_rad"], run["start"]["velocity_rad_s"]) == start
         pressure = np.array([float(r["pressure_kpa"]) for r in rows])
         angle = np.array([float(r["angle_rad"]) for r in rows])
-        scenario = pamjax.paper_scenario().replace(horizon=1.0, xd=xd)
-        np.testing.assert_allclose(angle, _replay(300.0, scenario, pressure[1:]), atol=1e-5)
-    # Runs where no answer was late are the simulation, to float32 rounding of the state.
-    for run in report["runs"]:
+        scenario = pamjax.paper_scenario().replace(horizon=1.0, xd=run["xd"])
+        np.testing.assert_allclose(angle, _replay(300.0, scenario, start, pressure[1:]), atol=1e-5)
+        # Runs where no answer was late are the simulation from that start, to float32.
         if late[(run["xd"], run["repeat"])] == 0:
-            sim = _sim(xd=run["xd"])
             assert run["rig"]["total_error_rad"] == pytest.approx(
-                sim.metrics["total_error_rad"], rel=1e-4
+                run["simulation"]["total_error_rad"], rel=1e-4
             )
+
+
+def test_multi_step_runs_on_a_rig_with_friction(emulators, tmp_path):
+    # The README's first command against the paper-rig emulator: its Coulomb friction stops the
+    # joint short of 0 after the first step (the spring's pull near 0 is below the friction), so
+    # the second step starts from there, and its simulation does too.
+    port, _ = emulators["paper-rig"]
+    code = validate.main(
+        ["--port", port, "--spring-k", "300", "--xd", "0.698", "1.047", "--out", str(tmp_path)]
+    )
+    report = json.loads((tmp_path / "validate.json").read_text())
+    assert code == 0, report["reason"]
+    first, second = report["runs"]
+    assert abs(first["start"]["angle_rad"]) < 0.01 and second["start"]["angle_rad"] > 0.02
+    rows = [r for r in _rows(tmp_path) if r["step"] == "1"]
+    assert float(rows[0]["angle_rad"]) == second["start"]["angle_rad"]
+    scenario = pamjax.paper_scenario().replace(xd=1.047)
+    nominal = pamjax.simulate(300.0, scenario)
+    start = second["start"]
+    from_start = scenario.replace(x1_0=start["angle_rad"], x2_0=start["velocity_rad_s"])
+    from_start = pamjax.simulate(300.0, from_start)
+    assert second["simulation"] == pytest.approx(from_start.metrics)
+    assert second["simulation"]["total_error_rad"] < nominal.metrics["total_error_rad"]
+    assert "Start angle" in (tmp_path / "report.md").read_text()
 
 
 def test_non_ideal_rig_shows_a_gap(emulators, tmp_path):

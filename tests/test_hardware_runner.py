@@ -17,10 +17,10 @@ import pamjax
 from pamjax._errors import RunFailed
 from pamjax.hardware import _experiment
 from pamjax.hardware import _protocol as P
-from pamjax.hardware._experiment import Experiment, Interrupted, Timeouts
+from pamjax.hardware._experiment import REST_PERIODS, Experiment, Interrupted, Timeouts
 from pamjax.hardware._link import Link
 from pamjax.hardware._rig import EmulatedRig, Faults
-from pamjax.hardware._rigmodel import IDEAL
+from pamjax.hardware._rigmodel import IDEAL, RigParams
 
 FAST = Timeouts(handshake=1.0, ack=0.1, sample=0.1, rest=2.0)
 
@@ -124,6 +124,28 @@ def test_ack_and_several_samples_in_one_read(scenario, ticks):
     np.testing.assert_allclose(log.angle, pamjax.rollout(300.0, scenario).angle, atol=1e-6)
 
 
+@pytest.mark.parametrize("friction", [0.0, 15.9])
+def test_a_run_starts_wherever_the_joint_rests(scenario, friction):
+    # The joint starts at 0.3 rad. Without friction it swings back and settles near 0 (the rest
+    # test must not take a turning point for rest); with the paper-rig's friction it sticks at
+    # 0.3. Either way the run starts there, and from that start the ideal rig is the simulation.
+    rig = EmulatedRig(scenario.replace(x1_0=0.3), RigParams(friction=friction))
+    rig.watchdog_periods = 10_000
+    _exp, rows, log = _run(scenario, RigPort(rig, ticks=2))
+    x1_0, x2_0 = log.start
+    assert (x1_0, x2_0) == (rows[0][6], rows[0][7])  # SAMPLE 0's reading
+    if friction:
+        assert x1_0 == pytest.approx(0.3, abs=1e-6) and x2_0 == 0.0
+    else:
+        assert abs(x1_0) < 0.01 and abs(x2_0) < 0.05
+        np.testing.assert_allclose(
+            log.angle,
+            pamjax.rollout(300.0, scenario.replace(x1_0=x1_0, x2_0=x2_0)).angle,
+            atol=1e-5,
+        )
+    assert log.rest_angle == pytest.approx(x1_0, abs=0.01)
+
+
 def test_samples_before_a_fault_are_kept_and_the_fault_raised_next():
     burst = b"".join(P.encode_frame(P.Sample(i, 0.1 * i, 0.0, 10.0, 700, 0), i) for i in range(5))
     burst += P.encode_frame(P.FaultMsg(int(P.Fault.SENSOR), 0.0), 5)
@@ -188,7 +210,8 @@ class ScriptedRig(FakePort):
             elif f.type != P.Type.HEARTBEAT:
                 burst = self._frame(P.Ack(f.type, f.seq, 0))
                 if f.type == P.Type.ARM:
-                    burst += b"".join(self._frame(P.Heartbeat(1, 0, 0.0, 0.0)) for _ in range(3))
+                    rest = P.Heartbeat(1, 0, 0.0, 0.0)
+                    burst += b"".join(self._frame(rest) for _ in range(REST_PERIODS))
                 if f.type == P.Type.START:
                     burst += b"".join(self._frame(P.Sample(i, 0.0, 0.0, 1.0, 700, flags))
                                       for i, flags in self.samples)  # fmt: skip

@@ -1,9 +1,10 @@
 """Rig against simulation: each run's metrics beside its simulation's, per target, as markdown.
 
-Input: the `RunLog`s of a validation and the `Simulation` of each target; output: the `runs` and
-`summary` entries of `validate.json` and `report.md` (Table IV / V style). Metrics are those of
-`pamjax._metrics.step_metrics`; a run without them (cut short, or with samples that give none)
-gets `null` and a note saying why.
+Input: the `RunLog`s of a validation and, for each, the `Simulation` from the run's own start
+state (where the joint rested: friction stops a real joint short of where the last step began);
+output: the `runs` and `summary` entries of `validate.json` and `report.md` (Table IV / V style).
+Metrics are those of `pamjax._metrics.step_metrics`; a run without them (cut short, or with
+samples that give none) gets `null` and a note saying why.
 """
 
 from __future__ import annotations
@@ -23,15 +24,19 @@ METRIC_ROWS = (
 
 
 def run_entry(r, sim, alpha: float) -> dict:
-    """One run's metrics beside its simulation's; null metrics with a note where there are none."""
+    """One run's metrics beside those of its simulation (from the run's own start state); null
+    metrics with a note where there are none."""
     note, metrics = None, None
     if not r.complete:
         note = f"incomplete: {len(r.t)} of {r.n_expected} samples (the run stopped early)"
+    elif sim is None:
+        note = "no finite simulation from this run's start state"
     else:
         try:
             metrics = step_metrics(r.t, r.angle, r.xd, alpha)
         except ValueError as exc:
             note = f"metrics cannot be computed: {exc}"
+    start = r.start
     return {
         "step": r.step,
         "xd": r.xd,
@@ -39,25 +44,43 @@ def run_entry(r, sim, alpha: float) -> dict:
         "samples": len(r.t),
         "complete": r.complete,
         "note": note,
+        "rest_angle_rad": r.rest_angle,
+        "start": None if start is None else {"angle_rad": start[0], "velocity_rad_s": start[1]},
         "rig": metrics,
-        "simulation": sim.metrics,
+        "simulation": None if sim is None else sim.metrics,
     }
 
 
-def summary(entries: list[dict], sims) -> list[dict]:
-    """Per target: the rig's mean and std over its complete runs, beside the simulation."""
+def _stats(per: list[dict]) -> dict:
+    """Mean and std of each metric over runs; `never` counts the runs where it is None."""
+    out = {}
+    for name, *_ in METRIC_ROWS:
+        vals = [m[name] for m in per if m[name] is not None]
+        out[name] = {
+            "mean": float(np.mean(vals)) if vals else None,
+            "std": float(np.std(vals)) if vals else None,
+            "never": len(per) - len(vals),
+        }
+    return out
+
+
+def summary(entries: list[dict], targets) -> list[dict]:
+    """Per target: the rig's mean and std over its scored runs, and the mean of their
+    simulations (each from its run's start; equal when every run starts at the same place)."""
     rows = []
-    for xd, sim in sims.items():
-        per = [e["rig"] for e in entries if e["xd"] == xd and e["rig"] is not None]
-        rig = {}
-        for name, *_ in METRIC_ROWS:
-            vals = [m[name] for m in per if m[name] is not None]
-            rig[name] = {
-                "mean": float(np.mean(vals)) if vals else None,
-                "std": float(np.std(vals)) if vals else None,
-                "never": len(per) - len(vals),
+    for xd in dict.fromkeys(targets):
+        mine = [e for e in entries if e["xd"] == xd and e["rig"] is not None]
+        sim = _stats([e["simulation"] for e in mine])
+        starts = [e["start"]["angle_rad"] for e in mine]
+        rows.append(
+            {
+                "xd": xd,
+                "repeats": len(mine),
+                "rig": _stats([e["rig"] for e in mine]),
+                "simulation": {name: s["mean"] for name, s in sim.items()},
+                "start_angle_rad": {"min": min(starts), "max": max(starts)} if starts else None,
             }
-        rows.append({"xd": xd, "repeats": len(per), "rig": rig, "simulation": sim.metrics})
+        )
     return rows
 
 
@@ -75,6 +98,11 @@ def markdown(report, k) -> str:
         if not row["repeats"]:
             lines += ["No complete run at this target: no rig metrics.", ""]
             continue
+        start = row["start_angle_rad"]
+        span = f"{start['min']:.3f}" + (
+            f" to {start['max']:.3f}" if start["max"] != start["min"] else ""
+        )
+        lines += [f"Start angle {span} rad (each run is simulated from its own start).", ""]
         lines += ["| metric | simulation | rig |", "|---|---|---|"]
         for name, label, scale, fmt in METRIC_ROWS:
             s = row["simulation"][name]

@@ -28,6 +28,7 @@ import time
 from collections.abc import Callable
 
 import jax
+import numpy as np
 
 from .._controller import smc
 from .._errors import InputError, RunFailed
@@ -38,6 +39,10 @@ from ._link import Link
 from ._log import Recording, RunLog
 
 SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP"}
+
+#: Heartbeats in a row that make "at rest" (0.35 s at 35 ms): long enough that the turning
+#: point of an oscillation is not taken for rest.
+REST_PERIODS = 10
 
 _host_smc = jax.jit(lambda x1, x2, k, s: smc(State(x1, x2), k, s).u)
 
@@ -239,19 +244,32 @@ class Experiment:
 
     # -- runs -------------------------------------------------------------------------------
 
-    def wait_rest(self, x0: float, tol_angle: float = 0.01, tol_velocity: float = 0.05) -> None:
-        """Until three rig HEARTBEATs in a row report the joint at rest near `x0`."""
-        calm = 0
+    def wait_rest(self, tol_angle: float = 0.01, tol_velocity: float = 0.05) -> float:
+        """Until the joint is still, wherever it is; returns its angle (the mean of the window).
+
+        Still: `REST_PERIODS` rig HEARTBEATs in a row with |velocity| < `tol_velocity` and an angle
+        spread below `tol_angle`. A real joint with Coulomb friction stops short of where the
+        previous step started (its spring's pull falls below the friction near the start), so
+        a rest position is not required; each run's start is recorded and its simulation starts
+        from it (see `RunLog.start`).
+        """
+        window: list[float] = []
         deadline = time.monotonic() + self.timeouts.rest
         while time.monotonic() < deadline:
             for f in self._frames(0.05):
                 hb = self._heartbeat(f)
-                if hb is not None:
-                    at_rest = abs(hb.angle - x0) < tol_angle and abs(hb.velocity) < tol_velocity
-                    calm = calm + 1 if at_rest else 0
-                    if calm >= 3:
-                        return
-        raise RunFailed(f"the joint did not come to rest within {self.timeouts.rest:g} s")
+                if hb is None:
+                    continue
+                window = (
+                    [*window, hb.angle][-REST_PERIODS:] if abs(hb.velocity) < tol_velocity else []
+                )
+                if len(window) == REST_PERIODS and max(window) - min(window) < tol_angle:
+                    return float(np.mean(window))
+        raise RunFailed(
+            f"the joint did not come to rest within {self.timeouts.rest:g} s ({REST_PERIODS} "
+            f"periods in a row with |velocity| < {tol_velocity:g} rad/s and the angle within "
+            f"{tol_angle:g} rad)"
+        )
 
     def run_step(
         self,
@@ -271,8 +289,8 @@ class Experiment:
             _host_smc(0.0, 0.0, float(k), scenario).block_until_ready()  # compile before START
         self.command(config_message(scenario, k, n_samples, mode, self.info))
         self.command(P.Arm())
-        self.wait_rest(float(scenario.x1_0))
-        record = Recording(step, float(scenario.xd), repeat, n_samples, scenario.T)
+        rest = self.wait_rest()
+        record = Recording(step, float(scenario.xd), repeat, n_samples, scenario.T, rest)
         self.records.append(record)
         self.command(P.Start())
         expected = 0

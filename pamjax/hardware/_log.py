@@ -95,13 +95,25 @@ class RunLog:
     host_dt_ms: np.ndarray  # intervals between arrivals on the host
     host_late: int  # host-in-the-loop samples whose PRESSURE arrived too late
     complete: bool
+    rest_angle: float  # where the joint rested before START (mean of the rest window)
+    index: np.ndarray  # sample indices (0 ... n_expected - 1, fewer where samples were lost)
+
+    @property
+    def start(self) -> tuple[float, float] | None:
+        """The run's start state (angle rad, velocity rad/s), as the simulation it is compared
+        with starts: SAMPLE 0's reading (the CSV row of index 0), or, were it lost, the rest
+        angle at zero velocity; None for a run without samples."""
+        if len(self.t) and self.index[0] == 0:
+            return float(self.angle[0]), float(self.velocity[0])
+        return (self.rest_angle, 0.0) if len(self.t) else None
 
 
 class Recording:
     """The samples of one step as they arrive (the CSV rows, and arrival times)."""
 
-    def __init__(self, step: int, xd: float, repeat: int, n_expected: int, T: float):
+    def __init__(self, step: int, xd: float, repeat: int, n_expected: int, T: float, rest: float):
         self.step, self.xd, self.repeat, self.n_expected, self.T = step, xd, repeat, n_expected, T
+        self.rest_angle = rest
         self.rows: list[tuple] = []
         self.arrivals: list[float] = []
         self.late = 0
@@ -144,6 +156,8 @@ class Recording:
             host_dt_ms=np.diff(np.asarray(self.arrivals)) * 1e3,
             host_late=self.late,
             complete=self.complete,
+            rest_angle=self.rest_angle,
+            index=np.array([r[3] for r in self.rows], dtype=int),
         )
 
 
