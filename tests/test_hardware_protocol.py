@@ -22,6 +22,22 @@ def test_crc_known_answer():
     assert P.crc16_ccitt(b"") == 0xFFFF
 
 
+def _crc_bitwise(data: bytes, crc: int = 0xFFFF) -> int:
+    """CRC-16/CCITT-FALSE written out bit by bit (the codec uses binascii.crc_hqx)."""
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
+            crc &= 0xFFFF
+    return crc
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=300), st.integers(0, 0xFFFF))
+def test_crc_is_the_bitwise_crc(data, init):
+    assert P.crc16_ccitt(data, init) == _crc_bitwise(data, init)
+
+
 def test_cobs_known_answers():
     assert P.cobs_encode(b"") == b"\x01"
     assert P.cobs_encode(b"\x00") == b"\x01\x01"

@@ -1,22 +1,16 @@
-"""The host-rig serial protocol: COBS framing, CRC-16/CCITT, and the message payloads.
+"""The host-rig serial protocol (`hardware/PROTOCOL.md`): COBS framing, CRC-16, the messages.
 
-A frame on the wire is `COBS(header | payload | crc) 0x00` (see `hardware/PROTOCOL.md`):
-
-- header (8 bytes, little-endian): version u8, type u8, seq u16, t_us u32 (the sender's clock in
-  microseconds; the rig's timer clock for rig frames, 0 or the host's clock for host frames);
-- payload: per message type (below), at most `MAX_PAYLOAD` bytes;
-- crc: CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no xor-out) of header and
-  payload, little-endian u16.
-
-Byte 0 of every frame is the protocol version, in every version, so that a host and a rig that
-disagree can still say so (HELLO and INFO are answered whatever the version).
-
-Pure Python, no JAX: the emulator, the runner and the vectors generator all use it, and the C codec
-in `hardware/firmware/` implements the same bytes (checked against `hardware/vectors/`).
+A frame is `COBS(header | payload | crc) 0x00`: header (8 bytes, little-endian) version u8, type
+u8, seq u16, t_us u32 (the sender's microsecond clock); payload per message type, at most
+`MAX_PAYLOAD` bytes; crc CRC-16/CCITT-FALSE of header and payload, u16. Byte 0 is the protocol
+version in every version, so a host and a rig that disagree can still say so. Pure Python, no JAX:
+the emulator, the runner and the vectors generator use it, and the C codec in `hardware/firmware/`
+implements the same bytes (checked against `hardware/vectors/`).
 """
 
 from __future__ import annotations
 
+import binascii
 import dataclasses
 import enum
 import math
@@ -91,65 +85,43 @@ FLAG_HOST_LATE = 0x04  # host-in-the-loop: no PRESSURE for the previous sample, 
 FLAG_LAST = 0x08  # the last sample of the run (n_samples reached)
 
 
-# ---------------------------------------------------------------------------------------------
-# CRC and COBS
-
-
 def crc16_ccitt(data: bytes, crc: int = 0xFFFF) -> int:
-    """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, MSB first, no xor-out (check 0x29B1)."""
-    for byte in data:
-        crc ^= byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-            crc &= 0xFFFF
-    return crc
+    """CRC-16/CCITT-FALSE: poly 0x1021, init 0xFFFF, MSB first, no xor-out (check 0x29B1).
+
+    `binascii.crc_hqx` is this CRC with the initial value as its argument (in C)."""
+    return binascii.crc_hqx(data, crc)
 
 
 def cobs_encode(data: bytes) -> bytes:
-    """Consistent Overhead Byte Stuffing: `data` without any 0x00 byte (delimiter not appended)."""
+    """Consistent Overhead Byte Stuffing: `data` without any 0x00 byte (delimiter not appended).
+
+    Each run between zeros becomes a code byte (its length + 1) and the run; runs of 254 or more
+    non-zero bytes are cut into 0xFF blocks, which imply no zero."""
     out = bytearray()
-    block = bytearray()
-    for byte in data:
-        if byte == 0:
-            out.append(len(block) + 1)
-            out += block
-            block.clear()
-        else:
-            block.append(byte)
-            if len(block) == 254:
-                out.append(255)
-                out += block
-                block.clear()
-    out.append(len(block) + 1)
-    out += block
+    for run in bytes(data).split(b"\x00"):
+        while len(run) >= 254:
+            out += b"\xff" + run[:254]
+            run = run[254:]
+        out += bytes([len(run) + 1]) + run
     return bytes(out)
 
 
 def cobs_decode(data: bytes) -> bytes:
     """Inverse of `cobs_encode`; raises ProtocolError on a 0x00 byte or a code past the end."""
-    out = bytearray()
-    i, n = 0, len(data)
-    if n == 0:
+    if not data:
         raise ProtocolError("empty COBS frame")
-    while i < n:
+    if 0 in data:
+        raise ProtocolError("zero byte inside a COBS frame")
+    out, i = bytearray(), 0
+    while i < len(data):
         code = data[i]
-        if code == 0:
-            raise ProtocolError("zero byte inside a COBS frame")
-        end = i + code
-        if end > n:
+        if i + code > len(data):
             raise ProtocolError("COBS code runs past the end of the frame")
-        block = data[i + 1 : end]
-        if 0 in block:
-            raise ProtocolError("zero byte inside a COBS frame")
-        out += block
-        i = end
-        if code != 255 and i < n:
+        out += data[i + 1 : i + code]
+        i += code
+        if code != 255 and i < len(data):
             out.append(0)
     return bytes(out)
-
-
-# ---------------------------------------------------------------------------------------------
-# Messages
 
 
 @dataclasses.dataclass(frozen=True)
@@ -179,9 +151,17 @@ class Message:
         return None
 
 
-@dataclasses.dataclass(frozen=True)
-class Hello(Message):
-    TYPE: ClassVar[Type] = Type.HELLO
+def _empty(name: str, type_: Type) -> type[Message]:
+    """A message without payload (its meaning is in `Type`)."""
+    namespace = {"TYPE": type_}
+    return dataclasses.make_dataclass(name, [], bases=(Message,), frozen=True, namespace=namespace)
+
+
+Hello = _empty("Hello", Type.HELLO)
+Arm = _empty("Arm", Type.ARM)
+Start = _empty("Start", Type.START)
+Stop = _empty("Stop", Type.STOP)
+Vent = _empty("Vent", Type.VENT)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -206,40 +186,16 @@ class Info(Message):
 
 CAP_HOST_MODE = 0x01
 
-#: CONFIG float64 fields, in wire order. The controller's muscle model (eq 14 uses F0 F1 K0 K1 B0
-#: B1 only), the joint, the gains, the spring and the target, then the rig limits for this run.
-CONFIG_FLOATS = (
-    "F0",
-    "F1",
-    "K0",
-    "K1",
-    "B0",
-    "B1",
-    "m",
-    "r",
-    "FL",
-    "M",
-    "L",
-    "g0",
-    "C1",
-    "C2",
-    "C3",
-    "k",
-    "xd",
-    "u_max",
-    "angle_min",
-    "angle_max",
-    "vel_max",
-    "g_min",
-)
-
 
 @dataclasses.dataclass(frozen=True)
 class Config(Message):
-    """Everything the rig's SMC step needs (eq 14) plus the run length and the mode."""
+    """Everything the rig's SMC step needs (eq 14) plus the run length and the mode.
+
+    The float64 fields, in wire order: the controller's muscle model (eq 14 uses F0 F1 K0 K1 B0
+    B1 only), the joint, the gains, the spring and the target, then the rig limits for this run.
+    """
 
     TYPE: ClassVar[Type] = Type.CONFIG
-    FORMAT: ClassVar[struct.Struct] = struct.Struct("<" + "d" * len(CONFIG_FLOATS) + "IB")
     F0: float
     F1: float
     K0: float
@@ -266,14 +222,9 @@ class Config(Message):
     mode: int
 
 
-@dataclasses.dataclass(frozen=True)
-class Arm(Message):
-    TYPE: ClassVar[Type] = Type.ARM
-
-
-@dataclasses.dataclass(frozen=True)
-class Start(Message):
-    TYPE: ClassVar[Type] = Type.START
+#: CONFIG's float64 fields, in wire order (every field but the last two).
+CONFIG_FLOATS = tuple(f.name for f in dataclasses.fields(Config) if f.type == "float")
+Config.FORMAT = struct.Struct("<" + "d" * len(CONFIG_FLOATS) + "IB")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -288,16 +239,6 @@ class Sample(Message):
     pressure: float
     pwm: int
     flags: int
-
-
-@dataclasses.dataclass(frozen=True)
-class Stop(Message):
-    TYPE: ClassVar[Type] = Type.STOP
-
-
-@dataclasses.dataclass(frozen=True)
-class Vent(Message):
-    TYPE: ClassVar[Type] = Type.VENT
 
 
 @dataclasses.dataclass(frozen=True)
@@ -341,23 +282,7 @@ class Pressure(Message):
     pressure: float
 
 
-MESSAGES: dict[Type, type[Message]] = {
-    cls.TYPE: cls
-    for cls in (
-        Hello,
-        Info,
-        Config,
-        Arm,
-        Start,
-        Sample,
-        Stop,
-        Vent,
-        FaultMsg,
-        Heartbeat,
-        Ack,
-        Pressure,
-    )
-}
+MESSAGES: dict[Type, type[Message]] = {cls.TYPE: cls for cls in Message.__subclasses__()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -372,12 +297,9 @@ class Frame:
     message: Message | None
 
 
-def encode_frame(
-    message: Message, seq: int, t_us: int = 0, version: int = PROTOCOL_VERSION
-) -> bytes:
+def encode_frame(message: Message, seq: int, t_us: int = 0, version: int = PROTOCOL_VERSION):
     """The wire bytes of one frame, delimiter included."""
-    payload = message.pack()
-    return encode_raw(version, int(message.TYPE), seq, t_us, payload)
+    return encode_raw(version, int(message.TYPE), seq, t_us, message.pack())
 
 
 def encode_raw(version: int, type_: int, seq: int, t_us: int, payload: bytes) -> bytes:
@@ -391,11 +313,10 @@ def encode_raw(version: int, type_: int, seq: int, t_us: int, payload: bytes) ->
 def decode_frame(encoded: bytes, finite: bool = True) -> Frame:
     """Decode one frame (COBS bytes without the delimiter); raises ProtocolError.
 
-    A frame of another protocol version is returned with `message=None` (its payload layout is
-    unknown), except INFO, whose first payload byte is the sender's version in every version.
-    With `finite` (the host's default) a message with a NaN or infinite float is a protocol error;
-    the rig's firmware decodes with `finite=False` and rejects such values itself (CONFIG gets
-    ACK BAD_CONFIG, PRESSURE a FAULT PRESSURE_LIMIT), as `hardware/firmware/` does.
+    A frame of another protocol version comes with `message=None` (its payload layout is unknown;
+    INFO's first payload byte is the sender's version in every version). With `finite` (the
+    host's default) a NaN or infinite float is a protocol error; the firmware decodes with
+    `finite=False` and rejects such values in its handlers (ACK BAD_CONFIG, FAULT PRESSURE_LIMIT).
     """
     if len(encoded) > MAX_ENCODED:
         raise ProtocolError(f"frame of {len(encoded)} encoded bytes exceeds {MAX_ENCODED}")
@@ -438,40 +359,34 @@ class Decoder:
         self.last_error: str | None = None
 
     def feed(self, data: bytes) -> list[Frame]:
-        frames = []
-        for chunk_end, piece in _split(data):
-            if self._overflow:
-                self.dropped_bytes += len(piece)
-            elif len(self._buffer) + len(piece) > MAX_ENCODED:
-                self._overflow = True
-                self.dropped_bytes += len(self._buffer) + len(piece)
-                self._buffer.clear()
-            else:
-                self._buffer += piece
-            if not chunk_end:
-                continue
-            if self._overflow:
-                self.errors += 1
-                self.last_error = "oversized frame"
-                self._overflow = False
-            elif self._buffer:
-                raw = bytes(self._buffer)
-                self._buffer.clear()
-                try:
-                    frames.append(decode_frame(raw, self.finite))
-                except ProtocolError as exc:
-                    self.errors += 1
-                    self.dropped_bytes += len(raw)
-                    self.last_error = str(exc)
+        *ended, tail = data.split(b"\x00")
+        frames = [f for f in map(self._end, ended) if f is not None]
+        self._append(tail)
         return frames
 
+    def _append(self, piece: bytes) -> None:
+        if self._overflow or len(self._buffer) + len(piece) > MAX_ENCODED:
+            self.dropped_bytes += len(piece) + (0 if self._overflow else len(self._buffer))
+            self._overflow = True
+            self._buffer.clear()
+        else:
+            self._buffer += piece
 
-def _split(data: bytes):
-    """(ends_with_delimiter, bytes) pieces of `data` split at 0x00."""
-    parts = data.split(b"\x00")
-    for part in parts[:-1]:
-        yield True, part
-    yield False, parts[-1]
+    def _end(self, piece: bytes) -> Frame | None:
+        """The frame that `piece` and a delimiter complete (None for nothing or a bad frame)."""
+        self._append(piece)
+        raw, oversized = bytes(self._buffer), self._overflow
+        self._buffer.clear()
+        self._overflow = False
+        try:
+            if oversized:
+                raise ProtocolError("oversized frame")
+            return decode_frame(raw, self.finite) if raw else None
+        except ProtocolError as exc:
+            self.errors += 1
+            self.dropped_bytes += len(raw)
+            self.last_error = str(exc)
+            return None
 
 
 def describe(message: Message) -> dict[str, Any]:
