@@ -31,34 +31,9 @@ import numpy as np
 from ._errors import InputError
 from ._plant import State, euler_step
 from ._scenario import Scenario
+from .hardware._log import Runs
 
 IDENTIFIABLE = ("F0", "F1", "K0", "K1", "B0", "B1")
-
-
-@dataclasses.dataclass(frozen=True)
-class Runs:
-    """Logged step responses, padded to one length: arrays of shape (n_runs, n_max); `mask` marks
-    real samples (1) and padding (0)."""
-
-    angle: np.ndarray
-    velocity: np.ndarray
-    pressure: np.ndarray
-    mask: np.ndarray
-
-    @classmethod
-    def from_lists(cls, angles, velocities, pressures) -> Runs:
-        n = max(len(a) for a in angles)
-        if min(len(a) for a in angles) < 3:
-            raise InputError("each run needs at least 3 samples to identify from")
-
-        def pad(rows):
-            out = np.zeros((len(rows), n))
-            for i, r in enumerate(rows):
-                out[i, : len(r)] = r
-            return out
-
-        mask = pad([np.ones(len(a)) for a in angles])
-        return cls(pad(angles), pad(velocities), pad(pressures), mask)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -242,18 +217,3 @@ def _angle_part(rr: np.ndarray, runs: Runs) -> np.ndarray:
     """Squared angle residuals out of the stacked (angle, velocity) residual vector."""
     n_runs, n = runs.angle.shape
     return (rr.reshape(n_runs, 2 * n)[:, :n] ** 2).ravel()
-
-
-def runs_from_log(columns: dict[str, np.ndarray]) -> Runs:
-    """Split a validate CSV (as columns) into its runs, by (step, repeat), in sample order."""
-    keys = np.stack([columns["step"], columns["repeat"]], axis=1)
-    angles, velocities, pressures = [], [], []
-    for key in np.unique(keys, axis=0):
-        sel = np.all(keys == key, axis=1)
-        order = np.argsort(columns["index"][sel])
-        angles.append(columns["angle_rad"][sel][order])
-        velocities.append(columns["velocity_rad_s"][sel][order])
-        pressures.append(columns["pressure_kpa"][sel][order])
-    if not angles:
-        raise InputError("the log holds no samples")
-    return Runs.from_lists(angles, velocities, pressures)

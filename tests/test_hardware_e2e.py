@@ -359,9 +359,9 @@ def _bad(capsys, argv):
 def in_process_emulator():
     """The emulator's own serve loop on a pty, in a thread (for handshake-only tests: no JAX
     start-up cost). Yields a function (rig options, not_a_rig) -> port path."""
-    from pamjax.hardware import emulator
-    from pamjax.hardware._rig import EmulatedRig
-    from pamjax.hardware._rigmodel import IDEAL
+    from pamjax.hardware.emulator import __main__ as emulator
+    from pamjax.hardware.emulator._firmware import EmulatedRig
+    from pamjax.hardware.emulator._physics import IDEAL
 
     started = []
 

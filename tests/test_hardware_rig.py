@@ -8,8 +8,14 @@ import pytest
 
 import pamjax
 from pamjax.hardware import _protocol as P
-from pamjax.hardware._rig import EmulatedRig
-from pamjax.hardware._rigmodel import IDEAL, RigParams, pressure_to_pwm, rig_cost, rig_rollout
+from pamjax.hardware.emulator._firmware import EmulatedRig
+from pamjax.hardware.emulator._physics import (
+    IDEAL,
+    RigParams,
+    pressure_to_pwm,
+    rig_cost,
+    rig_rollout,
+)
 
 
 def _frames(rig):
@@ -53,7 +59,7 @@ def test_each_non_ideality_changes_the_response(scenario):
 def test_dead_time_delays_the_valve_by_whole_and_fractional_periods(scenario):
     # A step command at period 0 through a 2.5-period dead time: half of it (interpolated between
     # the commands of 2 and 3 periods ago) at period 2, all of it from period 3.
-    from pamjax.hardware._rigmodel import initial_state, valve
+    from pamjax.hardware.emulator._physics import initial_state, valve
 
     rs, rp = initial_state(scenario), RigParams(dead_time=2.5 * scenario.T)
     out = []
@@ -152,3 +158,20 @@ def test_samples_before_a_fault_or_a_lost_link_are_kept():
     assert [f.message.index for f in frames] == list(range(5))
     with pytest.raises(RunFailed, match="SENSOR"):
         exp._frames(0.01)
+
+
+def test_the_fit_writes_the_presets_file_it_is_loaded_from(tmp_path):
+    from pamjax.hardware.emulator._fit import write_preset
+    from pamjax.hardware.emulator._physics import FITTED, PRESETS_FILE, RIG_PRESETS, load_presets
+
+    path = tmp_path / "rig_presets.json"
+    path.write_text(PRESETS_FILE.read_text())
+    fitted = {name: float(i + 1) for i, name in enumerate(FITTED)}
+    report = {"fitted": fitted, "rms_rel_error": 0.5, "rms_rel_error_simulation": 0.6,
+              "carrier": "lag", "scenario_gains": {"C1": 1.0}, "horizon_s": 5.0,
+              "rig_total_errors": [1.0], "prototype": [2.0]}  # fmt: skip
+    write_preset(report, path)
+    params, fits = load_presets(path)
+    assert params["ideal"] == IDEAL and fits["paper-rig"]["carrier"] == "lag"
+    for name, value in params["paper-rig"]._asdict().items():  # the sensor terms are kept
+        assert value == fitted.get(name, getattr(RIG_PRESETS["paper-rig"], name)), name

@@ -19,8 +19,8 @@ from pamjax.hardware import _experiment
 from pamjax.hardware import _protocol as P
 from pamjax.hardware._experiment import REST_PERIODS, Experiment, Interrupted, Timeouts
 from pamjax.hardware._link import Link
-from pamjax.hardware._rig import EmulatedRig, Faults
-from pamjax.hardware._rigmodel import IDEAL, RigParams
+from pamjax.hardware.emulator._firmware import EmulatedRig, Faults
+from pamjax.hardware.emulator._physics import IDEAL, RigParams
 
 FAST = Timeouts(handshake=1.0, ack=0.1, sample=0.1, rest=2.0)
 

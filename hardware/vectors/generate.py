@@ -20,7 +20,7 @@ import numpy as np
 
 import pamjax
 from pamjax.hardware import _protocol as P
-from pamjax.hardware._rigmodel import pressure_to_pwm
+from pamjax.hardware.emulator._physics import pressure_to_pwm
 
 #: The CONFIG fields the SMC step reads from the scenario (the spring k and g_min come separately).
 SMC_FIELDS = tuple(n for n in P.CONFIG_FLOATS[: P.CONFIG_FLOATS.index("u_max") + 1] if n != "k")

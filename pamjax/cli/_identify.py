@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from .._errors import InputError
-from .._identify import IDENTIFIABLE, identify, runs_from_log
+from .._identify import IDENTIFIABLE, identify
 from .._scenario import Scenario, dumps_toml
 from ._args import positive_float, positive_int
 
@@ -45,7 +45,7 @@ def _spring_k(args) -> float:
 
 
 def run_identify(args, scenario: Scenario):
-    from ..hardware._log import read_csv
+    from ..hardware._log import read_csv, runs_from_log
 
     try:
         columns = read_csv(args.log)

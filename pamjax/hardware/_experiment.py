@@ -2,20 +2,18 @@
 
 `Experiment(link)` drives one rig through the protocol (`hardware/PROTOCOL.md`):
 
-1. `handshake()`: drop stale input, send HELLO until INFO comes back (no boot banner is relied on;
-   garbage on the line is skipped and counted). Another protocol version -> `InputError`.
-2. `run_step(...)` for each target and repeat: CONFIG (scenario, K, target, limits, n_samples,
-   mode) -> ACK, ARM -> ACK, wait until the joint rests (rig HEARTBEATs), START -> ACK, then each
-   SAMPLE is written to the CSV and flushed before the next is read. The host answers each rig
-   SAMPLE/HEARTBEAT with a HEARTBEAT (rig mode) or the PRESSURE for that sample (host-in-the-loop:
-   the jitted `pamjax.smc` step), which keeps the rig's three-period watchdog fed on the rig's own
-   clock. STOP after the last sample.
-3. `vent()`: VENT -> ACK. The runner's caller vents on every exit path: a FAULT, a lost sample,
-   a timeout, a lost link or a signal (`RunFailed`, of which `Interrupted` is one, propagates after
-   the CSV has every sample that arrived; `records` holds them too, complete or not).
+1. `handshake()`: drop stale input, HELLO until INFO (garbage on the line is skipped and counted);
+   another protocol version is an `InputError`.
+2. `run_step(...)` per target and repeat: CONFIG -> ACK, ARM -> ACK, wait until the joint rests,
+   START -> ACK, each SAMPLE written and flushed as it comes, STOP. The host answers each rig
+   SAMPLE/HEARTBEAT with a HEARTBEAT (rig mode) or that sample's PRESSURE (host-in-the-loop, the
+   jitted `pamjax.smc` step), which feeds the rig's watchdog on the rig's own clock.
+3. `vent()`: VENT -> ACK, on every exit path: `RunFailed` (a FAULT, a lost sample, a timeout, a
+   lost link, or `Interrupted` by a signal) propagates after every sample that arrived is logged
+   (and in `records`, complete or not).
 
-Every frame that arrives is used once, in order: a read that returns an ACK and the SAMPLEs after
-it (a loaded host reads late and gets both at once) keeps the SAMPLEs for the step that follows.
+Every frame is used once, in order: a read that returns an ACK and the SAMPLEs after it (a loaded
+host reads late and gets both at once) keeps the SAMPLEs for the step that follows.
 """
 
 from __future__ import annotations
@@ -78,15 +76,11 @@ def config_message(
     """CONFIG for `scenario` (controller model, joint, gains, target) within the rig's limits."""
     muscle = scenario.controller_muscle()
     values = {n: float(getattr(muscle, n)) for n in ("F0", "F1", "K0", "K1", "B0", "B1")}
-    for n in ("m", "r", "FL", "M", "L", "g0", "C1", "C2", "C3", "xd", "u_max"):
+    for n in ("m", "r", "FL", "M", "L", "g0", "C1", "C2", "C3", "xd", "u_max", "g_min"):
         values[n] = float(getattr(scenario, n))
-    values.update(
-        k=float(k),
-        angle_min=float(info.angle_min),
-        angle_max=float(info.angle_max),
-        vel_max=float(info.vel_max),
-        g_min=float(scenario.g_min),
-    )
+    for n in ("angle_min", "angle_max", "vel_max"):
+        values[n] = float(getattr(info, n))
+    values["k"] = float(k)
     if values["u_max"] > info.u_max * (1 + 1e-6):
         raise InputError(
             f"u_max = {values['u_max']:g} exceeds the rig's valve limit {info.u_max:g}"
@@ -100,11 +94,7 @@ def config_message(
 
 
 def _is_ack(frame: P.Frame, seq: int) -> bool:
-    return (
-        frame.type == P.Type.ACK
-        and isinstance(frame.message, P.Ack)
-        and (frame.message.acked_seq == seq)
-    )
+    return isinstance(frame.message, P.Ack) and frame.message.acked_seq == seq
 
 
 class Experiment:

@@ -62,15 +62,84 @@ class LogWriter:
 
 
 def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """A validate CSV as columns (numpy arrays)."""
-    with open(path, newline="") as fh:
-        rows = list(csv.reader(fh))
-    if not rows or tuple(rows[0][: len(CSV_COLUMNS)]) != CSV_COLUMNS:
+    """A validate CSV as columns (numpy arrays); InputError naming the line of a bad row.
+
+    Columns after `CSV_COLUMNS` (a later layout) are read too; every value must be a finite
+    number.
+    """
+    try:
+        with open(path, newline="") as fh:
+            rows = list(csv.reader(fh))
+    except UnicodeDecodeError:
+        raise InputError(f"{path} is not a text CSV (not UTF-8)") from None
+    header = tuple(rows[0]) if rows else ()
+    if header[: len(CSV_COLUMNS)] != CSV_COLUMNS:
         raise InputError(
             f"{path} is not a pamjax validate log (expected columns {', '.join(CSV_COLUMNS)})"
         )
-    body = np.array(rows[1:], dtype=float).reshape(-1, len(CSV_COLUMNS))
-    return {name: body[:, i] for i, name in enumerate(CSV_COLUMNS)}
+    body = np.zeros((len(rows) - 1, len(header)))
+    for line, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise InputError(f"{path}, line {line}: {len(row)} fields, expected {len(header)}")
+        try:
+            body[line - 2] = [float(v) for v in row]
+        except ValueError:
+            raise InputError(f"{path}, line {line}: a field is not a number: {row}") from None
+        bad = [n for n, v in zip(header, body[line - 2], strict=True) if not np.isfinite(v)]
+        if bad:
+            raise InputError(f"{path}, line {line}: {bad[0]} is not finite")
+    return {name: body[:, i] for i, name in enumerate(header)}
+
+
+def runs_from_log(columns: dict[str, np.ndarray]) -> Runs:
+    """Split a validate CSV (as columns) into its runs, by (step, repeat), in sample order.
+
+    A run with a gap in its sample indices (samples lost with `--max-lost`) is refused: a replay
+    needs every period.
+    """
+    keys = np.stack([columns["step"], columns["repeat"]], axis=1)
+    angles, velocities, pressures = [], [], []
+    for key in np.unique(keys, axis=0):
+        sel = np.all(keys == key, axis=1)
+        order = np.argsort(columns["index"][sel])
+        index = columns["index"][sel][order]
+        if np.any(np.diff(index) != 1) or index[0] != 0:
+            raise InputError(
+                f"run (step {key[0]:g}, repeat {key[1]:g}) of the log misses samples (lost on the "
+                "line): a replay needs every sample from index 0"
+            )
+        angles.append(columns["angle_rad"][sel][order])
+        velocities.append(columns["velocity_rad_s"][sel][order])
+        pressures.append(columns["pressure_kpa"][sel][order])
+    if not angles:
+        raise InputError("the log holds no samples")
+    return Runs.from_lists(angles, velocities, pressures)
+
+
+@dataclasses.dataclass(frozen=True)
+class Runs:
+    """Logged step responses, padded to one length: arrays of shape (n_runs, n_max); `mask` marks
+    real samples (1) and padding (0)."""
+
+    angle: np.ndarray
+    velocity: np.ndarray
+    pressure: np.ndarray
+    mask: np.ndarray
+
+    @classmethod
+    def from_lists(cls, angles, velocities, pressures) -> Runs:
+        n = max(len(a) for a in angles)
+        if min(len(a) for a in angles) < 3:
+            raise InputError("each run needs at least 3 samples to identify from")
+
+        def pad(rows):
+            out = np.zeros((len(rows), n))
+            for i, r in enumerate(rows):
+                out[i, : len(r)] = r
+            return out
+
+        mask = pad([np.ones(len(a)) for a in angles])
+        return cls(pad(angles), pad(velocities), pad(pressures), mask)
 
 
 @dataclasses.dataclass

@@ -151,6 +151,19 @@ class Message:
         return None
 
 
+def message(type_: Type, layout: str | None):
+    """Class decorator: a frozen dataclass message of type `type_` whose payload is the struct
+    `layout` of its fields, in order."""
+
+    def make(cls):
+        cls.TYPE = type_
+        if layout is not None:
+            cls.FORMAT = struct.Struct(layout)
+        return dataclasses.dataclass(frozen=True)(cls)
+
+    return make
+
+
 def _empty(name: str, type_: Type) -> type[Message]:
     """A message without payload (its meaning is in `Type`)."""
     namespace = {"TYPE": type_}
@@ -164,12 +177,10 @@ Stop = _empty("Stop", Type.STOP)
 Vent = _empty("Vent", Type.VENT)
 
 
-@dataclasses.dataclass(frozen=True)
+@message(Type.INFO, "<BBBBIfffffHB")
 class Info(Message):
     """Rig description. Angles in rad, velocity rad/s, pressure in the scenario's unit (kPa)."""
 
-    TYPE: ClassVar[Type] = Type.INFO
-    FORMAT: ClassVar[struct.Struct] = struct.Struct("<BBBBIfffffHB")
     protocol_version: int
     fw_major: int
     fw_minor: int
@@ -187,7 +198,7 @@ class Info(Message):
 CAP_HOST_MODE = 0x01
 
 
-@dataclasses.dataclass(frozen=True)
+@message(Type.CONFIG, None)  # the layout follows from the fields, below
 class Config(Message):
     """Everything the rig's SMC step needs (eq 14) plus the run length and the mode.
 
@@ -195,7 +206,6 @@ class Config(Message):
     B1 only), the joint, the gains, the spring and the target, then the rig limits for this run.
     """
 
-    TYPE: ClassVar[Type] = Type.CONFIG
     F0: float
     F1: float
     K0: float
@@ -227,12 +237,10 @@ CONFIG_FLOATS = tuple(f.name for f in dataclasses.fields(Config) if f.type == "f
 Config.FORMAT = struct.Struct("<" + "d" * len(CONFIG_FLOATS) + "IB")
 
 
-@dataclasses.dataclass(frozen=True)
+@message(Type.SAMPLE, "<IfffHB")
 class Sample(Message):
     """One period: sample index i, measured angle (rad) and velocity (rad/s), pressure command."""
 
-    TYPE: ClassVar[Type] = Type.SAMPLE
-    FORMAT: ClassVar[struct.Struct] = struct.Struct("<IfffHB")
     index: int
     angle: float
     velocity: float
@@ -241,43 +249,37 @@ class Sample(Message):
     flags: int
 
 
-@dataclasses.dataclass(frozen=True)
+@message(Type.FAULT, "<Bf")
 class FaultMsg(Message):
     """A safety trip: reason (`Fault`) and the offending value (angle, velocity, pressure, ...)."""
 
-    TYPE: ClassVar[Type] = Type.FAULT
-    FORMAT: ClassVar[struct.Struct] = struct.Struct("<Bf")
     reason: int
     value: float
 
 
-@dataclasses.dataclass(frozen=True)
+@message(Type.HEARTBEAT, "<BBff")
 class Heartbeat(Message):
     """Host -> rig: empty payload is allowed too; rig -> host: its state and last measurement."""
 
-    TYPE: ClassVar[Type] = Type.HEARTBEAT
-    FORMAT: ClassVar[struct.Struct] = struct.Struct("<BBff")
     state: int = 0
     fault: int = 0
     angle: float = 0.0
     velocity: float = 0.0
 
 
-@dataclasses.dataclass(frozen=True)
+@message(Type.ACK, "<BHB")
 class Ack(Message):
-    TYPE: ClassVar[Type] = Type.ACK
-    FORMAT: ClassVar[struct.Struct] = struct.Struct("<BHB")
+    """The answer to the host's command of type `acked_type`, sequence number `acked_seq`."""
+
     acked_type: int
     acked_seq: int
     status: int
 
 
-@dataclasses.dataclass(frozen=True)
+@message(Type.PRESSURE, "<If")
 class Pressure(Message):
     """Host-in-the-loop: the pressure to apply after sample `index` (scenario unit, kPa)."""
 
-    TYPE: ClassVar[Type] = Type.PRESSURE
-    FORMAT: ClassVar[struct.Struct] = struct.Struct("<If")
     index: int
     pressure: float
 

@@ -18,20 +18,25 @@ One period of the emulated rig, in order (T = scenario.T):
 With every parameter 0 (`IDEAL`) the rig is exactly the scenario's simulation (`pamjax.rollout`).
 Everything here is jnp and pure, so the same step serves the emulator (one jitted step per period)
 and the `paper-rig` fit (scanned, vmapped and differentiated over the parameters).
+
+`RIG_PRESETS` are the emulator's `--rig` choices: `ideal`, and those of `rig_presets.json` (package
+data, written by the fit: `paper-rig`), whose `fit` entries are in `RIG_FITS`.
 """
 
 from __future__ import annotations
 
+import json
 import math
+from importlib import resources
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 
-from .._controller import smc
-from .._plant import State, euler_step
-from .._scenario import Scenario
-from .._smooth import step_error
+from ..._controller import smc
+from ..._plant import State, euler_step
+from ..._scenario import Scenario
+from ..._smooth import step_error
 
 #: Length of the valve's delay line in periods (dead times up to (DELAY_SLOTS - 1) T).
 DELAY_SLOTS = 24
@@ -70,9 +75,20 @@ class RigParams(NamedTuple):
 IDEAL = RigParams()
 #: The fitted non-idealities (dead time, lag, dead zone, friction); the rest is the fit's residual.
 FITTED = ("dead_time", "lag", "dead_zone", "friction", "supply_deficit")
+PRESETS_FILE = resources.files(__package__).joinpath("rig_presets.json")
 
 
-class RigState(NamedTuple):
+def load_presets(path=PRESETS_FILE) -> tuple[dict[str, RigParams], dict[str, dict]]:
+    """(`--rig` name -> RigParams, name -> its fit record) from `rig_presets.json`."""
+    data = json.loads(path.read_text())
+    params = {"ideal": IDEAL, **{n: RigParams(**e["params"]) for n, e in data.items()}}
+    return params, {n: e["fit"] for n, e in data.items()}
+
+
+RIG_PRESETS, RIG_FITS = load_presets()
+
+
+class PhysicsState(NamedTuple):
     """The emulated rig between periods: joint state, valve pressure, command delay line."""
 
     plant: State
@@ -81,15 +97,15 @@ class RigState(NamedTuple):
     u_prev: jnp.ndarray  # last valve output, for the switching damping law
 
 
-def initial_state(scenario: Scenario, dtype=float) -> RigState:
+def initial_state(scenario: Scenario, dtype=float) -> PhysicsState:
     x1 = jnp.asarray(scenario.x1_0, dtype)
     zero = jnp.zeros_like(x1)
-    return RigState(
+    return PhysicsState(
         State(x1, jnp.asarray(scenario.x2_0, dtype)), zero, jnp.zeros(DELAY_SLOTS, dtype), zero
     )
 
 
-def valve(rs: RigState, u_cmd, scenario: Scenario, rp: RigParams):
+def valve(rs: PhysicsState, u_cmd, scenario: Scenario, rp: RigParams):
     """Steps 1 of the module docstring: returns (new delay line, new valve pressure)."""
     delay = jnp.concatenate([jnp.reshape(u_cmd, (1,)).astype(rs.delay.dtype), rs.delay[:-1]])
     lagged_slots = jnp.clip(rp.dead_time / scenario.T, 0.0, DELAY_SLOTS - 1.0)
@@ -107,7 +123,7 @@ def valve(rs: RigState, u_cmd, scenario: Scenario, rp: RigParams):
     return delay, (1.0 - a) * rs.pressure + a * p_in
 
 
-def rig_step(rs: RigState, u_cmd, k, scenario: Scenario, rp: RigParams) -> RigState:
+def rig_step(rs: PhysicsState, u_cmd, k, scenario: Scenario, rp: RigParams) -> PhysicsState:
     """One period: command u_cmd (kPa) -> valve -> plant (eq 19) -> friction (module docstring)."""
     delay, p = valve(rs, u_cmd, scenario, rp)
     deflating = p < rs.u_prev
@@ -119,7 +135,7 @@ def rig_step(rs: RigState, u_cmd, k, scenario: Scenario, rp: RigParams) -> RigSt
     # The mechanism's lower stop at angle 0 (its range is 0-4.012 rad): an inelastic stop. A step
     # response from rest stays above it, so the ideal rig still equals `pamjax.rollout`.
     at_stop = free.x1 < 0.0
-    return RigState(
+    return PhysicsState(
         State(jnp.where(at_stop, 0.0, free.x1), jnp.where(at_stop, jnp.maximum(x2, 0.0), x2)),
         p,
         delay,

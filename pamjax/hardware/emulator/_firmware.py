@@ -1,8 +1,8 @@
 """The emulated rig's firmware: the same state machine as `hardware/firmware/src/pj_rig.c`.
 
 `EmulatedRig.feed(bytes)` handles host frames, `EmulatedRig.tick()` runs one period (watchdog,
-sensor, limits, the SMC step, the valve and the plant of `_rigmodel`), and both append wire bytes
-to `EmulatedRig.outbox`. No I/O here: `emulator.py` moves the bytes through a pseudo-terminal.
+sensor, limits, the SMC step, the valve and the plant of `_physics`), and both append wire bytes
+to `EmulatedRig.outbox`. No I/O here: `__main__.py` moves the bytes through a pseudo-terminal.
 
 Faults are injected through `Faults` (sample counts are over the emulator's whole life, 0-based):
 drop one byte of SAMPLE n, corrupt one byte of SAMPLE n, stall (stop talking and listening) after
@@ -21,11 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._controller import smc
-from .._plant import State
-from .._scenario import Scenario
-from . import _protocol as P
-from ._rigmodel import RigParams, initial_state, measure, pressure_to_pwm, rig_step
+from ..._controller import smc
+from ..._plant import State
+from ..._scenario import Scenario
+from .. import _protocol as P
+from ._physics import RigParams, initial_state, measure, pressure_to_pwm, rig_step
 
 FW_VERSION = (1, 0, 0)
 RIG_U_MAX = 200.0
@@ -58,7 +58,7 @@ def _period(physics, command, k, plant, rig, key, control_k, control):
 
 
 class EmulatedRig:
-    """The rig behind the protocol: firmware state machine + the `_rigmodel` plant.
+    """The rig behind the protocol: firmware state machine + the `_physics` plant.
 
     `plant` is the emulator's scenario (the true muscle and joint); the spring constant and the
     load come from each CONFIG unless `spring_k` / `load_kg` fix them (a spring really installed).

@@ -2,9 +2,9 @@
 
 Opens a pty, prints `PORT <path>` as its first line (flushed), and serves the rig protocol
 (`hardware/PROTOCOL.md`) on it until stopped (SIGINT/SIGTERM) or until `--disconnect-at`: the
-firmware state machine of `_rig.py`, the plant of the emulator's own scenario (`--preset`,
+firmware state machine of `_firmware.py`, the plant of the emulator's own scenario (`--preset`,
 `--config`, `--set`: the *true* muscle, which may differ from the host's model) and the
-non-idealities of `_rigmodel.py` (`--rig ideal|paper-rig`, or each one by flag).
+non-idealities of `_physics.py` (`--rig ideal|paper-rig`, or each one by flag).
 
 `--time-scale X` runs X times faster than real time (the rig's clock and timestamps still count
 35 ms periods), so tests run whole experiments in a fraction of a second. Fault injection:
@@ -34,14 +34,13 @@ import tty
 
 import numpy as np
 
-from .._errors import InputError
-from .._scenario import PRESETS, load_toml, parse_assignment, preset
-from ..cli._args import nonnegative_float, nonnegative_int, positive_float, positive_int
-from ..cli._main import _Parser
-from . import _protocol as P
-from ._rig import EmulatedRig, Faults
-from ._rigmodel import DELAY_SLOTS, RigParams
-from ._rigpresets import RIG_PRESETS
+from ..._errors import InputError
+from ..._scenario import PRESETS, load_toml, parse_assignment, preset
+from ...cli._args import nonnegative_float, nonnegative_int, positive_float, positive_int
+from ...cli._main import _Parser
+from .. import _protocol as P
+from ._firmware import EmulatedRig, Faults
+from ._physics import DELAY_SLOTS, RIG_FITS, RIG_PRESETS, RigParams
 
 #: Time scales the emulator can keep: one period costs it about 0.2 ms of CPU, so above 100x
 #: (0.35 ms periods) it falls behind; below 0.01x a period is minutes long.
@@ -215,13 +214,12 @@ def serve(
 
 
 def _paper_rig_current(plant) -> bool:
-    from ._rigpresets import PAPER_RIG_META
-
-    gains = PAPER_RIG_META.get("scenario_gains", {})
+    fit = RIG_FITS["paper-rig"]
+    gains = fit.get("scenario_gains", {})
     same = all(
         abs(float(getattr(plant, n)) - v) <= 1e-9 * max(1.0, abs(v)) for n, v in gains.items()
     )
-    return bool(gains) and same and plant.horizon == PAPER_RIG_META.get("horizon_s")
+    return bool(gains) and same and plant.horizon == fit.get("horizon_s")
 
 
 def _setup(argv):

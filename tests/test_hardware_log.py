@@ -1,0 +1,107 @@
+"""The validate log: written as it streams, read back strictly; the run directory's one-run rule."""
+
+import json
+
+import numpy as np
+import pytest
+
+from pamjax import InputError
+from pamjax.cli import main
+from pamjax.hardware._log import CSV_COLUMNS, RUN_FILES, LogWriter, RunDir, read_csv, runs_from_log
+
+
+def _row(step, index, angle=0.1, repeat=0):
+    return (step, 0.877, repeat, index, index * 0.035, index * 35000, angle, 0.0, 10.0, 700, 0, 0.0)
+
+
+def _log(path, rows):
+    log = LogWriter(path)
+    for r in rows:
+        log.write(r)
+    log.close()
+    return log
+
+
+def test_written_rows_read_back_as_runs(tmp_path):
+    rows = [_row(s, i, angle=0.01 * i + s) for s in (0, 1) for i in range(4)]
+    log = _log(tmp_path / "rig.csv", rows)
+    assert log.rows == 8
+    columns = read_csv(tmp_path / "rig.csv")
+    assert tuple(columns) == CSV_COLUMNS
+    runs = runs_from_log(columns)
+    np.testing.assert_allclose(runs.angle, [[0, 0.01, 0.02, 0.03], [1, 1.01, 1.02, 1.03]])
+    assert runs.mask.sum() == 8
+
+
+def test_the_writer_never_overwrites(tmp_path):
+    (tmp_path / "rig.csv").write_text("an earlier run")
+    with pytest.raises(FileExistsError):
+        LogWriter(tmp_path / "rig.csv")
+    assert (tmp_path / "rig.csv").read_text() == "an earlier run"
+
+
+@pytest.mark.parametrize(
+    ("body", "needle"),
+    [
+        ("0,0.877,0,0,0,0,nan,0,10,700,0,0\n", "line 2: angle_rad is not finite"),
+        ("0,0.877,0,0,0,0,0.1,inf,10,700,0,0\n", "line 2: velocity_rad_s is not finite"),
+        ("0,0.877,0,0,0,0,zero,0,10,700,0,0\n", "line 2: a field is not a number"),
+        ("0,0.877,0,0,0,0,0.1\n", "line 2: 7 fields, expected 12"),
+    ],
+)
+def test_a_bad_row_is_refused_naming_its_line(tmp_path, body, needle):
+    path = tmp_path / "rig.csv"
+    path.write_text(",".join(CSV_COLUMNS) + "\n" + body)
+    with pytest.raises(InputError, match=needle):
+        read_csv(path)
+
+
+def test_not_a_log(tmp_path):
+    path = tmp_path / "rig.csv"
+    path.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(InputError, match="not a text CSV"):
+        read_csv(path)
+    path.write_text("a,b,c\n1,2,3\n")
+    with pytest.raises(InputError, match="not a pamjax validate log"):
+        read_csv(path)
+
+
+def test_later_columns_are_read_too(tmp_path):
+    path = tmp_path / "rig.csv"
+    path.write_text(",".join((*CSV_COLUMNS, "extra")) + "\n" + ",".join(["1"] * 13) + "\n")
+    assert read_csv(path)["extra"].tolist() == [1.0]
+
+
+def test_a_run_with_lost_samples_is_not_replayed(tmp_path):
+    _log(tmp_path / "rig.csv", [_row(0, i) for i in (0, 1, 2, 4, 5)])
+    with pytest.raises(InputError, match=r"run \(step 0, repeat 0\) of the log misses samples"):
+        runs_from_log(read_csv(tmp_path / "rig.csv"))
+
+
+def test_identify_on_a_log_with_a_nan_row_is_bad_input(tmp_path, capsys):
+    path = tmp_path / "rig.csv"
+    rows = [",".join(map(str, _row(0, i))) for i in range(5)]
+    rows[3] = rows[3].replace(",0.1,", ",nan,")
+    path.write_text(",".join(CSV_COLUMNS) + "\n" + "\n".join(rows) + "\n")
+    (tmp_path / "validate.json").write_text(json.dumps({"k": 300.0}))
+    assert main(["identify", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "line 5: angle_rad is not finite" in err
+
+
+def test_a_run_directory_holds_one_run(tmp_path):
+    out = RunDir(str(tmp_path), overwrite=False)
+    out.check()
+    log = out.claim()
+    with pytest.raises(InputError, match=r"another run is writing rig\.csv there"):
+        RunDir(str(tmp_path), overwrite=False).claim()
+    log.close()
+    with pytest.raises(InputError, match="already holds a run"):
+        RunDir(str(tmp_path), overwrite=False).check()
+    for name in RUN_FILES:
+        (tmp_path / name).write_text("old")
+    again = RunDir(str(tmp_path), overwrite=True)
+    again.check()
+    again.claim().close()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rig.csv"]
+    assert (tmp_path / "rig.csv").read_text().startswith("step,")
