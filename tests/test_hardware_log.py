@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pamjax import InputError
+from pamjax._errors import RunFailed
 from pamjax.cli import main
 from pamjax.hardware._log import CSV_COLUMNS, RUN_FILES, LogWriter, RunDir, read_csv, runs_from_log
 
@@ -105,3 +106,15 @@ def test_a_run_directory_holds_one_run(tmp_path):
     again.claim().close()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rig.csv"]
     assert (tmp_path / "rig.csv").read_text().startswith("step,")
+
+
+def test_a_full_disk_ends_the_run_instead_of_a_traceback(tmp_path):
+    import csv
+
+    log = LogWriter(tmp_path / "rig.csv")
+    log.close()
+    log._fh = open("/dev/full", "w", newline="")  # every flush fails with ENOSPC
+    log._writer = csv.writer(log._fh)
+    with pytest.raises(RunFailed, match="No space left on device"):
+        log.write(_row(0, 0))
+    log.close()

@@ -4,7 +4,9 @@ directory.
 One row per SAMPLE, written and flushed as it arrives, so that a run that fails keeps every sample
 that made it across. Columns (`CSV_COLUMNS`): step, xd_rad, repeat (which run), index, t_s (index
 * T), rig_t_us (the rig's clock), angle_rad, velocity_rad_s, pressure_kpa, pwm, flags (SAMPLE
-flags, `hardware/PROTOCOL.md`), host_t_s (arrival on the host, monotonic clock).
+flags, `hardware/PROTOCOL.md`), host_t_s (arrival on the host, monotonic clock). pressure_kpa is
+SAMPLE's field as sent: in rig mode the command applied from this sample on, in host mode the one
+held up to it (the wire format fills it so; see docs/hardware.md).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._errors import InputError
+from .._errors import InputError, RunFailed
 from . import _protocol as P
 
 #: The files of one run; a directory holds one run's, never a mix of two.
@@ -53,12 +55,19 @@ class LogWriter:
         self._fh.flush()
 
     def write(self, row: tuple) -> None:
-        self._writer.writerow(row)
-        self._fh.flush()
+        """Write and flush one row; a failing disk (full, removed) ends the run, data kept."""
+        try:
+            self._writer.writerow(row)
+            self._fh.flush()
+        except OSError as exc:
+            raise RunFailed(f"cannot write {self.path}: {exc.strerror or exc}") from None
         self.rows += 1
 
     def close(self) -> None:
-        self._fh.close()
+        try:
+            self._fh.close()
+        except OSError:  # what a full disk did not take is already reported by `write`
+            pass
 
 
 def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
