@@ -153,14 +153,9 @@ class Link:
             pass
 
     def stats(self) -> dict:
-        return {
-            "frames_in": self.frames_in,
-            "frames_out": self.frames_out,
-            "bytes_in": self.bytes_in,
-            "crc_errors": self.crc_errors,
-            "garbage_bytes": self.garbage_bytes,
-            "seq_gaps": self.seq_gaps,
-        }
+        """The counters, under their names (validate.json's `link`)."""
+        names = ("frames_in", "frames_out", "bytes_in", "crc_errors", "garbage_bytes", "seq_gaps")
+        return {name: getattr(self, name) for name in names}
 
 
 def open_link(url: str, baudrate: int = 115200) -> Link:
