@@ -7,7 +7,7 @@
 #include <stdint.h>
 
 uint32_t pj_hal_micros(void);                          /* free-running microsecond clock */
-int pj_hal_read_imu(float *angle, float *velocity);    /* rad, rad/s; 0 ok, nonzero: sensor failed */
+int pj_hal_read_imu(double *angle, double *velocity);  /* rad, rad/s; 0 ok, nonzero: sensor failed */
 void pj_hal_set_pwm(uint16_t pwm);                     /* valve command (0 = no pressure) */
 void pj_hal_vent(int open);                            /* exhaust valve: 1 open (safe), 0 closed */
 void pj_hal_uart_write(const uint8_t *data, size_t n); /* bytes to the host */

@@ -3,7 +3,8 @@
  * pj_rig_feed() takes bytes from the UART (call it from the receive interrupt or DMA callback,
  * or from the main loop); pj_rig_tick() runs once per period on a hardware timer. Both are
  * non-blocking and allocation-free. States: IDLE -> (CONFIG, ARM) ARMED -> (START) RUNNING ->
- * (n_samples or STOP) ARMED; any safety trip -> FAULTED (valve 0, latched until ARM); VENT -> IDLE. */
+ * (n_samples or STOP) ARMED; any safety trip -> FAULTED (valve 0 and exhaust open, latched until
+ * ARM); VENT -> IDLE. */
 #ifndef PJ_RIG_H
 #define PJ_RIG_H
 
@@ -30,16 +31,20 @@ typedef struct {
     pj_smc_params smc;
     uint32_t index;
     uint32_t idle_ticks; /* periods since the last valid frame */
+    uint32_t watchdog_periods; /* PJ_WATCHDOG_PERIODS; a board whose periods run faster than real
+                                * time (the QEMU board's fast mode) scales it to keep 105 ms */
     uint16_t seq;
     uint32_t host_index; /* host mode: sample index of the last PRESSURE + 1 (0 = none) */
-    float angle, velocity, pressure;
+    /* the last reading and the applied pressure (kPa), in double like the SMC: a simulated joint
+     * (the QEMU board) then follows pamjax's simulation; SAMPLE and HEARTBEAT carry float32 */
+    double angle, velocity, pressure;
     pj_splitter split;
 } pj_rig;
 
 void pj_rig_init(pj_rig *rig);
 void pj_rig_feed(pj_rig *rig, const uint8_t *data, size_t n);
 void pj_rig_tick(pj_rig *rig);
-/* Latch a fault: valve to 0, FAULT frame to the host. */
+/* Latch a fault: valve to 0, exhaust open, FAULT frame to the host. */
 void pj_rig_fault(pj_rig *rig, uint8_t reason, float value);
 
 #endif

@@ -20,12 +20,13 @@ static void ack(pj_rig *rig, const pj_frame *f, uint8_t status) {
 
 static void valve_off(pj_rig *rig) {
     pj_hal_set_pwm(0);
-    rig->pressure = 0.0f;
+    rig->pressure = 0.0;
 }
 
 void pj_rig_init(pj_rig *rig) {
     memset(rig, 0, sizeof *rig);
     pj_splitter_init(&rig->split);
+    rig->watchdog_periods = PJ_WATCHDOG_PERIODS;
     valve_off(rig);
     pj_hal_vent(1);
 }
@@ -33,6 +34,7 @@ void pj_rig_init(pj_rig *rig) {
 void pj_rig_fault(pj_rig *rig, uint8_t reason, float value) {
     uint8_t p[5];
     valve_off(rig);
+    pj_hal_vent(1); /* the safe state: no air held in the muscle while nobody is in charge */
     rig->state = PJ_STATE_FAULTED;
     rig->fault = reason;
     send(rig, PJ_FAULT, p, pj_pack_fault(reason, value, p));
@@ -152,7 +154,7 @@ void pj_rig_feed(pj_rig *rig, const uint8_t *data, size_t n) {
 }
 
 void pj_rig_tick(pj_rig *rig) {
-    float angle, velocity;
+    double angle, velocity;
     int sensor = pj_hal_read_imu(&angle, &velocity);
     int live = rig->state == PJ_STATE_ARMED || rig->state == PJ_STATE_RUNNING;
     if (sensor == 0 && isfinite(angle) && isfinite(velocity)) {
@@ -166,38 +168,41 @@ void pj_rig_tick(pj_rig *rig) {
         /* Status once per period; the host answers each SAMPLE or HEARTBEAT with a frame, so the
          * watchdog follows the rig's clock, not the host's. */
         uint8_t hb[10];
-        send(rig, PJ_HEARTBEAT, hb, pj_pack_heartbeat(rig->state, rig->fault, rig->angle, rig->velocity, hb));
+        send(rig, PJ_HEARTBEAT, hb, pj_pack_heartbeat(rig->state, rig->fault, (float)rig->angle,
+                                                   (float)rig->velocity, hb));
     }
     if (!live) return;
-    if (++rig->idle_ticks >= PJ_WATCHDOG_PERIODS) {
+    if (++rig->idle_ticks >= rig->watchdog_periods) {
         pj_rig_fault(rig, PJ_FAULT_WATCHDOG, (float)rig->idle_ticks);
         return;
     }
     if (rig->state != PJ_STATE_RUNNING) return;
     if (angle < rig->cfg.angle_min || angle > rig->cfg.angle_max) {
-        pj_rig_fault(rig, PJ_FAULT_ANGLE_LIMIT, angle);
+        pj_rig_fault(rig, PJ_FAULT_ANGLE_LIMIT, (float)angle);
         return;
     }
     if (fabs(velocity) > rig->cfg.vel_max) {
-        pj_rig_fault(rig, PJ_FAULT_VELOCITY_LIMIT, velocity);
+        pj_rig_fault(rig, PJ_FAULT_VELOCITY_LIMIT, (float)velocity);
         return;
     }
-    pj_sample s = {rig->index, angle, velocity, 0.0f, 0, 0};
+    pj_sample s = {rig->index, (float)angle, (float)velocity, 0.0f, 0, 0};
+    double u;
     if (rig->cfg.mode == 0) {
         pj_smc_out c = pj_smc_step(&rig->smc, angle, velocity);
-        s.pressure = (float)c.u;
+        u = c.u;
         if (c.u_raw < 0 || c.u_raw > rig->smc.u_max) s.flags |= PJ_FLAG_SATURATED;
         if (c.singular) s.flags |= PJ_FLAG_SINGULAR;
     } else {
         if (rig->index > 0 && rig->host_index != rig->index) s.flags |= PJ_FLAG_HOST_LATE;
-        s.pressure = rig->pressure; /* the host's last command, applied when it arrived */
+        u = rig->pressure; /* the host's last command, applied when it arrived */
     }
-    s.pwm = pj_pressure_to_pwm(s.pressure, PJ_PWM_MAX);
+    s.pressure = (float)u;
+    s.pwm = pj_pressure_to_pwm(s.pressure, PJ_PWM_MAX); /* from what SAMPLE says, as the host */
     rig->index++;
     if (rig->index >= rig->cfg.n_samples) s.flags |= PJ_FLAG_LAST;
     if (rig->cfg.mode == 0) {
         pj_hal_set_pwm(s.pwm);
-        rig->pressure = s.pressure;
+        rig->pressure = u;
     }
     uint8_t p[PJ_SAMPLE_SIZE];
     send(rig, PJ_SAMPLE, p, pj_pack_sample(&s, p));

@@ -116,18 +116,32 @@ int main(void) {
     CHECK(received(PJ_FAULT, NULL) == 0 && rig.state == PJ_STATE_RUNNING);
     pj_rig_tick(&rig);
     CHECK(received(PJ_FAULT, &f) == 1 && f.payload[0] == PJ_FAULT_WATCHDOG);
-    CHECK(rig.state == PJ_STATE_FAULTED && hal_host.pwm == 0);
+    CHECK(rig.state == PJ_STATE_FAULTED && hal_host.pwm == 0 && hal_host.vent == 1);
     send(&rig, PJ_START, NULL, 0); /* latched: START refused until ARM */
     CHECK(received(PJ_ACK, &f) == 1 && f.payload[3] == PJ_FAULT_BAD_STATE);
     send(&rig, PJ_ARM, NULL, 0);
     CHECK(received(PJ_ACK, &f) == 1 && f.payload[3] == 0 && rig.state == PJ_STATE_ARMED);
+    CHECK(hal_host.vent == 0); /* ARM closes the exhaust again */
+
+    /* A board that runs faster than real time scales the watchdog: 4 periods, not 3. */
+    rig.watchdog_periods = 4;
+    send(&rig, PJ_START, NULL, 0);
+    received(PJ_ACK, NULL);
+    for (int i = 0; i < 3; i++) pj_rig_tick(&rig);
+    CHECK(received(PJ_FAULT, NULL) == 0 && rig.state == PJ_STATE_RUNNING);
+    pj_rig_tick(&rig);
+    CHECK(received(PJ_FAULT, &f) == 1 && f.payload[0] == PJ_FAULT_WATCHDOG);
+    rig.watchdog_periods = PJ_WATCHDOG_PERIODS;
+    send(&rig, PJ_ARM, NULL, 0);
+    received(PJ_ACK, NULL);
 
     /* Angle limit. */
     send(&rig, PJ_START, NULL, 0);
     received(PJ_ACK, NULL);
     hal_host.angle = 4.5f;
     pj_rig_tick(&rig);
-    CHECK(received(PJ_FAULT, &f) == 1 && f.payload[0] == PJ_FAULT_ANGLE_LIMIT && hal_host.pwm == 0);
+    CHECK(received(PJ_FAULT, &f) == 1 && f.payload[0] == PJ_FAULT_ANGLE_LIMIT && hal_host.pwm == 0 &&
+          hal_host.vent == 1);
 
     /* Sensor failure while armed. */
     hal_host.angle = 0.0f;

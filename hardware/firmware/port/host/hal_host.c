@@ -7,7 +7,7 @@ hal_host_t hal_host;
 
 uint32_t pj_hal_micros(void) { return hal_host.now_us; }
 
-int pj_hal_read_imu(float *angle, float *velocity) {
+int pj_hal_read_imu(double *angle, double *velocity) {
     if (hal_host.imu_fail) return -1;
     *angle = hal_host.angle;
     *velocity = hal_host.velocity;

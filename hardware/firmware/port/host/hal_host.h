@@ -8,7 +8,7 @@
 
 typedef struct {
     uint32_t now_us;
-    float angle, velocity;
+    double angle, velocity;
     int imu_fail;
     uint16_t pwm;
     int vent;
