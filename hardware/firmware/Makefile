@@ -1,5 +1,11 @@
-# Host build of the rig firmware's portable part (codec, SMC, PWM map, state machine) and its
-# tests. `make check VECTORS=../vectors/protocol_vectors.json` builds into $(BUILD) and runs both.
+# The rig firmware. Without BOARD: the host build of the portable part (codec, SMC, PWM map, state
+# machine) and its tests; `make check VECTORS=../vectors/protocol_vectors.json` builds into
+# $(BUILD) and runs both. With BOARD=stm32f405 or BOARD=qemu: the STM32F405 firmware for that
+# board in build/<board>/ (port/stm32f4/board.mk).
+BOARD ?=
+
+ifeq ($(BOARD),)
+
 CC ?= gcc
 BUILD ?= build
 VECTORS ?= ../vectors/protocol_vectors.json
@@ -10,13 +16,17 @@ LDLIBS += -lm
 
 CORE = src/pj_codec.c src/pj_smc.c src/pj_pwm.c
 
-all: $(BUILD)/run_vectors $(BUILD)/test_rig
+all: $(BUILD)/run_vectors $(BUILD)/test_rig $(BUILD)/plant_trace
 
 $(BUILD)/run_vectors: test/run_vectors.c test/json_min.c $(CORE) | $(BUILD)
 	$(CC) $(CPPFLAGS) $(CFLAGS) -o $@ $^ $(LDLIBS)
 
 $(BUILD)/test_rig: test/test_rig.c src/pj_rig.c port/host/hal_host.c $(CORE) | $(BUILD)
 	$(CC) $(CPPFLAGS) $(CFLAGS) -o $@ $^ $(LDLIBS)
+
+# The QEMU board's simulated plant with the C SMC in the loop, for tests/test_firmware.py.
+$(BUILD)/plant_trace: test/plant_trace.c port/qemu/plant.c $(CORE) | $(BUILD)
+	$(CC) $(CPPFLAGS) -Iport/qemu $(CFLAGS) -o $@ $^ $(LDLIBS)
 
 $(BUILD):
 	mkdir -p $@
@@ -29,3 +39,7 @@ clean:
 	rm -rf $(BUILD)
 
 .PHONY: all check clean
+
+else
+include port/stm32f4/board.mk
+endif

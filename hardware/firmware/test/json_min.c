@@ -3,7 +3,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define POOL 200000
+#ifndef JSON_POOL
+#define JSON_POOL 200000 /* nodes; the QEMU build of the tests uses fewer (RAM) */
+#endif
+#define POOL JSON_POOL
 static jnode pool[POOL];
 static size_t used;
 static const char *p;

@@ -1,0 +1,82 @@
+/* USART1 driver; see usart.h. Ring indices are written by one side each (RX: head by the
+ * interrupt, tail by the main loop; TX: head by the main loop, tail by the interrupt). */
+#include "usart.h"
+
+#include "pj_hal.h"
+#include "stm32f4.h"
+
+#define RX_SIZE 512u  /* > two CONFIG frames */
+#define TX_SIZE 2048u /* ~180 ms of line time at 115200 baud */
+
+static volatile uint8_t rx_buf[RX_SIZE];
+static volatile uint32_t rx_head, rx_tail;
+static volatile uint8_t tx_buf[TX_SIZE];
+static volatile uint32_t tx_head, tx_tail;
+usart_stats g_usart_stats;
+
+void usart_init(uint32_t pclk_hz, uint32_t baud) {
+    USART1_BRR = (pclk_hz + baud / 2u) / baud; /* oversampling by 16: mantissa.fraction = pclk/baud */
+    USART1_CR1 = USART_CR1_UE | USART_CR1_TE | USART_CR1_RE | USART_CR1_RXNEIE;
+    NVIC_IPR(IRQ_USART1) = 0x40u;
+    NVIC_ISER(IRQ_USART1) = 1u << (IRQ_USART1 % 32u);
+}
+
+void USART1_IRQHandler(void) {
+    uint32_t sr = USART1_SR;
+    if (sr & (USART_SR_RXNE | USART_SR_ORE)) { /* reading DR clears both */
+        uint8_t byte = (uint8_t)USART1_DR;
+        uint32_t next = (rx_head + 1u) % RX_SIZE;
+        if (sr & USART_SR_ORE) g_usart_stats.rx_overflow++;
+        if (next != rx_tail) {
+            rx_buf[rx_head] = byte;
+            rx_head = next;
+        } else {
+            g_usart_stats.rx_overflow++;
+        }
+    }
+    if ((USART1_CR1 & USART_CR1_TXEIE) && (sr & USART_SR_TXE)) {
+        if (tx_tail != tx_head) {
+            USART1_DR = tx_buf[tx_tail];
+            tx_tail = (tx_tail + 1u) % TX_SIZE;
+        } else {
+            USART1_CR1 &= ~USART_CR1_TXEIE;
+        }
+    }
+}
+
+int usart_write(const uint8_t *data, size_t n) {
+    uint32_t head = tx_head;
+    uint32_t room = (tx_tail + TX_SIZE - head - 1u) % TX_SIZE;
+    if (n > room) {
+        g_usart_stats.tx_dropped++;
+        return -1;
+    }
+    for (size_t i = 0; i < n; i++) {
+        tx_buf[head] = data[i];
+        head = (head + 1u) % TX_SIZE;
+    }
+    irq_disable();
+    tx_head = head;
+    while ((USART1_SR & USART_SR_TXE) && tx_tail != tx_head) {
+        USART1_DR = tx_buf[tx_tail];
+        tx_tail = (tx_tail + 1u) % TX_SIZE;
+    }
+    if (tx_tail != tx_head) USART1_CR1 |= USART_CR1_TXEIE;
+    irq_enable();
+    return 0;
+}
+
+size_t usart_read(uint8_t *out, size_t cap) {
+    size_t n = 0;
+    uint32_t tail = rx_tail;
+    while (n < cap && tail != rx_head) {
+        out[n++] = rx_buf[tail];
+        tail = (tail + 1u) % RX_SIZE;
+    }
+    rx_tail = tail;
+    return n;
+}
+
+int usart_rx_pending(void) { return rx_head != rx_tail; }
+
+void pj_hal_uart_write(const uint8_t *data, size_t n) { (void)usart_write(data, n); }
