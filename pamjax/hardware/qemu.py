@@ -1,0 +1,283 @@
+"""`python -m pamjax.hardware.qemu`: the rig firmware itself, on QEMU's STM32F405, as a serial port.
+
+    python -m pamjax.hardware.qemu [--elf PATH] [--rig ideal|paper-rig] [--time real|fast]
+        [--seed N] [--watchdog-periods N] [--qemu PATH]
+
+Starts `qemu-system-arm -M netduinoplus2` (an STM32F405) with the `BOARD=qemu` firmware build of
+`hardware/firmware` (the default `--elf`; build it with `make -C hardware/firmware BOARD=qemu`),
+USART1 on a pseudo-terminal, prints `PORT <path>` as its first line (flushed, like the emulator)
+and serves until stopped. The joint is simulated on the MCU in double precision (the same
+equations as pamjax); `--rig` loads the emulator's non-idealities into it (`ideal`: the simulation
+itself). QEMU stops when this launcher gets SIGTERM or SIGINT, when it exits or dies (the kernel
+sends QEMU SIGKILL when its parent goes), and the launcher exits when QEMU does.
+
+`--time real` (default): 35 ms periods in real time (QEMU's SysTick follows the host clock).
+`--time fast`: FAST_SCALE periods per 35 ms of wall time. The rig's timestamps and INFO still
+count 35 ms periods, so the host's analysis is unchanged, and its watchdog still trips after
+105 ms of silence in wall time (3 x FAST_SCALE periods): a host answers in wall time, whatever
+the rig's clock. A host-in-the-loop PRESSURE must then arrive within 35 / FAST_SCALE ms.
+
+`--watchdog-periods N` (default 3, the firmware's): silent 35 ms periods of wall time before the
+firmware's watchdog trips. Tests on a loaded machine give the host more; 3 is what a rig does.
+
+Exit codes: 0 stopped by a signal; 1 QEMU failed or exited by itself; 2 bad input (a bad option
+value, QEMU not installed, the firmware not built), one line on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import queue
+import re
+import shutil
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+from pathlib import Path
+
+from .._errors import InputError
+from ..cli._args import positive_int
+from ._rigmodel import RigParams
+from ._rigpresets import RIG_PRESETS
+
+QEMU = "qemu-system-arm"
+MACHINE = "netduinoplus2"
+#: Where the firmware's QEMU board reads its launch parameters (port/qemu/board.c).
+PARAMS_ADDR = 0x20020000
+PARAMS_MAGIC = b"PJQM"
+PARAMS_VERSION = 1
+FAST_SCALE = 5
+MAX_WATCHDOG = 1000  # QEMU_MAX_WATCHDOG in port/qemu/board.c
+TIME_SCALES = {"real": 1, "fast": FAST_SCALE}
+PTY_LINE = re.compile(r"char device redirected to (\S+) \(label serial0\)")
+START_TIMEOUT_S = 10.0
+REPO = Path(__file__).resolve().parents[2]
+DEFAULT_ELF = REPO / "hardware" / "firmware" / "build" / "qemu" / "firmware.elf"
+INSTALL_HINT = "apt-get install -y --no-install-recommends qemu-system-arm"
+BUILD_HINT = (
+    "apt-get install -y --no-install-recommends gcc-arm-none-eabi libnewlib-arm-none-eabi, "
+    "then make -C hardware/firmware BOARD=qemu"
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):
+        raise InputError(f"{self.prog}: {message}")
+
+
+def _seed(text: str) -> int:
+    """An integer in [0, 2^32) (the firmware's u32)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise ValueError(f"not an integer: {text!r}") from None
+    if not 0 <= value < 2**32:
+        raise ValueError(f"must be in [0, 2^32): {text!r}")
+    return value
+
+
+def _watchdog(text: str) -> int:
+    """An integer in [1, 1000] (the firmware's bound)."""
+    value = positive_int(text)
+    if value > MAX_WATCHDOG:
+        raise ValueError(f"must be <= {MAX_WATCHDOG}: {text!r}")
+    return value
+
+
+_seed.__name__ = "seed"
+_watchdog.__name__ = "watchdog period count"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="python -m pamjax.hardware.qemu", description=__doc__.split("\n")[0])
+    p.add_argument("--elf", metavar="PATH", help=f"firmware image (default: {DEFAULT_ELF})")
+    p.add_argument(
+        "--rig", default="ideal", choices=sorted(RIG_PRESETS), help="non-ideality preset"
+    )
+    p.add_argument("--time", default="real", choices=sorted(TIME_SCALES), help="time mode")
+    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="sensor-noise seed")
+    p.add_argument(
+        "--watchdog-periods",
+        type=_watchdog,
+        default=3,
+        metavar="N",
+        help="silent 35 ms periods before the watchdog trips (3; more for a loaded host)",
+    )
+    p.add_argument("--qemu", default=QEMU, metavar="PATH", help=f"QEMU binary (default: {QEMU})")
+    return p
+
+
+def params_block(rig: RigParams, time_scale: int, watchdog_periods: int, seed: int) -> bytes:
+    """The QEMU board's launch parameters (`qemu_params` in port/qemu/board.c), little-endian."""
+    fields = [float(getattr(rig, name)) for name in RigParams._fields]
+    head = (PARAMS_VERSION, time_scale, watchdog_periods, seed, 0)
+    return struct.pack(f"<4s5I{len(fields)}d", PARAMS_MAGIC, *head, *fields)
+
+
+def qemu_command(qemu: str, elf: Path, params: Path) -> list[str]:
+    return [
+        qemu,
+        "-M",
+        MACHINE,
+        "-nodefaults",
+        "-display",
+        "none",
+        "-kernel",
+        str(elf),
+        "-serial",
+        "pty",
+        "-device",
+        f"loader,file={params},addr={PARAMS_ADDR:#x},force-raw=on",
+    ]
+
+
+def _resolve(args) -> tuple[str, Path]:
+    qemu = shutil.which(args.qemu)
+    if qemu is None:
+        raise InputError(f"{args.qemu} not found: install QEMU ({INSTALL_HINT})")
+    elf = Path(args.elf) if args.elf else DEFAULT_ELF
+    if not elf.exists():
+        how = "pass --elf or build it" if args.elf else "build it"
+        raise InputError(f"firmware image {elf} not found: {how} ({BUILD_HINT})")
+    try:
+        with open(elf, "rb") as fh:
+            header = fh.read(20)
+    except OSError as exc:
+        raise InputError(f"cannot read firmware image {elf}: {exc.strerror or exc}") from None
+    # ELF magic, then e_machine (bytes 18-19, little-endian) 40 = ARM
+    if header[:4] != b"\x7fELF" or header[18:20] != b"\x28\x00":
+        raise InputError(f"{elf} is not an ARM ELF image (pass the firmware.elf of BOARD=qemu)")
+    return qemu, elf
+
+
+def _death_signal():
+    """A preexec_fn that makes the kernel SIGKILL QEMU when the launcher dies, however it dies
+    (Linux's PR_SET_PDEATHSIG); None elsewhere, where SIGTERM/SIGINT/exit still stop QEMU. The
+    libc lookup happens here, in the parent: the child only makes the call."""
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    return lambda: prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+
+
+def _pump(stream, lines: queue.Queue) -> None:
+    for line in stream:
+        lines.put(line)
+    lines.put(None)
+
+
+class _Stop(Exception):
+    """SIGTERM or SIGINT arrived."""
+
+
+def _on_signal(signum, frame):
+    raise _Stop
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def serve(qemu: str, elf: Path, block: bytes) -> int:
+    """Start QEMU, print PORT, relay QEMU's output to stderr until QEMU exits (1) or SIGTERM or
+    SIGINT arrives (0); QEMU is stopped on every way out."""
+    previous = {s: signal.signal(s, _on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        return _serve(qemu, elf, block)
+    except _Stop:  # arrived before QEMU started
+        return 0
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _serve(qemu: str, elf: Path, block: bytes) -> int:
+    with tempfile.TemporaryDirectory(prefix="pamjax-qemu-") as tmp:
+        params = Path(tmp) / "params.bin"
+        params.write_bytes(block)
+        proc = pump = None
+        try:
+            proc = subprocess.Popen(
+                qemu_command(qemu, elf, params),
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                preexec_fn=_death_signal(),
+            )
+            lines: queue.Queue = queue.Queue()
+            pump = threading.Thread(target=_pump, args=(proc.stdout, lines), daemon=True)
+            pump.start()
+            port = _wait_for_port(proc, lines)
+            if port is None:
+                return 1
+            print(f"PORT {port}", flush=True)
+            print(f"qemu: firmware {elf} on {MACHINE}", file=sys.stderr, flush=True)
+            while (line := lines.get()) is not None:
+                print(f"qemu: {line.rstrip()}", file=sys.stderr, flush=True)
+            code = proc.wait()
+            print(f"qemu: error: QEMU exited (status {code})", file=sys.stderr, flush=True)
+            return 1
+        except _Stop:
+            return 0
+        finally:
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            if proc is not None:
+                _stop(proc)
+                if pump is not None:
+                    pump.join(timeout=2)  # EOF once QEMU is gone
+                proc.stdout.close()
+
+
+def _wait_for_port(proc: subprocess.Popen, lines: queue.Queue) -> str | None:
+    output = []
+    while True:
+        try:
+            line = lines.get(timeout=START_TIMEOUT_S)
+        except queue.Empty:
+            print(
+                f"qemu: error: no serial port from QEMU within {START_TIMEOUT_S:g} s",
+                file=sys.stderr,
+            )
+            return None
+        if line is None:
+            text = " / ".join(s.strip() for s in output if s.strip()) or "no output"
+            print(
+                f"qemu: error: QEMU exited (status {proc.wait()}): {text}",
+                file=sys.stderr,
+            )
+            return None
+        match = PTY_LINE.search(line)
+        if match:
+            return match.group(1)
+        output.append(line)
+
+
+def main(argv=None) -> int:
+    """Entry point; returns the exit code (module docstring)."""
+    try:
+        args = build_parser().parse_args(argv)
+        qemu, elf = _resolve(args)
+    except InputError as exc:
+        print(f"qemu: error: {exc}", file=sys.stderr)
+        return 2
+    scale = TIME_SCALES[args.time]
+    return serve(
+        qemu, elf, params_block(RIG_PRESETS[args.rig], scale, args.watchdog_periods, args.seed)
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
