@@ -2,7 +2,8 @@
 
 Builds hardware/firmware with gcc in a temporary directory and runs both test programs; also
 checks that the vectors file is what the Python side generates now (so the two languages are
-compared on the same, current numbers).
+compared on the same, current numbers), and that the QEMU board's simulated plant closed through
+the C SMC is pamjax's simulation and emulated rig. (The cross builds and QEMU: test_qemu.py.)
 """
 
 import importlib.util
@@ -10,7 +11,12 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+import pamjax
+from pamjax.hardware._rigmodel import IDEAL, RigParams, rig_rollout
+from pamjax.hardware._rigpresets import RIG_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "hardware" / "firmware"
@@ -87,3 +93,49 @@ def test_rig_state_machine_watchdog_and_limits(build):
     proc = subprocess.run([build / "test_rig"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout
     assert "0 failures" in proc.stdout
+
+
+MODEL = ("F0", "F1", "K0", "K1", "B0", "B1", "m", "r", "FL", "M", "L", "g0", "C1", "C2", "C3")
+
+
+def _plant_trace(build, k, scenario, rig=IDEAL):
+    """The QEMU board's plant under the C SMC (test/plant_trace.c): (angle, velocity, pressure)."""
+    values = [float(getattr(scenario, n)) for n in MODEL]
+    values += [k, float(scenario.xd), float(scenario.u_max), *map(float, rig)]
+    proc = subprocess.run(
+        [build / "plant_trace", str(scenario.n_steps + 1), *map(repr, values)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return np.array([[float(v) for v in line.split()] for line in proc.stdout.splitlines()])
+
+
+@pytest.mark.parametrize("k", [60.0, 300.0, 2000.0, 8000.0])
+@pytest.mark.parametrize("load_kg", [0.0, 0.05])
+def test_qemu_plant_and_c_smc_are_the_simulation(build, paper, k, load_kg):
+    # The joint the QEMU board simulates on the MCU, closed through the firmware's double-precision
+    # SMC: pamjax.simulate to rounding, even at K = 8000 where the valve saturates and the
+    # switching term chatters (there, float32 readings alone would drift by 1e-5 rad).
+    scenario = paper.replace(M=load_kg)
+    trace = _plant_trace(build, k, scenario)
+    sim = pamjax.simulate(k, scenario).trajectory
+    np.testing.assert_allclose(trace[:, 0], sim.angle, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(trace[:, 1], sim.velocity, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(trace[:, 2], sim.pressure, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("preset", ["paper-rig", "slow-valve"])
+def test_qemu_plant_non_idealities_are_the_emulators(build, paper, preset):
+    if preset == "slow-valve":
+        rig = RigParams(dead_time=0.07, lag=0.05, dead_zone=3.0, friction=2.0, supply_deficit=30.0)
+    else:  # without the sensor noise: the two generators differ, the rest must agree
+        rig = RIG_PRESETS[preset]._replace(
+            noise_angle=0.0, noise_velocity=0.0, quant_angle=0.0, quant_velocity=0.0
+        )
+    trace = _plant_trace(build, 300.0, paper, rig)
+    angle, u = rig_rollout(300.0, paper, rig)
+    ideal = pamjax.simulate(300.0, paper).trajectory.angle
+    assert np.max(np.abs(np.asarray(angle) - ideal)) > 1e-3  # the rig is not the simulation
+    np.testing.assert_allclose(trace[:, 0], angle, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(trace[:, 2], u, rtol=1e-9, atol=1e-9)
