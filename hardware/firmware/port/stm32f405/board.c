@@ -58,10 +58,13 @@ static uint32_t clock_init(uint32_t *pclk1, uint32_t *pclk2) {
     return 168000000u;
 }
 
-/* TIM3 channel 1: 1 MHz count, period PJ_PWM_MAX counts (1 kHz), duty = CCR1 / PJ_PWM_MAX. */
+/* TIM3 channel 1: 21 MHz count, period PJ_PWM_MAX counts (21 kHz: an RC filter of 1 ms leaves
+ * ~1 % ripple and adds 1 ms of lag), duty = CCR1 / PJ_PWM_MAX. On the HSI fallback (a 16 MHz
+ * timer clock) the PWM runs at 16 kHz. */
+#define PWM_COUNT_HZ 21000000u
 static void pwm_init(uint32_t tim_clk_hz) {
     RCC_APB1ENR |= RCC_APB1_TIM3;
-    TIM3_PSC = tim_clk_hz / 1000000u - 1u;
+    TIM3_PSC = tim_clk_hz > PWM_COUNT_HZ ? tim_clk_hz / PWM_COUNT_HZ - 1u : 0u;
     TIM3_ARR = PJ_PWM_MAX - 1u;
     TIM3_CCR1 = 0;
     TIM3_CCMR1 = TIM_CCMR1_OC1_PWM1;

@@ -3,7 +3,7 @@
  *
  *   PA9   USART1_TX (AF7)  -> host RX   (3.3 V USB-serial adapter, 115200 8N1)
  *   PA10  USART1_RX (AF7)  <- host TX
- *   PC6   TIM3_CH1  (AF2)  -> valve PWM, 1 kHz, duty = pwm / 1000 (RC filter to the ITV0030's input)
+ *   PC6   TIM3_CH1  (AF2)  -> valve PWM, 21 kHz, duty = pwm / 1000 (RC filter to the ITV0030's input)
  *   PB0   GPIO out         -> exhaust valve driver: high = energised = exhaust closed
  *   PB8   I2C1_SCL  (AF4)  <-> MPU6050 SCL (open drain, 4.7 kOhm pull-up to 3.3 V)
  *   PB9   I2C1_SDA  (AF4)  <-> MPU6050 SDA (open drain, 4.7 kOhm pull-up to 3.3 V)
