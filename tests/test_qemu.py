@@ -409,9 +409,10 @@ def _fake_arm_elf(path):
         (["--watchdog-periods", "nan"], "invalid watchdog"),
         (["--elf"], "expected one argument"),
         (["--frobnicate"], "unrecognized"),
-        (["--elf", "/nonexistent/firmware.elf"], "make -C hardware/firmware BOARD=qemu"),
-        (["--elf", sys.executable], "not an ARM ELF"),
-        (["--elf", str(ROOT)], "cannot read"),
+        # (any executable as --qemu: the image checks must not depend on QEMU being installed)
+        (["--qemu", sys.executable, "--elf", "/nonexistent/fw.elf"], "BOARD=qemu"),
+        (["--qemu", sys.executable, "--elf", sys.executable], "not an ARM ELF"),
+        (["--qemu", sys.executable, "--elf", str(ROOT)], "cannot read"),
         (["--qemu", "/nonexistent/qemu"], "apt-get install"),
     ],
 )
