@@ -18,6 +18,7 @@ from ._calibrate import calibrate as calibrate
 from ._calibrate import calibration_record as calibration_record
 from ._controller import smc as smc
 from ._cost import INFEASIBLE_COST as INFEASIBLE_COST
+from ._cost import costs_at as costs_at
 from ._cost import total_cost as total_cost
 from ._distributions import Dist as Dist
 from ._errors import InputError as InputError

@@ -33,7 +33,7 @@ import numpy as np
 import optax
 
 from . import _paper_values as _paper
-from ._cost import total_cost
+from ._cost import costs_at
 from ._errors import InputError
 from ._progress import progress
 from ._scenario import Scenario
@@ -87,7 +87,7 @@ def _with_gains(scenario: Scenario, log_gains) -> Scenario:
 def fit_loss(log_gains, scenario: Scenario, ks, targets):
     """Mean squared relative error of eq 21 at `ks` against `targets`, for natural-log gains."""
     s = _with_gains(scenario, log_gains)
-    costs = jax.vmap(total_cost, in_axes=(0, None))(ks, s)
+    costs = costs_at(ks, s)
     return jnp.mean((costs / targets - 1.0) ** 2)
 
 
@@ -177,7 +177,7 @@ def calibrate(
 
     loss, horizon, (c1, c2, c3) = best
     fitted_s = dataclasses.replace(scenario, C1=c1, C2=c2, C3=c3, horizon=horizon)
-    fitted = jax.vmap(total_cost, in_axes=(0, None))(ks_arr, fitted_s)
+    fitted = costs_at(ks_arr, fitted_s)
     return CalibrationResult(
         float(c1),
         float(c2),

@@ -27,6 +27,15 @@ def total_cost(k, scenario: Scenario):
     return _total_cost(jnp.asarray(k, jnp.result_type(k, float)), scenario)
 
 
+def costs_at(ks, scenario: Scenario):
+    """Eq 21 at every spring constant of `ks` (shape (n,), N/m) for one scenario: shape (n,), rad.
+
+    `total_cost` vmapped over K, the one batched evaluation every grid, table and fit uses. Pure:
+    jit it, vmap it over scenarios, or differentiate it in the scenario's fields.
+    """
+    return jax.vmap(total_cost, in_axes=(0, None))(jnp.asarray(ks), scenario)
+
+
 @jax.jit
 def _total_cost(k, scenario: Scenario):
     feasible = k > 0

@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._errors import InputError
 from ._scenario import NUMERIC_FIELDS, Scenario
@@ -127,6 +128,18 @@ def sample_scenario(scenario: Scenario, spec: tuple[Dist, ...], key, index, widt
         step = nominal * (width[j] / 100.0) if d.relative else width[j]
         changes[d.name] = nominal + step * draw
     return dataclasses.replace(scenario, **changes)
+
+
+def study_base(
+    scenario: Scenario, samples, seed, spec: Sequence[Dist], mode: str
+) -> tuple[Scenario, tuple[Dist, ...]]:
+    """Check a Monte Carlo study's `samples` (>= 1) and `seed` (>= 0) and its `spec`; return the
+    scenario its samples perturb (`scenario.with_mode(mode)`) and the checked spec."""
+    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
+        raise InputError(f"samples must be a positive integer, got {samples!r}")
+    if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
+        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
+    return scenario.with_mode(mode), check_spec(spec)
 
 
 def spec_to_list(spec: Sequence[Dist]) -> list[dict]:

@@ -26,8 +26,9 @@ import jax.numpy as jnp
 
 from ._cost import total_cost
 from ._errors import InputError
+from ._paper_values import TABLE_VII
 from ._scenario import Scenario
-from ._sensitivity import PARAMS, mode_scenario, perturb, refined_optimum
+from .optimize._grid import refined_optimum
 
 #: Smoothing width used when the scenario's own is 0 (the exact cost): narrow enough that K*
 #: stays near the exact cost's (paper preset: 331.5 against 328.3 N/m; at 0.01 the smoothed
@@ -46,19 +47,19 @@ def resolve_smoothing(scenario: Scenario, smoothing: float | None = None) -> flo
     return float(eps)
 
 
-def _grad_k(k, thetas, scenario: Scenario, params: tuple[str, ...], matched: bool):
+def _grad_k(k, thetas, scenario: Scenario, params: tuple[str, ...]):
     """df/dK at `k` with the coefficients `params` set to `thetas` (shape (len(params),))."""
 
     def cost(kk):
         s = scenario
         for j, p in enumerate(params):
-            s = perturb(s, p, thetas[j] - getattr(scenario, p), matched)
+            s = s.perturb(p, thetas[j] - getattr(scenario, p))
         return total_cost(kk, s)
 
     return jax.grad(cost)(k)
 
 
-def polish_minimum(scenario: Scenario, k, steps: int = 30, matched: bool = True):
+def polish_minimum(scenario: Scenario, k, steps: int = 30):
     """Newton's method on df/dK = 0 from `k` (N/m): returns (k, df/dK, d2f/dK2) at the end.
 
     A step is limited to +-10 % of K, and where the curvature is not positive it is replaced by a
@@ -67,7 +68,7 @@ def polish_minimum(scenario: Scenario, k, steps: int = 30, matched: bool = True)
     thetas = jnp.zeros(0)
 
     def g(kk):
-        return _grad_k(kk, thetas, scenario, (), matched)
+        return _grad_k(kk, thetas, scenario, ())
 
     def body(_, kk):
         grad, curv = jax.jvp(g, (kk,), (jnp.ones_like(kk),))
@@ -80,28 +81,28 @@ def polish_minimum(scenario: Scenario, k, steps: int = 30, matched: bool = True)
     return k, grad, curv
 
 
-@functools.partial(jax.jit, static_argnames=("params", "matched", "steps", "polish"))
-def _implicit(scenario, k, params, matched, steps, polish):
+@functools.partial(jax.jit, static_argnames=("params", "steps", "polish"))
+def _implicit(scenario, k, params, steps, polish):
     if polish:
         # Smoothing moves the minimum: find the smoothed one near k on a grid first, so Newton
         # starts inside its basin.
         local = k * jnp.geomspace(1.0 / LOCAL_SPAN, LOCAL_SPAN, 201)
         k = refined_optimum(scenario, local, 21)[0]
-        k, grad, curv = polish_minimum(scenario, k, steps, matched)
+        k, grad, curv = polish_minimum(scenario, k, steps)
     else:
         k = jnp.asarray(k, float)
         grad, curv = jax.jvp(
-            lambda kk: _grad_k(kk, jnp.zeros(0), scenario, (), matched), (k,), (jnp.ones_like(k),)
+            lambda kk: _grad_k(kk, jnp.zeros(0), scenario, ()), (k,), (jnp.ones_like(k),)
         )
     thetas = jnp.stack([jnp.asarray(getattr(scenario, p), float) for p in params])
-    cross = jax.jacfwd(_grad_k, argnums=1)(k, thetas, scenario, params, matched)
+    cross = jax.jacfwd(_grad_k, argnums=1)(k, thetas, scenario, params)
     return k, grad, curv, -cross / curv
 
 
 def implicit_sensitivity(
     scenario: Scenario,
     k: float,
-    params: Sequence[str] = PARAMS,
+    params: Sequence[str] = tuple(TABLE_VII),
     *,
     mode: str = "matched",
     smoothing: float | None = None,
@@ -127,11 +128,11 @@ def implicit_sensitivity(
     if not float(k) > 0:
         raise InputError(f"k must be > 0, got {k!r}")
     eps = resolve_smoothing(scenario, smoothing)
-    base = dataclasses.replace(mode_scenario(scenario, mode), smoothing=float(eps))
+    base = dataclasses.replace(scenario.with_mode(mode), smoothing=float(eps))
     bad = [p for p in params if not hasattr(base, p) or p == "model"]
     if bad:
         raise InputError(f"unknown parameter(s): {', '.join(bad)}")
-    k_opt, grad, curv, dk = _implicit(base, float(k), params, mode == "matched", steps, polish)
+    k_opt, grad, curv, dk = _implicit(base, float(k), params, steps, polish)
     dk = [float(v) for v in dk]
     return {
         "mode": mode,

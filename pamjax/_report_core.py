@@ -13,12 +13,10 @@ import math
 from pathlib import Path
 from typing import Any
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from . import _paper_values as pv
-from ._cost import total_cost
+from ._cost import costs_at
 from ._scenario import Scenario, preset
 from ._simulate import simulate
 from .optimize._grid import grid_search
@@ -52,8 +50,7 @@ def diff(ours: float | None, paper: float | None) -> float | None:
 
 def _costs(ks, scenario: Scenario) -> list[float]:
     """Eq 21 at each K, batched with vmap (one compiled rollout for all of them)."""
-    costs = jax.vmap(total_cost, in_axes=(0, None))(jnp.asarray(ks, dtype=float), scenario)
-    return [float(c) for c in np.asarray(costs)]
+    return [float(c) for c in np.asarray(costs_at(ks, scenario))]
 
 
 def _ms(seconds: float | None) -> float | None:

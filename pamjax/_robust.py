@@ -19,22 +19,12 @@ from collections.abc import Sequence
 import jax
 import numpy as np
 
-from ._cost import total_cost
-from ._distributions import (
-    DEFAULT_SPEC,
-    Dist,
-    check_spec,
-    sample_scenario,
-    spec_to_list,
-    structure,
-    widths,
-)
+from . import _distributions as dist
+from ._cost import costs_at, total_cost
 from ._errors import InputError
 from ._scenario import Scenario
-from ._sensitivity import mode_scenario
 from ._sharding import map_chunks, sample_mesh
-from ._sweep import nominal_optimum
-from .optimize._grid import k_grid
+from .optimize._grid import k_grid, nominal_optimum
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,7 +42,7 @@ class RobustResult:
     seed: int
     devices: int
     mode: str
-    spec: tuple[Dist, ...]
+    spec: tuple[dist.Dist, ...]
     ks: np.ndarray
     objectives: np.ndarray
 
@@ -71,7 +61,7 @@ class RobustResult:
             "seed": self.seed,
             "devices": self.devices,
             "mode": self.mode,
-            "spec": spec_to_list(self.spec),
+            "spec": dist.spec_to_list(self.spec),
             "landscape": {"k": self.ks.tolist(), "objective": self.objectives.tolist()},
         }
 
@@ -101,16 +91,16 @@ def _objective(costs: np.ndarray, quantile: float | None) -> np.ndarray:
 def _sample_costs(index, operands, *, spec):
     """Sample `index`'s cost at every K of the grid (one example; vmapped over samples)."""
     base, seed, ks, width = operands
-    s = sample_scenario(base, spec, jax.random.key(seed), index, width)
-    return jax.vmap(total_cost, in_axes=(0, None))(ks, s)
+    s = dist.sample_scenario(base, spec, jax.random.key(seed), index, width)
+    return costs_at(ks, s)
 
 
 def _costs_over(base, spec, seed, ks, samples, chunk, mesh, progress, label) -> np.ndarray:
     """The samples x len(ks) cost matrix, chunked and sharded over the sample axis."""
     out = np.empty((samples, ks.shape[0]))
-    operands = (base, np.int64(seed), ks, widths(spec))
+    operands = (base, np.int64(seed), ks, dist.widths(spec))
     for start, stop, block in map_chunks(
-        _sample_costs, samples, operands, (("spec", structure(spec)),), chunk=chunk, mesh=mesh,
+        _sample_costs, samples, operands, (("spec", dist.structure(spec)),), chunk=chunk, mesh=mesh,
         progress=progress, label=label,
     ):  # fmt: skip
         out[start:stop] = block
@@ -122,7 +112,7 @@ def robust_optimum(
     samples: int,
     seed: int = 0,
     quantile: float | None = None,
-    spec: Sequence[Dist] = DEFAULT_SPEC,
+    spec: Sequence[dist.Dist] = dist.DEFAULT_SPEC,
     *,
     mode: str = "mismatch",
     grid_points: int = 201,
@@ -137,16 +127,9 @@ def robust_optimum(
     `n_fine` linear points between the best grid point's neighbours. Memory on the host is
     samples x (grid_points + 1) floats; `mode` and `spec` as in `pamjax.sweep`.
     """
-    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
-        raise InputError(f"samples must be a positive integer, got {samples!r}")
-    if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
-        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
     if quantile is not None and not 0 < quantile < 1:
         raise InputError(f"quantile must be in (0, 1), got {quantile!r}")
-    spec = check_spec(spec)
-    base = mode_scenario(scenario, mode)
-    if mode == "matched":
-        base = dataclasses.replace(base, model=None)
+    base, spec = dist.study_base(scenario, samples, seed, spec, mode)
     mesh = sample_mesh() if mesh is None else mesh
     k_nom, c_nom = nominal_optimum(base)
 

@@ -26,6 +26,8 @@ from ._errors import InputError
 
 DAMPING_LAWS = ("inflation", "switching")
 UNIT_READINGS = ("paper", "si")
+#: How a study that perturbs the muscle treats the controller (`Scenario.with_mode`).
+MODES = ("matched", "mismatch")
 
 #: Numeric fields, in the order `pamjax params` prints them, with their unit in each reading.
 NUMERIC_FIELDS: dict[str, tuple[str, str]] = {
@@ -158,9 +160,7 @@ class Scenario:
         unknown = sorted(set(changes) - set(_ALL_FIELDS))
         if unknown:
             raise InputError(f"unknown scenario field(s): {', '.join(unknown)}")
-        new = dataclasses.replace(self, **changes)
-        validate(new)
-        return new
+        return dataclasses.replace(self, **changes).validate()
 
     def controller_muscle(self) -> Muscle:
         """The muscle coefficients the controller designs with (eq 14): `model` or the plant's."""
@@ -173,6 +173,47 @@ class Scenario:
     def with_mismatched_model(self) -> Scenario:
         """This scenario with the controller's model frozen at the current plant coefficients."""
         return dataclasses.replace(self, model=self.controller_muscle())
+
+    def with_mode(self, mode: str) -> Scenario:
+        """The base of a study that perturbs the muscle, in one of `MODES`:
+
+        - "matched": `model=None`, so the controller designs with whatever the plant is and is
+          redesigned for every perturbed or sampled muscle (design sensitivity);
+        - "mismatch": the model frozen at the current controller muscle, so only the plant moves
+          (robustness to a muscle that differs from its model).
+        """
+        if mode not in MODES:
+            raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        if mode == "mismatch":
+            return self.with_mismatched_model()
+        return dataclasses.replace(self, model=None)
+
+    def perturb(self, name: str, delta: Any) -> Scenario:
+        """This scenario with field `name` moved by `delta` (the plant's value; a frozen `model`
+        stays where it is, see `with_mode`). jit/vmap-safe: `delta` may be traced, nothing is
+        validated."""
+        return dataclasses.replace(self, **{name: getattr(self, name) + delta})
+
+    def validate(self) -> Scenario:
+        """Check for values no rollout can use; raise `InputError` naming the field; return self.
+
+        A numeric field that is traced (inside jit/vmap/grad) cannot be checked and is skipped;
+        the static fields are always checked.
+        """
+        traced = {n for n in NUMERIC_FIELDS if isinstance(getattr(self, n), jax.core.Tracer)}
+        for name in NUMERIC_FIELDS:
+            value = getattr(self, name)
+            if name in traced:
+                continue
+            if isinstance(value, bool) or not _is_real(value):
+                raise InputError(f"{name} must be a real number, got {value!r}")
+            if not all(math.isfinite(v) for v in _flat(value)):
+                raise InputError(f"{name} must be finite, got {value!r}")
+        for name in ("m", "r", "u_max"):
+            if name not in traced and any(v <= 0 for v in _flat(getattr(self, name))):
+                raise InputError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        _validate_static(self)
+        return self
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python view: every field under its symbol (floats, strings), `model` nested."""
@@ -193,22 +234,8 @@ def _as_float(value: Any) -> Any:
         return [float(v) for v in value.ravel()]
 
 
-def validate(scenario: Scenario) -> Scenario:
-    """Check a scenario for values no rollout can use; raise `InputError` naming the field.
-
-    Skipped for traced values (inside jit/vmap/grad), where the checks cannot be made.
-    """
-    for name in NUMERIC_FIELDS:
-        value = getattr(scenario, name)
-        if isinstance(value, jax.core.Tracer):
-            return scenario
-        if isinstance(value, bool) or not _is_real(value):
-            raise InputError(f"{name} must be a real number, got {value!r}")
-        if not all(math.isfinite(v) for v in _flat(value)):
-            raise InputError(f"{name} must be finite, got {value!r}")
-    for name in ("m", "r", "u_max"):
-        if any(v <= 0 for v in _flat(getattr(scenario, name))):
-            raise InputError(f"{name} must be > 0, got {getattr(scenario, name)!r}")
+def _validate_static(scenario: Scenario) -> None:
+    """The static fields' checks of `Scenario.validate` (they never depend on a traced value)."""
     for name, kind in STATIC_FIELDS.items():
         value = getattr(scenario, name)
         if kind is float and (isinstance(value, bool) or not isinstance(value, int | float)):
@@ -233,7 +260,6 @@ def validate(scenario: Scenario) -> Scenario:
         raise InputError(f"damping must be one of {DAMPING_LAWS}, got {scenario.damping!r}")
     if scenario.units not in UNIT_READINGS:
         raise InputError(f"units must be one of {UNIT_READINGS}, got {scenario.units!r}")
-    return scenario
 
 
 def _is_real(value: Any) -> bool:
@@ -278,8 +304,8 @@ def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenar
         missing = sorted(set(NUMERIC_FIELDS) - set(values))
         if missing:
             raise InputError(f"missing scenario field(s): {', '.join(missing)}")
-        return validate(Scenario(**values))
-    return validate(dataclasses.replace(base, **values))
+        return Scenario(**values).validate()
+    return dataclasses.replace(base, **values).validate()
 
 
 def _number(name: str, value: Any) -> float:

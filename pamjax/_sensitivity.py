@@ -27,44 +27,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._cost import total_cost
 from ._errors import InputError
 from ._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
 from ._scenario import MUSCLE_FIELDS, Scenario
-from .optimize._grid import k_grid
+from .optimize._gdm import gdm_optimum, start_keys
+from .optimize._grid import k_grid, refined_optimum
 
 #: The coefficients of Table VII, in its order.
-PARAMS = ("K0", "K1", "B0", "B1", "F0", "F1")
-#: Eq 23's perturbations (Table VI), in the coefficient's own unit, applied to every coefficient.
-DELTAS = TABLE_VI_DELTAS
-MODES = ("matched", "mismatch")
+PARAMS = tuple(TABLE_VII)
 METHODS = ("grid", "gdm")
-#: Table III's initial K (N/m): the starts of `method="gdm"`.
-GDM_STARTS = TABLE_III_STARTS
-
-#: Table VII as printed, and Table VI's shifts of K* for B0 (N/m), for side-by-side reports.
-PAPER_TABLE_VII = TABLE_VII
-PAPER_TABLE_VI_B0 = TABLE_VI_K_SHIFTS_B0
-
-
-def refined_optimum(scenario: Scenario, ks: jnp.ndarray, n_fine: int = 101):
-    """(k_opt, cost) on the grid `ks`, refined by `n_fine` linear points between the best one's
-    neighbours (`n_fine = 0`: no refinement). Pure; vmappable over scenarios and grids.
-    """
-    costs = jax.vmap(total_cost, in_axes=(0, None))(ks, scenario)
-    i = jnp.argmin(costs)
-    k_best, c_best = ks[i], costs[i]
-    if n_fine == 0:
-        return k_best, c_best
-    lo = ks[jnp.maximum(i - 1, 0)]
-    hi = ks[jnp.minimum(i + 1, ks.shape[0] - 1)]
-    fine = lo + (hi - lo) * jnp.linspace(0.0, 1.0, n_fine)
-    fine_costs = jax.vmap(total_cost, in_axes=(0, None))(fine, scenario)
-    j = jnp.argmin(fine_costs)
-    # The fine grid need not contain the coarse point itself (log vs linear spacing): keep it
-    # if it is still the best, so refining can never make K* worse.
-    better = fine_costs[j] < c_best
-    return jnp.where(better, fine[j], k_best), jnp.where(better, fine_costs[j], c_best)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -105,7 +76,7 @@ class SensitivityResult:
             "cost": self.cost,
             "relative_deltas": self.relative,
             "rows": [row.to_dict() for row in self.rows],
-            "paper": {"table_vii": PAPER_TABLE_VII, "table_vi_b0_k_shifts": PAPER_TABLE_VI_B0},
+            "paper": {"table_vii": TABLE_VII, "table_vi_b0_k_shifts": TABLE_VI_K_SHIFTS_B0},
         }
 
     def text(self) -> str:
@@ -118,32 +89,14 @@ class SensitivityResult:
             f" = {', '.join(f'{d:+g}{unit}' for d in self.rows[0].deltas) if self.rows else ''}",
         ]
         for row in self.rows:
-            paper = PAPER_TABLE_VII.get(row.param)
+            paper = TABLE_VII.get(row.param)
             paper_text = f"{paper:8.3f} {row.sensitivity - paper:+9.3f}" if paper else " " * 18
             shifts = ", ".join(f"{s:+.1f}" for s in row.k_shifts)
             lines.append(f"{row.param:>6} {row.sensitivity:10.3f} {paper_text}   {shifts}")
-            if row.param == "B0" and not self.relative and row.deltas == DELTAS:
-                paper_b0 = ", ".join(f"{s:+.0f}" for s in PAPER_TABLE_VI_B0)
+            if row.param == "B0" and not self.relative and row.deltas == TABLE_VI_DELTAS:
+                paper_b0 = ", ".join(f"{s:+.0f}" for s in TABLE_VI_K_SHIFTS_B0)
                 lines.append(f"{'':>6} {'':>10} {'':>18}   paper Table VI: {paper_b0}")
         return "\n".join(lines)
-
-
-def perturb(scenario: Scenario, name: str, delta, matched: bool) -> Scenario:
-    """`scenario` with field `name` moved by `delta`: the plant's value, and in matched mode the
-    controller's model too when it has its own (`scenario.model`). jit/vmap-safe (no validation).
-    """
-    changes = {name: getattr(scenario, name) + delta}
-    if matched and scenario.model is not None and name in MUSCLE_FIELDS:
-        model = dataclasses.replace(scenario.model, **{name: getattr(scenario.model, name) + delta})
-        changes["model"] = model
-    return dataclasses.replace(scenario, **changes)
-
-
-def mode_scenario(scenario: Scenario, mode: str) -> Scenario:
-    """The base scenario of a mode: as given for `matched`, model frozen for `mismatch`."""
-    if mode not in MODES:
-        raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
-    return scenario.with_mismatched_model() if mode == "mismatch" else scenario
 
 
 def _stack(scenarios: Sequence[Scenario]) -> Scenario:
@@ -159,7 +112,7 @@ def sensitivity_table(
     scenario: Scenario,
     mode: str = "matched",
     method: str = "grid",
-    deltas: Sequence[float] = DELTAS,
+    deltas: Sequence[float] = TABLE_VI_DELTAS,
     params: Sequence[str] = PARAMS,
     *,
     relative: bool = False,
@@ -188,8 +141,7 @@ def sensitivity_table(
         raise InputError(f"cannot perturb {', '.join(unknown)} (PAM or joint fields only)")
     if any(d == 0 for d in deltas):
         raise InputError("deltas must be non-zero (eq 23 divides by them)")
-    base = mode_scenario(scenario, mode)
-    matched = mode == "matched"
+    base = scenario.with_mode(mode)
     ks = k_grid(4001) if ks is None else jnp.asarray(ks, float)
 
     steps = []  # (param, absolute delta), in row-major order of the table
@@ -198,7 +150,7 @@ def sensitivity_table(
         if relative and nominal == 0:
             raise InputError(f"{p} is 0: relative deltas would not move it")
         steps += [(p, nominal * d / 100.0 if relative else d) for d in deltas]
-    scenarios = [base] + [perturb(base, p, d, matched) for p, d in steps]
+    scenarios = [base] + [base.perturb(p, d) for p, d in steps]
     shifts = [0.0] + [d if (p == "K0" and shift_k0) else 0.0 for p, d in steps]
     grids = jnp.stack([ks - s for s in shifts])
 
@@ -226,23 +178,19 @@ def _batched_gdm(scenarios: Scenario, options: dict):
     the same walk keys for every scenario (common random numbers: a shift of K* is not a change
     of walk), and keeps its best run. Other options go to `pamjax.optimize.gdm_optimum`.
     """
-    try:
-        from .optimize._gdm import gdm_optimum, start_keys
-    except ImportError:  # pragma: no cover - the GDM module ships with pamjax
-        raise InputError("method 'gdm' needs pamjax.optimize.gdm_optimum") from None
     options = dict(options)
-    starts = jnp.asarray(options.pop("starts", GDM_STARTS), float)
+    starts = jnp.asarray(options.pop("starts", TABLE_III_STARTS), float)
     keys = start_keys(int(options.pop("seed", 0)), starts.shape[0])
     try:
         frozen = tuple(sorted(options.items()))
         hash(frozen)
     except TypeError:
         raise InputError(f"GDM options must be plain values, got {options!r}") from None
-    return _gdm_batch(scenarios, starts, keys, frozen, gdm_optimum)
+    return _gdm_batch(scenarios, starts, keys, frozen)
 
 
-@functools.partial(jax.jit, static_argnames=("options", "gdm_optimum"))
-def _gdm_batch(scenarios, starts, keys, options, gdm_optimum):
+@functools.partial(jax.jit, static_argnames="options")
+def _gdm_batch(scenarios, starts, keys, options):
     def per_scenario(s):
         def per_start(k0, key):
             run = gdm_optimum(s, k0, key, **dict(options))

@@ -16,24 +16,22 @@ import dataclasses
 from collections.abc import Sequence
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ._cost import total_cost
 from ._distributions import (
     DEFAULT_SPEC,
     Dist,
-    check_spec,
     sample_scenario,
     spec_to_list,
     structure,
+    study_base,
     widths,
 )
 from ._errors import InputError
 from ._scenario import Scenario
-from ._sensitivity import mode_scenario, refined_optimum
 from ._sharding import map_chunks, sample_mesh
-from .optimize._grid import k_grid
+from .optimize._grid import k_grid, nominal_optimum, refined_optimum
 
 QUANTILES = (0.05, 0.5, 0.95)
 N_BINS = 50
@@ -152,16 +150,6 @@ def _one_sample(index, operands, *, spec, optimum, n_fine):
     return out
 
 
-def nominal_optimum(scenario: Scenario, ks: jnp.ndarray | None = None, n_fine: int = 101):
-    """The nominal K* (N/m) and its cost, by the refined grid of `sensitivity_table`."""
-    ks = k_grid(4001) if ks is None else ks
-    k, c = _refined_optimum(scenario, ks, n_fine)
-    return float(k), float(c)
-
-
-_refined_optimum = jax.jit(refined_optimum, static_argnums=2)
-
-
 def sweep(
     scenario: Scenario,
     samples: int,
@@ -186,15 +174,7 @@ def sweep(
     muscle, as a controller tuned once on a data sheet would; `"matched"` redesigns it for each
     sample. Sharded over every device of `mesh` (default: all), `chunk` samples at a time.
     """
-    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
-        raise InputError(f"samples must be a positive integer, got {samples!r}")
-    if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
-        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
-    spec = check_spec(spec)
-    # matched: the controller is redesigned for every sampled muscle (its model is the plant's)
-    base = mode_scenario(scenario, mode)
-    if mode == "matched":
-        base = dataclasses.replace(base, model=None)
+    base, spec = study_base(scenario, samples, seed, spec, mode)
     optimum = bool(k is None if optimum is None else optimum)
     k = nominal_optimum(base)[0] if k is None else k
     if not float(k) > 0:

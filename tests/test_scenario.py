@@ -63,6 +63,21 @@ def test_bad_values_are_named(paper, changes, message):
         paper.replace(**changes)
 
 
+def test_static_fields_are_checked_when_a_leaf_is_traced(paper):
+    # Inside jit the numeric leaves are tracers and cannot be checked, but the static fields are
+    # plain Python values: a bad one must still be caught, not slip through with the tracer.
+    @jax.jit
+    def bad_horizon(c1):
+        return paper.replace(C1=c1, horizon=-1.0).C1
+
+    with pytest.raises(InputError, match="horizon must cover"):
+        bad_horizon(2.0)
+    # and the traced leaf itself is accepted (no check can be made on it)
+    assert float(jax.jit(lambda c1: paper.replace(C1=c1, m=2.0).C1)(3.0)) == 3.0
+    with pytest.raises(InputError, match="m must be > 0"):
+        jax.jit(lambda c1: paper.replace(C1=c1, m=-2.0).C1)(3.0)
+
+
 def test_from_dict_reports_unknown_and_missing(paper):
     data = paper.to_dict()
     with pytest.raises(InputError, match=r"unknown scenario field.*Kx"):

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax._sensitivity import PARAMS, perturb, refined_optimum
+from pamjax._sensitivity import PARAMS
 from pamjax.cli import main
 from pamjax.optimize import k_grid
+from pamjax.optimize._grid import refined_optimum
 
 FIXED = {"C1": 2.5, "C2": 16.0, "C3": 36.0, "horizon": 1.5}
 
@@ -63,21 +64,23 @@ def test_batched_table_equals_one_by_one(short):
     assert result.k_opt == pytest.approx(k_nom, rel=0, abs=1e-9)
     for row in result.rows:
         for d, shift in zip(row.deltas, row.k_shifts, strict=True):
-            k_one = float(one_by_one(perturb(base, row.param, d, False), ks, 11)[0])
+            k_one = float(one_by_one(base.perturb(row.param, d), ks, 11)[0])
             assert shift == pytest.approx(k_one - k_nom, abs=1e-9)
         expected = np.mean([abs(s / d) for s, d in zip(row.k_shifts, deltas, strict=True)])
         assert row.sensitivity == pytest.approx(expected)
 
 
 def test_modes_move_the_right_model(short):
-    base = short.with_mismatched_model()
-    moved = perturb(base, "B1", 5.0, matched=False)
-    assert float(moved.B1) == float(short.B1) + 5.0
-    assert float(moved.controller_muscle().B1) == float(short.B1)  # mismatch: model stays
-    both = perturb(base, "B1", 5.0, matched=True)
-    assert float(both.controller_muscle().B1) == float(short.B1) + 5.0
-    plain = perturb(short, "B1", 5.0, matched=True)
-    assert plain.model is None and float(plain.controller_muscle().B1) == float(short.B1) + 5.0
+    frozen = short.with_mismatched_model().replace(B1=float(short.B1) + 1.0)
+    mismatch = frozen.with_mode("mismatch").perturb("B1", 5.0)
+    assert float(mismatch.B1) == float(short.B1) + 6.0
+    assert float(mismatch.controller_muscle().B1) == float(short.B1)  # the frozen model stays
+    # matched: whatever model the scenario carried is dropped, so the controller follows the plant
+    matched = frozen.with_mode("matched").perturb("B1", 5.0)
+    assert matched.model is None
+    assert float(matched.controller_muscle().B1) == float(short.B1) + 6.0
+    with pytest.raises(pamjax.InputError, match="mode"):
+        short.with_mode("both")
 
 
 def test_relative_deltas_scale_with_nominal(short):

@@ -8,7 +8,7 @@ import pytest
 
 import pamjax
 from pamjax._implicit import DEFAULT_SMOOTHING, polish_minimum, resolve_smoothing
-from pamjax._sensitivity import PARAMS, perturb
+from pamjax._sensitivity import PARAMS
 from pamjax.optimize import grid_search
 
 EPS = 0.05  # smoothing width of these tests
@@ -41,11 +41,11 @@ def test_implicit_matches_finite_perturbation_of_smoothed_cost(smooth, case):
     mode, result = case
     assert result["minimum"] and result["smoothing"] == EPS
     assert abs(result["grad"]) < 1e-10
-    base = smooth.with_mismatched_model() if mode == "mismatch" else smooth
+    base = smooth.with_mode(mode)
     # Re-find the smoothed minimum after a small +-h move of each theta (Newton from K*, all 12
     # in one vmapped call) and difference centrally: the IFT derivative is that quotient's limit.
     hs = [1e-3 * max(1.0, abs(float(getattr(smooth, p)))) for p in PARAMS]
-    moved = [perturb(base, p, sign * h, mode == "matched") for p, h in zip(PARAMS, hs, strict=True)
+    moved = [base.perturb(p, sign * h) for p, h in zip(PARAMS, hs, strict=True)
              for sign in (1.0, -1.0)]  # fmt: skip
     polish = jax.jit(jax.vmap(polish_minimum, in_axes=(0, None)))
     ks = polish(_stack(moved), result["k_opt"])[0]

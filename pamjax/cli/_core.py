@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
-from .._cost import total_cost
+from .._cost import costs_at
 from .._scenario import NUMERIC_FIELDS, Scenario, dumps_toml
 from .._simulate import simulate
 from ._args import finite_float, positive_float
@@ -40,7 +39,7 @@ def run_params(args, scenario: Scenario):
 
 def run_cost(args, scenario: Scenario):
     ks = jnp.asarray(args.k, dtype=float)
-    costs = jax.vmap(total_cost, in_axes=(0, None))(ks, scenario)
+    costs = costs_at(ks, scenario)
     rows = [{"k": float(k), "cost": float(c)} for k, c in zip(args.k, costs, strict=True)]
     text = "\n".join(f"K = {r['k']:>10g} N/m   cost = {r['cost']:.6g} rad" for r in rows)
     return {"costs": rows}, text

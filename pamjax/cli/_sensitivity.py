@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from .._errors import InputError
 from .._implicit import implicit_sensitivity
-from .._scenario import Scenario
-from .._sensitivity import DELTAS, METHODS, MODES, PARAMS, sensitivity_table
+from .._paper_values import TABLE_VI_DELTAS
+from .._scenario import MODES, Scenario
+from .._sensitivity import METHODS, PARAMS, sensitivity_table
 from ..optimize._grid import k_grid
 from ._args import finite_float, positive_int
 
@@ -35,7 +36,7 @@ def register(sub, common) -> None:
         "--deltas",
         nargs="+",
         type=finite_float,
-        default=list(DELTAS),
+        default=list(TABLE_VI_DELTAS),
         metavar="D",
         help="perturbations in the coefficient's unit (default 20 10 -10 -20)",
     )

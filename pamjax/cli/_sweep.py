@@ -6,8 +6,7 @@ import sys
 
 from .._distributions import parse_spec
 from .._errors import InputError
-from .._scenario import Scenario
-from .._sensitivity import MODES
+from .._scenario import MODES, Scenario
 from .._sweep import sweep
 from ._args import positive_float, positive_int
 

@@ -1,24 +1,31 @@
 """Dense-grid optimum: the cost at every K of a grid, batched with vmap; exact for one variable.
 
 The paper's cost is piecewise flat and rugged (saturation, the discrete sign), so a dense grid is
-the reference every gradient-based optimiser is judged against.
+the reference every gradient-based optimiser is judged against. Every grid search in pamjax goes
+through here: `grid_search` (the landscape and its minimum), `refined_optimum` (the minimum,
+refined between the best point's neighbours; pure, so the sensitivity table, the sweeps and the
+implicit sensitivity vmap it over scenarios) and `nominal_optimum` (its jitted host wrapper).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._cost import total_cost
+from .._cost import costs_at
 from .._scenario import Scenario
 
-K_RANGE = (10.0, 10000.0)  # N/m, the paper's design range (Section III)
+#: The grids' design range, N/m. The paper searches 0 - 10000 N/m (Section V-A); a log grid
+#: cannot start at 0, so it starts at 10 N/m, the smallest of Table III's starts.
+K_RANGE = (10.0, 10000.0)
 
 
-class GridResult(NamedTuple):
+@dataclasses.dataclass(frozen=True)
+class GridResult:
     """Result of `grid_search`: the best K (N/m), its cost (rad), and the whole landscape."""
 
     k_opt: float
@@ -26,22 +33,62 @@ class GridResult(NamedTuple):
     ks: np.ndarray
     costs: np.ndarray
 
+    def to_dict(self) -> dict:
+        return {
+            "k_opt": self.k_opt,
+            "cost": self.cost,
+            "ks": self.ks.tolist(),
+            "costs": self.costs.tolist(),
+        }
+
 
 def k_grid(n: int = 4001, k_min: float = K_RANGE[0], k_max: float = K_RANGE[1]) -> jnp.ndarray:
     """`n` log-spaced spring constants in [k_min, k_max] (N/m)."""
     return jnp.geomspace(k_min, k_max, n)
 
 
-def grid_optimum(scenario: Scenario, ks: jnp.ndarray):
-    """(k_opt, cost_min) over the grid `ks`; pure and vmappable over scenarios."""
-    costs = jax.vmap(total_cost, in_axes=(0, None))(ks, scenario)
+def _best(ks, costs):
+    """(index, K, cost) of the lowest cost; the first one on ties."""
     i = jnp.argmin(costs)
-    return ks[i], costs[i]
+    return i, ks[i], costs[i]
 
 
-@jax.jit
-def _landscape(scenario: Scenario, ks: jnp.ndarray):
-    return jax.vmap(total_cost, in_axes=(0, None))(ks, scenario)
+def refined_optimum(scenario: Scenario, ks: jnp.ndarray, n_fine: int = 101):
+    """(k_opt, cost) on the grid `ks`, refined by `n_fine` linear points between the best one's
+    neighbours (`n_fine = 0`: no refinement). Pure; vmappable over scenarios and grids.
+    """
+    i, k_best, c_best = _best(ks, costs_at(ks, scenario))
+    if n_fine == 0:
+        return k_best, c_best
+    lo = ks[jnp.maximum(i - 1, 0)]
+    hi = ks[jnp.minimum(i + 1, ks.shape[0] - 1)]
+    fine = lo + (hi - lo) * jnp.linspace(0.0, 1.0, n_fine)
+    _, k_fine, c_fine = _best(fine, costs_at(fine, scenario))
+    # The fine grid need not contain the coarse point itself (log vs linear spacing): keep it
+    # if it is still the best, so refining can never make K* worse.
+    better = c_fine < c_best
+    return jnp.where(better, k_fine, k_best), jnp.where(better, c_fine, c_best)
+
+
+def grid_optimum(scenario: Scenario, ks: jnp.ndarray):
+    """(k_opt, cost_min) over the grid `ks`, unrefined; pure and vmappable over scenarios."""
+    return refined_optimum(scenario, ks, 0)
+
+
+@functools.partial(jax.jit, static_argnums=2)
+def _refined_optimum(scenario: Scenario, ks: jnp.ndarray, n_fine: int):
+    return refined_optimum(scenario, ks, n_fine)
+
+
+def nominal_optimum(scenario: Scenario, ks: jnp.ndarray | None = None, n_fine: int = 101):
+    """The K* (N/m) of `scenario` and its cost (rad) as floats: `refined_optimum` on `ks`
+    (default `k_grid(4001)`), jitted. The nominal optimum of the sweeps and the robust design."""
+    ks = k_grid(4001) if ks is None else ks
+    k, c = _refined_optimum(scenario, ks, n_fine)
+    return float(k), float(c)
+
+
+_landscape = jax.jit(costs_at)
 
 
 def grid_search(
@@ -51,6 +98,6 @@ def grid_search(
     if not 0 < k_min < k_max:
         raise ValueError(f"need 0 < k_min < k_max, got {k_min}, {k_max}")
     ks = k_grid(n, k_min, k_max)
-    costs = np.asarray(_landscape(scenario, ks))
+    costs = np.asarray(_landscape(ks, scenario))
     i = int(np.argmin(costs))
     return GridResult(float(ks[i]), float(costs[i]), np.asarray(ks), costs)
