@@ -16,6 +16,10 @@ if _os.environ.get("PAMJAX_X64", "1") != "0":
 
 from ._calibrate import calibrate as calibrate
 from ._calibrate import calibration_record as calibration_record
+from ._config import load_toml as load_toml
+from ._config import paper_scenario as paper_scenario
+from ._config import preset as preset
+from ._config import save_toml as save_toml
 from ._controller import smc as smc
 from ._cost import INFEASIBLE_COST as INFEASIBLE_COST
 from ._cost import costs_at as costs_at
@@ -41,10 +45,6 @@ from ._rollout import cost_rollout as cost_rollout
 from ._rollout import rollout as rollout
 from ._scenario import Muscle as Muscle
 from ._scenario import Scenario as Scenario
-from ._scenario import load_toml as load_toml
-from ._scenario import paper_scenario as paper_scenario
-from ._scenario import preset as preset
-from ._scenario import save_toml as save_toml
 from ._sensitivity import SensitivityResult as SensitivityResult
 from ._sensitivity import sensitivity_table as sensitivity_table
 from ._simulate import Simulation as Simulation

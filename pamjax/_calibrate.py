@@ -22,9 +22,7 @@ local stage what polishes it. The result records the targets, the fit and the re
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Sequence
-from importlib import resources
 from typing import NamedTuple
 
 import jax
@@ -33,6 +31,7 @@ import numpy as np
 import optax
 
 from . import _paper_values as _paper
+from ._config import preset_data
 from ._cost import costs_at
 from ._errors import InputError
 from ._progress import progress
@@ -192,9 +191,6 @@ def calibrate(
 
 
 def calibration_record(preset_name: str = "paper") -> dict:
-    """The provenance stored in a preset's `[meta]` table: command, targets, fit, residuals."""
-    try:
-        text = resources.files("pamjax").joinpath("presets", f"{preset_name}.toml").read_text()
-    except FileNotFoundError:
-        raise InputError(f"unknown preset {preset_name!r}") from None
-    return tomllib.loads(text).get("meta", {})
+    """The provenance stored in a preset's `[meta]` table: command, targets, fit, residuals
+    (empty when the preset has none); `InputError` for an unknown preset."""
+    return preset_data(preset_name).get("meta", {})

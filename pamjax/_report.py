@@ -23,9 +23,10 @@ from typing import Any
 from . import _report_core as core
 from . import _report_markdown as markdown
 from . import _report_optional as optional
+from ._config import preset
 from ._errors import InputError
 from ._report_markdown import readme_table as readme_table
-from ._scenario import Scenario, preset
+from ._scenario import Scenario
 
 #: Section names, in the order they run and appear in REPORT.md.
 SECTIONS = (

@@ -16,8 +16,9 @@ from typing import Any
 import numpy as np
 
 from . import _paper_values as pv
+from ._config import preset
 from ._cost import costs_at
-from ._scenario import Scenario, preset
+from ._scenario import Scenario
 from ._simulate import simulate
 from .optimize._grid import grid_search
 

@@ -6,17 +6,13 @@ structural settings (time step, horizon, damping law, smoothing, unit reading) a
 because they fix the shape of the rollout.
 
 Every field is named after the paper's symbol; those symbols are what the CLI's `--set NAME=VALUE`,
-the TOML files and `pamjax params` use.
+the TOML files and `pamjax params` use (presets, TOML and `--set` are read in `pamjax._config`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
-from collections.abc import Mapping
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import jax
@@ -277,110 +273,3 @@ def _flat(value: Any) -> list[float]:
     if arr.dtype.kind not in "iuf":
         raise TypeError(value)
     return [float(v) for v in arr.ravel()]
-
-
-# ---------------------------------------------------------------------------------------------
-# Presets and TOML
-
-
-PRESETS = ("paper", "si")
-
-
-def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenario:
-    """A scenario from a flat mapping of symbols (as in TOML), on top of `base` if given."""
-    values = dict(values)
-    model = values.pop("model", None)
-    unknown = sorted(set(values) - set(NUMERIC_FIELDS) - set(STATIC_FIELDS))
-    if unknown:
-        raise InputError(f"unknown scenario field(s): {', '.join(unknown)}")
-    if model is not None:
-        if not isinstance(model, Mapping) or set(model) != set(MUSCLE_FIELDS):
-            raise InputError(f"model must give exactly {', '.join(MUSCLE_FIELDS)}")
-        values["model"] = Muscle(**{k: _number("model." + k, v) for k, v in model.items()})
-    for name in NUMERIC_FIELDS:
-        if name in values:
-            values[name] = _number(name, values[name])
-    if base is None:
-        missing = sorted(set(NUMERIC_FIELDS) - set(values))
-        if missing:
-            raise InputError(f"missing scenario field(s): {', '.join(missing)}")
-        return Scenario(**values).validate()
-    return dataclasses.replace(base, **values).validate()
-
-
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"{name} must be a number, got {value!r}")
-    return float(value)
-
-
-def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
-    """Read a scenario TOML file (flat `symbol = value` pairs, optional `[model]` table)."""
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(f"config file not found: {path}") from None
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise InputError(f"cannot read config file {path}: {exc}") from None
-    data.pop("meta", None)  # provenance notes, not fields
-    return from_dict(data, base)
-
-
-def dumps_toml(scenario: Scenario) -> str:
-    """The scenario as TOML text that `load_toml` reads back to an equal scenario."""
-    lines = []
-    for name, value in scenario.to_dict().items():
-        if name == "model":
-            continue
-        lines.append(f"{name} = {_toml_value(value)}")
-    if scenario.model is not None:
-        lines.append("\n[model]")
-        for name in MUSCLE_FIELDS:
-            lines.append(f"{name} = {_toml_value(float(getattr(scenario.model, name)))}")
-    return "\n".join(lines) + "\n"
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, float):
-        return repr(value)
-    raise InputError(f"cannot write {value!r} to TOML (batched scenarios are not saved)")
-
-
-def save_toml(scenario: Scenario, path: str | Path) -> None:
-    """Write `scenario` to `path` as TOML."""
-    Path(path).write_text(dumps_toml(scenario))
-
-
-def preset(name: str) -> Scenario:
-    """A built-in scenario: `paper` (Table II as printed, calibrated gains) or `si`."""
-    if name not in PRESETS:
-        raise InputError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
-    text = resources.files("pamjax").joinpath("presets", f"{name}.toml").read_text()
-    data = tomllib.loads(text)
-    data.pop("meta", None)
-    return from_dict(data)
-
-
-def paper_scenario() -> Scenario:
-    """The `paper` preset: Table II read as printed (m = 15, r = 5, u in kPa), calibrated gains."""
-    return preset("paper")
-
-
-def parse_assignment(text: str) -> tuple[str, Any]:
-    """Parse one `--set NAME=VALUE` into (name, value); numbers for numeric fields."""
-    name, sep, raw = text.partition("=")
-    name, raw = name.strip(), raw.strip()
-    if not sep or not name:
-        raise InputError(f"--set expects NAME=VALUE, got {text!r}")
-    if name not in NUMERIC_FIELDS and name not in STATIC_FIELDS:
-        raise InputError(f"unknown scenario field: {name}")
-    if name in NUMERIC_FIELDS or STATIC_FIELDS[name] is float:
-        try:
-            value = float(raw)
-        except ValueError:
-            raise InputError(f"{name} must be a number, got {raw!r}") from None
-        return name, value
-    return name, raw

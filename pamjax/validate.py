@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ._config import PRESETS, load_toml, parse_assignment, preset
 from ._errors import InputError, RunFailed
 from ._metrics import step_metrics
-from ._scenario import PRESETS, load_toml, parse_assignment, preset
 from ._simulate import simulate
 from .cli._args import finite_float, positive_float, positive_int
 from .hardware import _protocol as P

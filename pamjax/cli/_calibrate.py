@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 
 from .._calibrate import HORIZONS, CalibrationResult, calibrate
-from .._scenario import Scenario, dumps_toml
+from .._config import dumps_toml
+from .._scenario import Scenario
 from ._args import positive_float, positive_int
 
 _HEADER = """\

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from .._config import dumps_toml
 from .._cost import costs_at
-from .._scenario import NUMERIC_FIELDS, Scenario, dumps_toml
+from .._scenario import NUMERIC_FIELDS, Scenario
 from .._simulate import simulate
 from ._args import finite_float, positive_float
 

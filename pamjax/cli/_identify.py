@@ -5,9 +5,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .._config import dumps_toml
 from .._errors import InputError
 from .._identify import IDENTIFIABLE, identify, runs_from_log
-from .._scenario import Scenario, dumps_toml
+from .._scenario import Scenario
 from ._args import positive_float, positive_int
 
 

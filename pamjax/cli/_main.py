@@ -17,8 +17,9 @@ import math
 import sys
 from collections.abc import Sequence
 
+from .._config import PRESETS, load_toml, parse_assignment, preset
 from .._errors import InputError, RunFailed
-from .._scenario import PRESETS, Scenario, load_toml, parse_assignment, preset
+from .._scenario import Scenario
 
 #: Subcommand modules, in the order `pamjax --help` lists them.
 COMMAND_MODULES = (

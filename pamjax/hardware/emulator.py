@@ -32,8 +32,8 @@ import tty
 
 import numpy as np
 
+from .._config import PRESETS, load_toml, parse_assignment, preset
 from .._errors import InputError
-from .._scenario import PRESETS, load_toml, parse_assignment, preset
 from . import _protocol as P
 from ._rig import EmulatedRig, Faults
 from ._rigmodel import RigParams

@@ -32,8 +32,9 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .._config import preset
 from .._cost import total_cost
-from .._scenario import Scenario, preset
+from .._scenario import Scenario
 from ._rigmodel import FITTED, RigParams, rig_cost
 
 KS = (60.0, 300.0, 600.0, 2000.0, 8000.0)
