@@ -34,7 +34,7 @@ from . import _paper_values as _paper
 from ._config import preset_data
 from ._cost import costs_at
 from ._errors import InputError
-from ._progress import progress
+from ._output import Progress
 from ._scenario import Scenario
 
 TABLE_V_K = _paper.TABLE_KS  # N/m
@@ -156,7 +156,7 @@ def calibrate(
     best = None
     per_horizon = {}
     total = len(horizons) * (-(-samples // chunk) + 1)
-    bar = progress(total, "calibrate", enabled=show_progress)
+    bar = Progress(total, "calibrate", enabled=show_progress)
     for horizon in horizons:
         s = dataclasses.replace(scenario, horizon=float(horizon))
         losses = []

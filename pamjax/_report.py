@@ -12,7 +12,6 @@ The README's comparison table is generated from a report.json by `pamjax._report
 from __future__ import annotations
 
 import json
-import math
 import sys
 import time
 import traceback
@@ -25,6 +24,7 @@ from . import _report_markdown as markdown
 from . import _report_optional as optional
 from ._config import preset
 from ._errors import InputError
+from ._output import jsonable, to_json
 from ._report_markdown import readme_table as readme_table
 from ._scenario import Scenario
 
@@ -44,19 +44,6 @@ SECTIONS = (
 
 def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
-
-
-def _finite_json(value: Any) -> Any:
-    """Strict JSON: non-finite floats become None (the report says "never" for them)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _finite_json(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite_json(v) for v in value]
-    if hasattr(value, "item") and callable(value.item):  # numpy / jax scalars
-        return _finite_json(value.item())
-    return value
 
 
 def _run_section(name: str, scenario: Scenario, preset_name, opts, out: Path, sections: dict):
@@ -147,8 +134,8 @@ def reproduce(
         "total_s": time.perf_counter() - start,
     }
     report["figures"] = figures(report)
-    report = _finite_json(report)
-    (out / "report.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+    report = jsonable(report)
+    (out / "report.json").write_text(to_json(report, indent=2) + "\n")
     (out / "REPORT.md").write_text(markdown.render_report(report))
     say(f"reproduce: wrote {out / 'REPORT.md'} in {report['total_s']:.1f} s")
     return report

@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import functools
 import math
-import sys
-import time
 from collections.abc import Callable, Iterator
 
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from ._output import Progress
 
 AXIS = "samples"
 LANES = 64
@@ -36,37 +36,6 @@ def sample_mesh(devices=None) -> Mesh:
     """A 1-D mesh over `devices` (default: every device of every process), axis "samples"."""
     devices = jax.devices() if devices is None else list(devices)
     return Mesh(np.asarray(devices), (AXIS,))
-
-
-class Progress:
-    """A one-line progress bar on stderr (never stdout, so --json output stays clean)."""
-
-    def __init__(self, total: int, label: str, enabled: bool, stream=None):
-        self.stream = sys.stderr if stream is None else stream
-        self.enabled = enabled and total > 0
-        self.total, self.label, self.done = total, label, 0
-        self.start = time.perf_counter()
-        self._last = -1.0
-
-    def update(self, n: int) -> None:
-        self.done = min(self.total, self.done + n)
-        now = time.perf_counter()
-        if not self.enabled or (now - self._last < 0.2 and self.done < self.total):
-            return
-        self._last = now
-        frac = self.done / self.total
-        elapsed = now - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        self.stream.write(
-            f"\r{self.label} [{'#' * int(30 * frac):<30}] {self.done}/{self.total}"
-            f" {elapsed:6.1f}s {rate:,.0f}/s"
-        )
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 @functools.lru_cache(maxsize=64)

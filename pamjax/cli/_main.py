@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
-import math
 import sys
 from collections.abc import Sequence
 
 from .._config import PRESETS, load_toml, parse_assignment, preset
 from .._errors import InputError, RunFailed
+from .._output import to_json
 from .._scenario import Scenario
 
 #: Subcommand modules, in the order `pamjax --help` lists them.
@@ -81,17 +80,6 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
     return scenario.replace(**changes) if changes else scenario
 
 
-def _jsonable(value):
-    """Replace non-finite floats by None so the output is strict JSON."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    return value
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `pamjax` with `argv` (default: sys.argv[1:]); returns the exit code."""
     try:
@@ -108,7 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("pamjax: interrupted", file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps(_jsonable(data), allow_nan=False))
+        print(to_json(data))
     else:
         print(text)
     return 0

@@ -1,0 +1,72 @@
+"""What pamjax writes for people and for programs: the progress bar and strict JSON.
+
+People read a one-line progress bar on stderr, drawn only when stderr is a terminal, so logs and
+`--json` output stay clean. Programs read JSON that is strict (`allow_nan=False`): a float that is
+not finite ("never settles", a diverged rollout) becomes null, and numpy or JAX scalars and arrays
+become plain numbers and lists. The CLI's `--json`, report.json and validate.json all go through
+`to_json`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from typing import Any
+
+
+class Progress:
+    """`bar = Progress(total, "label"); bar.update(n); bar.close()`: one line on stderr.
+
+    Silent when `enabled` is false, `total` is 0 or the stream is not a terminal. Redrawn at most
+    five times a second (and at the end), with the count, the elapsed time and the rate.
+    """
+
+    def __init__(self, total: int, label: str, enabled: bool = True, stream=None):
+        self.stream = sys.stderr if stream is None else stream
+        is_tty = getattr(self.stream, "isatty", lambda: False)()
+        self.enabled = bool(enabled) and total > 0 and is_tty
+        self.total, self.label, self.done = total, label, 0
+        self.start = time.perf_counter()
+        self._last = -1.0
+
+    def update(self, n: int = 1) -> None:
+        self.done = min(self.total, self.done + n)
+        now = time.perf_counter()
+        if not self.enabled or (now - self._last < 0.2 and self.done < self.total):
+            return
+        self._last = now
+        elapsed = now - self.start
+        rate = self.done / elapsed if elapsed > 0 else 0.0
+        bar = "#" * int(30 * self.done / self.total)
+        self.stream.write(
+            f"\r{self.label} [{bar:<30}] {self.done}/{self.total} {elapsed:6.1f}s {rate:,.0f}/s"
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def jsonable(value: Any) -> Any:
+    """`value` as plain JSON data: dicts (keys as strings), lists, numbers, strings, None.
+
+    Non-finite floats become None; numpy and JAX scalars and arrays become numbers and lists.
+    """
+    if isinstance(value, float):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if hasattr(value, "tolist") and callable(value.tolist):  # numpy / JAX arrays and scalars
+        return jsonable(value.tolist())
+    return value
+
+
+def to_json(value: Any, **kwargs) -> str:
+    """Strict JSON text of `value` (see `jsonable`); `kwargs` go to `json.dumps` (e.g. indent)."""
+    return json.dumps(jsonable(value), allow_nan=False, **kwargs)
