@@ -31,7 +31,7 @@ from ._config import PRESETS, load_toml, parse_assignment, preset
 from ._errors import InputError, RunFailed
 from ._metrics import step_metrics
 from ._simulate import simulate
-from .cli._args import finite_float, positive_float, positive_int
+from .cli._common import finite_float, positive_float, positive_int
 from .hardware import _protocol as P
 from .hardware._experiment import Experiment, Timeouts, open_csv, timing_stats
 from .hardware._link import open_link

@@ -9,7 +9,7 @@ import pytest
 
 import pamjax
 from pamjax._distributions import Dist
-from pamjax.cli._robust import add_robust_arguments, run_robust
+from pamjax.cli._optimize import add_robust_arguments, run_robust
 
 SPEC = (Dist("B0", "uniform", 10.0), Dist("F1", "uniform", 5.0))
 SMALL = {"grid_points": 41, "n_fine": 9, "chunk": 64}
@@ -74,7 +74,7 @@ def test_bad_input(short, kwargs):
 def test_cli_hook(short, robust, monkeypatch):
     # The options reach robust_optimum as given (the test's small grids patched in, so the run
     # is the fixture's own and its compiled program is reused).
-    import pamjax.cli._robust as cli
+    import pamjax.cli._optimize as cli
 
     real = cli.robust_optimum
     monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
@@ -93,7 +93,7 @@ def test_cli_hook(short, robust, monkeypatch):
 
 
 def test_optimize_robust_subcommand(robust, monkeypatch, capsys):
-    import pamjax.cli._robust as cli
+    import pamjax.cli._optimize as cli
     from pamjax.cli import main
 
     real = cli.robust_optimum

@@ -9,7 +9,7 @@ from pathlib import Path
 from .._calibrate import HORIZONS, CalibrationResult, calibrate
 from .._config import dumps_toml
 from .._scenario import Scenario
-from ._args import positive_float, positive_int
+from ._common import add_seed_option, positive_float, positive_int
 
 _HEADER = """\
 # The `{name}` preset: Table II read as printed (m = 15 g, r = 5 mm, L = 1 cm, u in kPa) -- see
@@ -33,7 +33,7 @@ def register(sub, common) -> None:
     p.add_argument("--samples", type=positive_int, default=20000, help="global-stage draws")
     p.add_argument("--refine", type=positive_int, default=64, help="candidates refined by Adam")
     p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per candidate")
-    p.add_argument("--seed", type=int, default=0, help="PRNG seed of the global stage")
+    add_seed_option(p, "the global stage")
     p.add_argument("--write", metavar="FILE.toml", help="save the calibrated scenario as a preset")
     p.set_defaults(handler=run)
 

@@ -9,7 +9,7 @@ from .._config import dumps_toml
 from .._errors import InputError
 from .._identify import IDENTIFIABLE, identify, runs_from_log
 from .._scenario import Scenario
-from ._args import positive_float, positive_int
+from ._common import positive_float, positive_int
 
 
 def register(sub, common) -> None:

@@ -1,30 +1,36 @@
-"""Argument parsing, scenario assembly, output and exit codes shared by every subcommand.
+"""`pamjax SUBCOMMAND`: the parser built from the subcommand modules, and the entry point `main`.
 
-Each subcommand lives in its own module with `register(subparsers, common)`, which adds a parser
-built on `common` and sets `handler=run`, where `run(args, scenario) -> (data, text)`: `data` is
-what `--json` prints (one JSON object), `text` what a person reads.
+Each subcommand module has `register(subparsers, common)`, which adds its parser (built on the
+`common` parent: the scenario options and `--json`, see `_common`) and sets `handler=run`, where
+`run(args, scenario) -> (data, text)`: `data` is what `--json` prints (one JSON object), `text`
+what a person reads. A subcommand whose parser does not take `common` gets `scenario=None`.
+To add a subcommand, write its module and add its name to `COMMAND_MODULES`.
 
-Exit codes: 0 done; 1 a run that failed or was aborted (`RunFailed`); 2 bad input or usage
-(`InputError`, argparse errors): one line on stderr naming the bad value, no traceback.
+Exit codes (`_common.exit_code`): 0 done; 1 a run that failed or was aborted (`RunFailed`); 2 bad
+input or usage (`InputError`, argparse errors): one line on stderr naming the bad value.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import sys
 from collections.abc import Sequence
 
-from .._config import PRESETS, load_toml, parse_assignment, preset
-from .._errors import InputError, RunFailed
-from .._output import to_json
-from .._scenario import Scenario
+from ._common import (
+    Parser,
+    add_json_option,
+    add_scenario_options,
+    exit_code,
+    scenario_from_args,
+    to_json,
+)
 
 #: Subcommand modules, in the order `pamjax --help` lists them.
 COMMAND_MODULES = (
-    "_core",
+    "_simulate",
     "_calibrate",
     "_optimize",
+    "_grad_check",
     "_reproduce",
     "_sensitivity",
     "_sweep",
@@ -32,71 +38,36 @@ COMMAND_MODULES = (
 )
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that raises InputError (exit 2, one line) instead of printing usage and exiting."""
-
-    def error(self, message: str):
-        raise InputError(f"{self.prog}: {message}")
-
-
-def _common_options() -> argparse.ArgumentParser:
-    common = _Parser(add_help=False)
+def common_options() -> argparse.ArgumentParser:
+    """The parent parser of every subcommand that reads a scenario: its options and --json."""
+    common = Parser(add_help=False)
     group = common.add_argument_group("scenario and output")
-    group.add_argument(
-        "--preset", default="paper", help=f"built-in scenario ({', '.join(PRESETS)})"
-    )
-    group.add_argument("--config", metavar="FILE.toml", help="scenario TOML applied on the preset")
-    group.add_argument(
-        "--set",
-        dest="assignments",
-        action="append",
-        default=[],
-        metavar="NAME=VALUE",
-        help="override one field by its symbol (repeatable), e.g. --set C2=50",
-    )
-    group.add_argument("--json", action="store_true", help="print one JSON object to stdout")
+    add_scenario_options(group)
+    add_json_option(group)
     return common
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pamjax", description="Design PAM + spring antagonistic joints.")
+    parser = Parser(prog="pamjax", description="Design PAM + spring antagonistic joints.")
     from .. import __version__
 
     parser.add_argument("--version", action="version", version=f"pamjax {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=Parser)
     sub.required = True
-    common = _common_options()
+    common = common_options()
     for name in COMMAND_MODULES:
         importlib.import_module(f"{__package__}.{name}").register(sub, common)
     return parser
 
 
-def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    """The preset, then --config, then each --set, validated."""
-    scenario = preset(args.preset)
-    if args.config:
-        scenario = load_toml(args.config, base=scenario)
-    changes = dict(parse_assignment(text) for text in args.assignments)
-    return scenario.replace(**changes) if changes else scenario
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `pamjax` with `argv` (default: sys.argv[1:]); returns the exit code."""
-    try:
-        args = build_parser().parse_args(argv)
-        scenario = scenario_from_args(args)
-        data, text = args.handler(args, scenario)
-    except InputError as exc:
-        print(f"pamjax: error: {exc}", file=sys.stderr)
-        return 2
-    except RunFailed as exc:
-        print(f"pamjax: run failed: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("pamjax: interrupted", file=sys.stderr)
-        return 1
-    if args.json:
-        print(to_json(data))
-    else:
-        print(text)
+    return exit_code("pamjax", lambda: _run(argv))
+
+
+def _run(argv: Sequence[str] | None) -> int:
+    args = build_parser().parse_args(argv)
+    scenario = scenario_from_args(args) if hasattr(args, "preset") else None
+    data, text = args.handler(args, scenario)
+    print(to_json(data) if args.json else text)
     return 0

@@ -1,34 +1,30 @@
-"""`pamjax optimize` (gdm | grid | adam | sgd; multi-variable --design) and `pamjax grad-check`."""
+"""`pamjax optimize`: gdm | grid | adam | sgd, multi-variable `--design`, and `--robust`.
+
+Every method prints the same JSON: `method`, `runs` (one per start: `k_start`, `k_opt`, `cost`,
+`iterations`, plus the method's own fields) and `best`. `--robust` minimises the mean (or
+`--quantile`) of eq 21 over muscle tolerances instead (`pamjax.robust_optimum`); its `cost` is
+that objective, and the whole result is under `robust`.
+"""
 
 from __future__ import annotations
 
 import sys
 import time
 
-from .._gradients import FDM_REL_STEP, grad_check
+from .._distributions import parse_spec
+from .._errors import InputError
 from .._paper_values import (
     TABLE_III_COST,
     TABLE_III_K_OPT,
     TABLE_III_MAX_ITERATIONS,
     TABLE_III_STARTS,
 )
+from .._robust import robust_optimum
 from .._scenario import Scenario
-from ._args import finite_float, positive_float, positive_int
-from ._robust import add_robust_arguments, run_robust
+from ._common import add_seed_option, finite_float, positive_int
+from ._sweep import add_dist_arguments
 
 METHODS = ("gdm", "grid", "adam", "sgd")
-#: Table III's initial spring constants (N/m).
-PAPER_STARTS = TABLE_III_STARTS
-
-
-def _non_negative_int(text: str) -> int:
-    value = int(text) if text.lstrip("-").isdigit() else None
-    if value is None or value < 0:
-        raise ValueError(f"not an integer >= 0: {text!r}")
-    return value
-
-
-_non_negative_int.__name__ = "integer >= 0"
 
 
 def register(sub, common) -> None:
@@ -38,12 +34,12 @@ def register(sub, common) -> None:
         "--starts",
         nargs="+",
         type=finite_float,
-        default=list(PAPER_STARTS),
+        default=list(TABLE_III_STARTS),
         metavar="K",
         help="initial K in N/m (default: Table III's 10 100 2000 5000 10000)",
     )
     p.add_argument("--grad", choices=("fdm", "autodiff"), default="fdm", help="gdm's gradient")
-    p.add_argument("--seed", type=_non_negative_int, default=0, help="random-walk PRNG seed")
+    add_seed_option(p, "the random walk (and of --robust's samples)")
     p.add_argument("--max-iter", type=positive_int, default=3000, help="gdm iteration budget")
     p.add_argument(
         "--walk",
@@ -60,18 +56,8 @@ def register(sub, common) -> None:
         help="optimise K with other fields, e.g. k,FL (adam/sgd only)",
     )
     p.add_argument("--plot", metavar="FILE.png", help="convergence + landscape with run paths")
-    add_robust_arguments(p)  # --robust [--samples N] [--quantile Q] [--dist ...] (issue 4)
+    add_robust_arguments(p)
     p.set_defaults(handler=run_optimize)
-
-    p = sub.add_parser(
-        "grad-check", parents=[common], help="autodiff against eq 22's FDM over a K grid"
-    )
-    p.add_argument("--k", nargs="+", type=positive_float, metavar="K", help="N/m (default: grid)")
-    p.add_argument("--n", type=positive_int, default=61, help="log-spaced points in 10 ... 10000")
-    p.add_argument(
-        "--rel-step", type=positive_float, default=FDM_REL_STEP, help="dK = REL_STEP max(|K|, 1)"
-    )
-    p.set_defaults(handler=run_grad_check)
 
 
 def _progress(message: str) -> None:
@@ -81,7 +67,6 @@ def _progress(message: str) -> None:
 def run_optimize(args, scenario: Scenario):
     if args.robust:
         return run_robust(args, scenario)
-    from .._errors import InputError
     from ..optimize._design import parse_design
 
     try:
@@ -225,20 +210,56 @@ def _text(data, args) -> str:
     return "\n".join(lines)
 
 
-def run_grad_check(args, scenario: Scenario):
-    result = grad_check(scenario, ks=args.k, n=args.n, rel_step=args.rel_step)
-    lines = [f"{'K (N/m)':>12} {'autodiff':>14} {'FDM':>14} {'rel diff':>10}  flag"]
-    for p in result["points"]:
-        flag = "plateau" if p["plateau"] else ",".join(p["events"])
-        lines.append(
-            f"{p['k']:12.4f} {p['autodiff']:14.6g} {p['fdm']:14.6g} {p['rel_diff']:10.2e}  {flag}"
-        )
-    s = result["summary"]
-    med = s["median_rel_diff_unflagged"]
-    lines.append(
-        f"{s['n_points']} points, {s['n_flagged']} flagged ({s['n_kink']} with an event inside the "
-        f"stencil, {s['n_plateau']} plateaus); median rel diff elsewhere "
-        + ("n/a" if med is None else f"{med:.2e}")
-        + f"; {s['fdm_step']}"
+def add_robust_arguments(parser) -> None:
+    """`--robust`, `--samples`, `--quantile`, `--dist` and `--tolerance-mode` (the parser's
+    `--seed` seeds the tolerance samples)."""
+    group = parser.add_argument_group("robust design (--robust)")
+    group.add_argument(
+        "--robust",
+        action="store_true",
+        help="minimise the expected cost (or --quantile) over muscle tolerances",
     )
-    return result, "\n".join(lines)
+    group.add_argument(
+        "--samples",
+        type=positive_int,
+        default=1000,
+        metavar="N",
+        help="tolerance samples for --robust (default 1000)",
+    )
+    group.add_argument(
+        "--quantile",
+        type=finite_float,
+        default=None,
+        metavar="Q",
+        help="minimise this quantile (0 < Q < 1) instead of the mean",
+    )
+    add_dist_arguments(group)
+
+
+def run_robust(args, scenario: Scenario):
+    """`(json_dict, text)` shaped like `optimize --json` (`method`, `runs`, `best`) plus `robust`;
+    `cost` there is the objective (mean or quantile of eq 21 over the samples, rad)."""
+    if args.quantile is not None and not 0 < args.quantile < 1:
+        raise InputError(f"--quantile must be in (0, 1), got {args.quantile}")
+    result = robust_optimum(
+        scenario,
+        args.samples,
+        args.seed,
+        quantile=args.quantile,
+        spec=parse_spec(args.dist),
+        mode=args.tolerance_mode,
+        progress=True,
+    )
+    run = {
+        "k_start": None,
+        "k_opt": result.k_robust,
+        "cost": result.objective,
+        "iterations": int(result.ks.size),  # K values judged over all samples
+    }
+    data = {
+        "method": "robust-grid",
+        "runs": [run],
+        "best": {"k_opt": result.k_robust, "cost": result.objective},
+        "robust": result.to_dict(),
+    }
+    return data, result.text()

@@ -8,7 +8,7 @@ from .._paper_values import TABLE_VI_DELTAS
 from .._scenario import MODES, Scenario
 from .._sensitivity import METHODS, PARAMS, sensitivity_table
 from ..optimize._grid import k_grid
-from ._args import finite_float, positive_int
+from ._common import add_seed_option, finite_float, positive_int
 
 
 def register(sub, common) -> None:
@@ -60,9 +60,7 @@ def register(sub, common) -> None:
         metavar="EPS",
         help="smoothing width for --implicit (default: scenario's, else 0.01)",
     )
-    p.add_argument(
-        "--seed", type=int, default=0, metavar="S", help="random-walk seed for --method gdm"
-    )
+    add_seed_option(p, "the random walk of --method gdm")
     p.set_defaults(handler=run_sensitivity)
 
 

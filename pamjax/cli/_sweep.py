@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import sys
-
 from .._distributions import parse_spec
-from .._errors import InputError
 from .._scenario import MODES, Scenario
 from .._sweep import sweep
-from ._args import positive_float, positive_int
+from ._common import add_seed_option, positive_float, positive_int
 
 
 def add_dist_arguments(p) -> None:
@@ -37,7 +34,7 @@ def register(sub, common) -> None:
     p.add_argument(
         "--samples", type=positive_int, required=True, metavar="N", help="Monte Carlo samples"
     )
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="PRNG seed (default 0)")
+    add_seed_option(p, "the samples (default 0)")
     p.add_argument(
         "--k",
         type=positive_float,
@@ -72,8 +69,6 @@ def register(sub, common) -> None:
 
 
 def run_sweep(args, scenario: Scenario):
-    if args.seed < 0:
-        raise InputError(f"--seed must be >= 0, got {args.seed}")
     result = sweep(
         scenario,
         args.samples,
@@ -84,7 +79,7 @@ def run_sweep(args, scenario: Scenario):
         mode=args.tolerance_mode,
         optimum=args.optimum,
         keep_samples=args.keep_samples,
-        progress=sys.stderr.isatty(),
+        progress=True,
     )
     text = result.text()
     if args.plot:

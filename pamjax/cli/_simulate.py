@@ -8,7 +8,7 @@ from .._config import dumps_toml
 from .._cost import costs_at
 from .._scenario import NUMERIC_FIELDS, Scenario
 from .._simulate import simulate
-from ._args import finite_float, positive_float
+from ._common import finite_float, positive_float
 
 
 def register(sub, common) -> None:

@@ -1,0 +1,133 @@
+"""The plumbing every command-line entry point shares: parser, scenario options, types, exit codes.
+
+- `Parser`: argparse that raises `InputError` (exit 2, one line on stderr) instead of printing its
+  usage and exiting;
+- `add_scenario_options` / `scenario_from_args`: the `--preset`, `--config FILE.toml` and repeatable
+  `--set NAME=VALUE` group, and the scenario it names (preset, then the file, then each --set);
+- `add_json_option` and `to_json` (strict JSON, from `pamjax._output`);
+- argument types (`finite_float`, `positive_float`, `positive_int`, `non_negative_int`) that name
+  the bad value;
+- `exit_code(prog, run)`: the exit-code rule, 0 done, 1 a run that failed or was interrupted
+  (`RunFailed`, Ctrl-C), 2 bad input (`InputError`), each with one line on stderr.
+
+`pamjax SUBCOMMAND` (`pamjax.cli._main`) is built from these; so are the other entry points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Callable
+
+from .._config import PRESETS, load_toml, parse_assignment, preset
+from .._errors import InputError, RunFailed
+from .._output import to_json as to_json
+from .._scenario import Scenario
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that raises InputError (exit 2, one line) instead of printing usage and exiting."""
+
+    def error(self, message: str):
+        raise InputError(f"{self.prog}: {message}")
+
+
+def add_scenario_options(parser) -> None:
+    """`--preset NAME`, `--config FILE.toml` and repeatable `--set NAME=VALUE` on `parser` (a
+    parser or an argument group); read them back with `scenario_from_args`."""
+    parser.add_argument(
+        "--preset", default="paper", help=f"built-in scenario ({', '.join(PRESETS)})"
+    )
+    parser.add_argument("--config", metavar="FILE.toml", help="scenario TOML applied on the preset")
+    parser.add_argument(
+        "--set",
+        dest="assignments",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override one field by its symbol (repeatable), e.g. --set C2=50",
+    )
+
+
+def add_json_option(parser) -> None:
+    parser.add_argument("--json", action="store_true", help="print one JSON object to stdout")
+
+
+def add_seed_option(parser, what: str) -> None:
+    """`--seed S` (an integer >= 0, default 0): the PRNG seed of `what`."""
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, metavar="S", help=f"PRNG seed of {what}"
+    )
+
+
+def scenario_from_args(args: argparse.Namespace, overrides: dict | None = None) -> Scenario:
+    """The preset, then --config, then each --set, then `overrides` (field -> value), validated."""
+    scenario = preset(args.preset)
+    if args.config:
+        scenario = load_toml(args.config, base=scenario)
+    changes = dict(parse_assignment(text) for text in args.assignments)
+    changes.update(overrides or {})
+    return scenario.replace(**changes) if changes else scenario
+
+
+def exit_code(prog: str, run: Callable[[], int]) -> int:
+    """`run()`'s exit code, or 2 for `InputError` and 1 for `RunFailed` or Ctrl-C, with one line
+    on stderr (`PROG: error: ...`, `PROG: run failed: ...`, `PROG: interrupted`)."""
+    try:
+        return run()
+    except InputError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except RunFailed as exc:
+        print(f"{prog}: run failed: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 1
+
+
+def finite_float(text: str) -> float:
+    """A finite real number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"not finite: {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    value = finite_float(text)
+    if value <= 0:
+        raise ValueError(f"must be > 0: {text!r}")
+    return value
+
+
+def _integer(text: str, minimum: int) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise ValueError(f"not an integer: {text!r}") from None
+    if value < minimum:
+        raise ValueError(f"must be >= {minimum}: {text!r}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An integer >= 1."""
+    return _integer(text, 1)
+
+
+def non_negative_int(text: str) -> int:
+    """An integer >= 0 (seeds)."""
+    return _integer(text, 0)
+
+
+# argparse shows the function name in "invalid <name> value" messages.
+finite_float.__name__ = "number"
+positive_float.__name__ = "positive number"
+positive_int.__name__ = "positive integer"
+non_negative_int.__name__ = "integer >= 0"
