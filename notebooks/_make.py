@@ -41,14 +41,12 @@ the step responses of Fig 5 and the metrics of Table IV. `pamjax reproduce --out
 import tempfile
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 from IPython.display import Image, Markdown, display
 
 import pamjax
-from pamjax import _paper_values as paper
-from pamjax import _plots_report as plots
+from pamjax import paper_values as paper
+from pamjax import plots
 from pamjax.optimize import grid_search
 
 scenario = pamjax.paper_scenario()
@@ -61,10 +59,7 @@ the horizon are not in the paper: they were fitted to Table V's simulation colum
 `pamjax calibrate`, which records what it did:
 """),
     code("""
-from pamjax._report_optional import calibration_source
-
-record, source = calibration_source("paper")  # (the [meta] record, where it was read from)
-print(source)
+record = pamjax.calibration_record("paper")  # the preset's [meta] table
 record
 """),
     md("""
@@ -86,8 +81,7 @@ display(Image(filename=out / "landscape.png"))
 """),
     md("## Table V: total error at the paper's springs"),
     code("""
-ks = jnp.asarray(paper.TABLE_KS)
-costs = jax.vmap(pamjax.total_cost, in_axes=(0, None))(ks, scenario)
+costs = pamjax.costs_at(paper.TABLE_KS, scenario)  # eq 21 at the five springs, one vmapped call
 rows = ["| K (N/m) | paper (simulation) | pamjax | diff |", "|---|---|---|---|"]
 for k, c, p in zip(paper.TABLE_KS, np.asarray(costs), paper.TABLE_V_SIM):
     rows.append(f"| {k:g} | {p:.3f} | {c:.3f} | {c - p:+.3f} |")
@@ -137,16 +131,19 @@ Then: the local sensitivity by the implicit function theorem, a Monte Carlo tole
 notebook runs in seconds; `pamjax sensitivity` and `pamjax reproduce` use the dense ones.
 """),
     code("""
-%matplotlib inline
-import matplotlib.pyplot as plt
-import numpy as np
+import tempfile
+from pathlib import Path
+
+from IPython.display import Image, display
 
 import pamjax
-from pamjax import _paper_values as paper
+from pamjax import paper_values as paper
+from pamjax import plots
 from pamjax.optimize import k_grid
 
 scenario = pamjax.paper_scenario()
 ks = k_grid(801)  # log-spaced 10 ... 10000 N/m; every re-optimisation is refined between points
+out = Path(tempfile.mkdtemp(prefix="pamjax-nb03-"))
 """),
     md("## Tables VI-VII, both modes (24 re-optimisations per mode, one batched call each)"),
     code("""
@@ -157,17 +154,10 @@ for result in tables.values():
 """),
     code("""
 params = list(paper.TABLE_VII)
-x = np.arange(len(params))
-fig, ax = plt.subplots(figsize=(7, 3.5))
-ax.bar(x - 0.27, [paper.TABLE_VII[p] for p in params], 0.27, label="paper, Table VII")
-for i, (mode, result) in enumerate(tables.items()):
-    s = {row.param: row.sensitivity for row in result.rows}
-    ax.bar(x + 0.27 * i, [s[p] for p in params], 0.27, label=f"pamjax, {mode}")
-ax.set_xticks(x, params)
-ax.set_yscale("symlog", linthresh=0.1)
-ax.set_ylabel("S (N/m per unit)")
-ax.legend()
-plt.show()
+ours = {mode: [{r.param: r.sensitivity for r in result.rows}[p] for p in params]
+        for mode, result in tables.items()}
+plots.plot_sensitivity(params, [paper.TABLE_VII[p] for p in params], ours, out / "sensitivity.png")
+display(Image(filename=out / "sensitivity.png"))
 """),
     md("""
 K0 and the spring K enter eq 8 only as their sum, so in matched mode K*(K0 + d) = K*(K0) - d
@@ -201,28 +191,13 @@ sample's own optimum.
     code("""
 sweep = pamjax.sweep(scenario, 256, seed=0, k=k_star, optimum=True, grid_points=101)
 print(sweep.text())
-fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.2))
-a.hist(sweep.costs, bins=30)
-a.set_xlabel(f"cost at K = {k_star:.0f} N/m (rad)")
-a.set_ylabel("samples")
-b.hist(sweep.k_opts, bins=np.geomspace(10, 10000, 40))
-b.set_xscale("log")
-b.set_xlabel("optimal K of the sample (N/m)")
-plt.show()
+display(Image(filename=plots.plot_sweep(sweep, out / "sweep.png")))
 """),
     md("## A robust spring: minimise the expected cost over the spread"),
     code("""
 robust = pamjax.robust_optimum(scenario, 128, seed=0, grid_points=61, n_fine=11)
 print(robust.text())
-fig, ax = plt.subplots(figsize=(7, 3.5))
-ax.plot(robust.ks, robust.objectives, ".-", ms=3, label="mean cost over the samples")
-ax.axvline(robust.k_nominal, color="C3", ls="--", label=f"nominal K* {robust.k_nominal:.0f} N/m")
-ax.axvline(robust.k_robust, color="C2", label=f"robust K {robust.k_robust:.0f} N/m")
-ax.set_xscale("log")
-ax.set_xlabel("spring constant K (N/m)")
-ax.set_ylabel("mean total error (rad)")
-ax.legend()
-plt.show()
+display(Image(filename=plots.plot_robust(robust, out / "robust.png")))
 """),
 ]
 
@@ -250,7 +225,7 @@ import numpy as np
 from IPython.display import Image, display
 
 import pamjax
-from pamjax import _plots_report as plots
+from pamjax import plots
 from pamjax.optimize import gdm_multistart
 
 scenario = pamjax.paper_scenario()

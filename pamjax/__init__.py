@@ -14,6 +14,7 @@ import jax as _jax
 if _os.environ.get("PAMJAX_X64", "1") != "0":
     _jax.config.update("jax_enable_x64", True)
 
+from . import _paper_values as paper_values
 from ._calibrate import calibrate as calibrate
 from ._calibrate import calibration_record as calibration_record
 from ._config import load_toml as load_toml

@@ -2,7 +2,7 @@
 
 Each `section_*` function computes one part of the reproduction report, draws its figures into
 `out` and returns a JSON-ready dict: plain floats, None for "never" (a response that never settles)
-and `"figures": [file names]`. Figures are drawn by `pamjax._plots_report`; the numbers quoted from
+and `"figures": [file names]`. Figures are drawn by `pamjax.plots`; the numbers quoted from
 the paper come from `pamjax._paper_values`, so every comparison here reads `paper` beside `pamjax`.
 """
 
@@ -25,9 +25,9 @@ from .optimize._grid import grid_search
 
 def _plots():
     """The figure module, imported on first use so `import pamjax` does not load matplotlib."""
-    from . import _plots_report
+    from . import plots
 
-    return _plots_report
+    return plots
 
 
 @dataclasses.dataclass(frozen=True)

@@ -156,9 +156,9 @@ def section_grad_check(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
 
 
 def _plots():
-    from . import _plots_report
+    from . import plots
 
-    return _plots_report
+    return plots
 
 
 def section_sensitivity(scenario: Scenario, opts, out: Path) -> dict[str, Any]:

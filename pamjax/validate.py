@@ -272,7 +272,7 @@ def _fmt_stats(st) -> str:
 
 
 def _plot(runs, sims, scenario, path) -> None:
-    from ._plots import plt
+    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     for i, (xd, sim) in enumerate(sims.items()):

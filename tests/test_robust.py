@@ -80,6 +80,7 @@ def test_cli_hook(short, robust, monkeypatch):
     monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
     parser = argparse.ArgumentParser()
     parser.add_argument("--seed", type=int, default=0)  # as `optimize` has its own
+    parser.add_argument("--plot")
     add_robust_arguments(parser)
     args = parser.parse_args(
         ["--robust", "--samples", "48", "--seed", "5", "--dist", "B0=uniform:10%",
@@ -92,18 +93,20 @@ def test_cli_hook(short, robust, monkeypatch):
     assert "robust K" in text and "nominal K*" in text
 
 
-def test_optimize_robust_subcommand(robust, monkeypatch, capsys):
+def test_optimize_robust_subcommand(robust, monkeypatch, capsys, tmp_path):
     import pamjax.cli._optimize as cli
     from pamjax.cli import main
 
     real = cli.robust_optimum
     monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
     sets = [arg for name, value in FIXED.items() for arg in ("--set", f"{name}={value}")]
+    plot = tmp_path / "robust.png"
     code = main(
         ["optimize", "--robust", "--samples", "48", "--seed", "5", "--json", *sets,
-         "--dist", "B0=uniform:10%", "--dist", "F1=uniform:5%"]
+         "--dist", "B0=uniform:10%", "--dist", "F1=uniform:5%", "--plot", str(plot)]
     )  # fmt: skip
     assert code == 0
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and plot.stat().st_size > 10_000
     data = json.loads(capsys.readouterr().out)
     assert data["best"] == {"k_opt": robust.k_robust, "cost": robust.objective}
     assert data["runs"][0]["k_opt"] == robust.k_robust

@@ -55,7 +55,9 @@ def register(sub, common) -> None:
         metavar="k[,FIELD...]",
         help="optimise K with other fields, e.g. k,FL (adam/sgd only)",
     )
-    p.add_argument("--plot", metavar="FILE.png", help="convergence + landscape with run paths")
+    p.add_argument(
+        "--plot", metavar="FILE.png", help="convergence + landscape with run paths (or J(K))"
+    )
     add_robust_arguments(p)
     p.set_defaults(handler=run_optimize)
 
@@ -93,7 +95,7 @@ def run_optimize(args, scenario: Scenario):
     if "opt" in best:
         data["best"]["opt"] = best["opt"]
     if args.plot:
-        from .._plots_opt import plot_optimization
+        from ..plots import plot_optimization
 
         if landscape is None:
             from ..optimize import grid_search
@@ -132,8 +134,11 @@ def _runs(r, **extra) -> list[dict]:
 
 
 def _paths(r) -> list[tuple]:
-    """(start, K history, cost history) per start, for the landscape plot."""
-    return [(r.k_start[i], r.k_history[i], r.cost_history[i]) for i in range(r.k_start.size)]
+    """(label, K history, cost history) per start, for `plots.plot_optimization`."""
+    return [
+        (f"start {r.k_start[i]:g}", r.k_history[i], r.cost_history[i])
+        for i in range(r.k_start.size)
+    ]
 
 
 def _run_gdm(args, scenario):
@@ -262,4 +267,10 @@ def run_robust(args, scenario: Scenario):
         "best": {"k_opt": result.k_robust, "cost": result.objective},
         "robust": result.to_dict(),
     }
-    return data, result.text()
+    text = result.text()
+    if args.plot:
+        from ..plots import plot_robust
+
+        plot_robust(result, args.plot)
+        text += f"\nplot written to {args.plot}"
+    return data, text

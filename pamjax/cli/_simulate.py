@@ -49,9 +49,9 @@ def run_cost(args, scenario: Scenario):
 def run_simulate(args, scenario: Scenario):
     sim = simulate(args.k, scenario)
     if args.plot:
-        from .._plots import plot_step_response
+        from ..plots import plot_step_responses
 
-        plot_step_response([sim], scenario, args.plot)
+        plot_step_responses([(f"K = {sim.k:g} N/m", sim.trajectory)], scenario, args.plot)
     lines = [f"K = {args.k:g} N/m, target {float(scenario.xd):g} rad"]
     for name, value in sim.metrics.items():
         lines.append(f"  {name:<24} {'never' if value is None else f'{value:.4g}'}")

@@ -83,7 +83,7 @@ def run_sweep(args, scenario: Scenario):
     )
     text = result.text()
     if args.plot:
-        from .._plots_sweep import plot_sweep
+        from ..plots import plot_sweep
 
         plot_sweep(result, args.plot)
         text += f"\nplot written to {args.plot}"

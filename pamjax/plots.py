@@ -1,21 +1,31 @@
-"""Figures of the reproduction report (matplotlib, Agg backend), drawn from plain arrays.
+"""pamjax's figures: step responses, landscapes, optimiser runs, gradients, sensitivity, sweeps.
 
-Every figure has labelled axes with units, and is written as a PNG at 120 dpi. The functions take
-numbers, not pamjax objects (except a `Scenario` for the target and the pressure unit), so the
-notebooks can call them on anything they compute. They build `matplotlib.figure.Figure` objects
-directly instead of going through pyplot, so they never change the caller's backend (a notebook
-keeps its inline plots) and leave no open figures behind.
+    from pamjax import plots
+    plots.plot_step_responses([("K = 300 N/m", pamjax.simulate(300.0, s).trajectory)], s, "r.png")
+
+Every function draws one figure from plain numbers (a `Scenario` only for the target and the
+pressure unit, a result for `plot_sweep` and `plot_robust`), writes it to `path` as a PNG at
+120 dpi with labelled axes and units, and returns the path. The figures are
+`matplotlib.figure.Figure` objects built directly, never through pyplot: importing or calling
+this module does not touch the caller's backend (a notebook keeps its inline plots), leaves no
+open figures behind, and works headless. `import pamjax` does not import this module (nor
+matplotlib); the report, the CLI's `--plot` options and the notebooks do.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from ._scenario import Scenario
+
+if TYPE_CHECKING:
+    from ._robust import RobustResult
+    from ._sweep import SweepResult
 
 DPI = 120
 #: Costs at or above this are eq 21's K <= 0 penalty (10e10 + |K|), not a step-response error.
@@ -23,6 +33,7 @@ PENALTY_FLOOR = 1e10
 
 
 def pressure_unit(scenario: Scenario) -> str:
+    """The unit of u in the scenario's reading: kPa (`paper`) or MPa (`si`)."""
     return "kPa" if scenario.units == "paper" else "MPa"
 
 
@@ -53,7 +64,8 @@ def _draw_response(ax_angle, ax_u, curves, scenario: Scenario) -> None:
 
 
 def plot_step_responses(curves, scenario: Scenario, path, title: str = "") -> Path:
-    """Angle and pressure against time; `curves` is [(label, Trajectory)] (Fig 5 style)."""
+    """Angle and pressure against time; `curves` is [(label, Trajectory)] (Fig 5 style), e.g.
+    `[(f"K = {sim.k:g} N/m", sim.trajectory) for sim in sims]` from `pamjax.simulate`."""
     fig, (ax_angle, ax_u) = _subplots(2, 1, (7, 6), sharex=True)
     _draw_response(ax_angle, ax_u, curves, scenario)
     ax_angle.legend(loc="lower right", fontsize=8)
@@ -73,20 +85,7 @@ def plot_panels(panels, path) -> Path:
     return _save(fig, path)
 
 
-def plot_landscape(
-    ks,
-    costs,
-    path,
-    optimum: tuple[float, float] | None = None,
-    paper_points: tuple[Sequence[float], Sequence[float]] | None = None,
-    paper_optimum: tuple[float, float] | None = None,
-    paths: Sequence[tuple[str, Sequence[float], Sequence[float]]] = (),
-) -> Path:
-    """Eq 21 against K (log axis), the grid optimum, the paper's Table V points and any runs.
-
-    `paths` are drawn as the points each run evaluated (not joined: random walks jump).
-    """
-    fig, ax = _subplots(1, 1, (7, 4.5))
+def _draw_landscape(ax, ks, costs, optimum=None, paper_points=None, paper_optimum=None, paths=()):
     ax.plot(ks, costs, lw=1, color="C0", label="pamjax, eq 21 on the grid", zorder=3)
     if optimum is not None:
         label = f"grid optimum K = {optimum[0]:.0f} N/m"
@@ -98,9 +97,12 @@ def plot_landscape(
         label = "paper optimum (Table III)"
         ax.plot(*paper_optimum, "*", color="C3", ms=12, label=label, zorder=4)
     for i, (label, path_k, path_c) in enumerate(paths):
-        path_k, path_c = np.asarray(path_k, dtype=float), np.asarray(path_c, dtype=float)
-        ok = path_c < PENALTY_FLOOR  # a walk that stepped to K <= 0 is off this axis
-        ax.plot(path_k[ok], path_c[ok], ".", ms=3, alpha=0.5, color=f"C{(i + 4) % 10}", label=label)
+        path_k, path_c = _feasible(path_k, path_c)
+        color = f"C{(i + 4) % 10}"
+        ax.plot(path_k, path_c, ".", ms=3, alpha=0.5, color=color, label=label)
+        if path_c.size:
+            best = int(np.argmin(path_c))
+            ax.plot(path_k[best], path_c[best], "o", mfc="none", mec=color, ms=10)
     costs = np.asarray(costs, dtype=float)
     span = float(np.max(costs) - np.min(costs)) or 1.0
     ax.set_ylim(float(np.min(costs)) - 0.05 * span, float(np.max(costs)) + 0.05 * span)
@@ -108,9 +110,35 @@ def plot_landscape(
     ax.set_xscale("log")
     ax.set_xlabel("spring constant K (N/m)")
     ax.set_ylabel("total error f(K) (rad)")
-    ax.set_title("Cost landscape, eq 21")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
+
+
+def _feasible(ks, costs):
+    """The evaluated points of a run: NaN padding dropped, and the steps to K <= 0 (eq 21's
+    penalty, 10e10 + |K|), which would flatten every other point of the axes."""
+    ks, costs = np.asarray(ks, dtype=float), np.asarray(costs, dtype=float)
+    ok = np.isfinite(ks) & np.isfinite(costs) & (costs < PENALTY_FLOOR)
+    return ks[ok], costs[ok]
+
+
+def plot_landscape(
+    ks,
+    costs,
+    path,
+    optimum: tuple[float, float] | None = None,
+    paper_points: tuple[Sequence[float], Sequence[float]] | None = None,
+    paper_optimum: tuple[float, float] | None = None,
+    paths: Sequence[tuple[str, Sequence[float], Sequence[float]]] = (),
+) -> Path:
+    """Eq 21 against K (log axis), the grid optimum, the paper's Table V points and any runs.
+
+    `paths` are [(label, ks, costs)], drawn as the points each run evaluated (not joined: random
+    walks jump), each run's best circled.
+    """
+    fig, ax = _subplots(1, 1, (7, 4.5))
+    _draw_landscape(ax, ks, costs, optimum, paper_points, paper_optimum, paths)
+    ax.set_title("Cost landscape, eq 21")
     return _save(fig, path)
 
 
@@ -146,24 +174,19 @@ def plot_landscapes(curves, path, title: str = "", y_max: float | None = None) -
     return _save(fig, path)
 
 
-def plot_convergence(runs, path, paper_k: float | None = None, title: str = "") -> Path:
-    """Fig 4: K and f(K) against the iteration; `runs` is [(label, ks, costs)].
-
-    Iterations where a random walk stepped to K <= 0 (eq 21's penalty) are marked, not drawn to
-    scale: they would flatten every other point of the axes.
-    """
-    fig, (ax_k, ax_c) = _subplots(2, 1, (7, 6), sharex=True)
+def _draw_convergence(ax_k, ax_c, runs, paper_k=None) -> None:
     top = 0.0
     for i, (label, ks, costs) in enumerate(runs):
         ks, costs = np.asarray(ks, dtype=float), np.asarray(costs, dtype=float)
+        used = np.isfinite(ks)  # histories are NaN after a run's last iteration
+        ks, costs = ks[used], costs[used]
         it = np.arange(len(ks))
         bad = costs >= PENALTY_FLOOR
         ax_k.plot(it, np.where(bad, np.nan, ks), lw=1.2, color=f"C{i}", label=label)
         ax_c.plot(it, np.where(bad, np.nan, costs), lw=1.2, color=f"C{i}")
         top = max(top, float(np.max(costs[~bad], initial=0.0)))
-        if bad.any():
-            for j in it[bad]:
-                ax_c.axvline(j, color="grey", lw=0.5, alpha=0.5)
+        for j in it[bad]:
+            ax_c.axvline(j, color="grey", lw=0.5, alpha=0.5)
     if paper_k is not None:
         ax_k.axhline(paper_k, color="C3", ls="--", lw=1, label=f"paper optimum {paper_k:g} N/m")
     ax_k.set_yscale("log")
@@ -174,8 +197,41 @@ def plot_convergence(runs, path, paper_k: float | None = None, title: str = "") 
     ax_c.set_ylabel("total error f(K) (rad)")
     ax_c.set_xlabel("iteration (grey lines: a walk stepped to K <= 0, eq 21 penalty)")
     ax_c.grid(alpha=0.3)
+
+
+def plot_convergence(runs, path, paper_k: float | None = None, title: str = "") -> Path:
+    """Fig 4: K and f(K) against the iteration; `runs` is [(label, ks, costs)] (NaN-padded
+    histories, as `pamjax.optimize.GdmResult` holds them, are cut at the last iteration).
+
+    Iterations where a random walk stepped to K <= 0 (eq 21's penalty) are marked, not drawn to
+    scale: they would flatten every other point of the axes.
+    """
+    fig, (ax_k, ax_c) = _subplots(2, 1, (7, 6), sharex=True)
+    _draw_convergence(ax_k, ax_c, runs, paper_k)
     if title:
         ax_k.set_title(title)
+    return _save(fig, path)
+
+
+def plot_optimization(runs, landscape, path, title: str = "") -> Path:
+    """Fig 4 beside the landscape: K and f(K) against the iteration for each run (left), and
+    eq 21 over K with every point each run evaluated and its best circled (right).
+
+    `runs` is [(label, ks, costs)] as for `plot_convergence`; `landscape` is `(ks, costs)` of a
+    dense grid. A grid-only search passes no runs.
+    """
+    ks, costs = (np.asarray(a, dtype=float) for a in landscape)
+    fig = Figure(figsize=(12, 6), layout="constrained")
+    grid = fig.add_gridspec(2, 2)
+    ax_k, ax_l = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[:, 1])
+    ax_c = fig.add_subplot(grid[1, 0], sharex=ax_k)
+    _draw_convergence(ax_k, ax_c, runs)
+    i = int(np.argmin(costs))
+    _draw_landscape(ax_l, ks, costs, optimum=(ks[i], costs[i]), paths=runs)
+    ax_k.set_title("convergence (Fig 4 style)")
+    ax_l.set_title("landscape: every point evaluated; o = each run's best")
+    if title:
+        fig.suptitle(title)
     return _save(fig, path)
 
 
@@ -221,5 +277,63 @@ def plot_sensitivity(params, paper, modes: dict[str, Sequence[float | None]], pa
     ax.set_xlabel("PAM coefficient")
     ax.set_title("Table VII: sensitivity of the optimal K")
     ax.grid(alpha=0.3, axis="y", which="both")
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def _hist(ax, stats: dict, values, xlabel: str, log: bool, marker: float | None = None) -> None:
+    if values is not None and np.isfinite(values).all():
+        # Kept samples: bins over their own range (log-spaced for K*, which spans decades).
+        lo, hi = float(np.min(values)), float(np.max(values))
+        if log and lo > 0 and hi > lo:
+            bins = np.geomspace(lo, hi, 51)
+            ax.set_xscale("log")
+        else:
+            bins = 50
+        ax.hist(values, bins=bins, alpha=0.6)
+    else:
+        # Streaming statistics only: the fixed-range bins, cut to the values seen.
+        h = stats["histogram"]
+        if h["edges"]:
+            ax.stairs(np.asarray(h["counts"]), np.asarray(h["edges"]), fill=True, alpha=0.6)
+            ax.set_xlim(stats["min"], stats["max"])
+    ax.axvline(stats["mean"], color="k", ls="--", lw=1, label="mean")
+    if marker is not None:
+        ax.axvline(marker, color="C3", ls=":", lw=1.5, label="K used")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("samples")
+    ax.legend(loc="upper right")
+    ax.grid(alpha=0.3)
+
+
+def plot_sweep(result: SweepResult, path) -> Path:
+    """The histograms of a `pamjax.sweep`: the cost at K and, when re-found, each sample's K*
+    (from the kept samples, else from the streaming fixed-range bins)."""
+    panels = 2 if result.k_opt is not None else 1
+    fig, axes = _subplots(1, panels, (5 * panels, 4), squeeze=False)
+    axes = axes[0]
+    _hist(axes[0], result.cost, result.costs, f"cost at K = {result.k:.4g} N/m (rad)", log=False)
+    if result.k_opt is not None:
+        label = "optimal K per sample (N/m)"
+        _hist(axes[1], result.k_opt, result.k_opts, label, log=True, marker=result.k)
+    fig.suptitle(f"{result.samples} samples, seed {result.seed}, {result.mode} mode")
+    return _save(fig, path)
+
+
+def plot_robust(result: RobustResult, path) -> Path:
+    """A `pamjax.robust_optimum`: its objective J(K) (mean or quantile of eq 21 over the samples)
+    against K, with the nominal K* and the robust K marked."""
+    fig, ax = _subplots(1, 1, (7, 4.5))
+    label = f"{result.objective_name} of eq 21 over {result.samples} samples"
+    ax.plot(result.ks, result.objectives, ".-", ms=3, lw=1, label=label)
+    ax.axvline(
+        result.k_nominal, color="C3", ls="--", label=f"nominal K* {result.k_nominal:.0f} N/m"
+    )
+    ax.axvline(result.k_robust, color="C2", label=f"robust K {result.k_robust:.0f} N/m")
+    ax.set_xscale("log")
+    ax.set_xlabel("spring constant K (N/m)")
+    ax.set_ylabel(f"{result.objective_name} total error (rad)")
+    ax.set_title(f"Robust design ({result.mode} mode, seed {result.seed})")
+    ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     return _save(fig, path)
