@@ -14,7 +14,7 @@ import jax as _jax
 if _os.environ.get("PAMJAX_X64", "1") != "0":
     _jax.config.update("jax_enable_x64", True)
 
-from . import _paper_values as paper_values
+from . import _paper_values
 from ._calibrate import calibrate as calibrate
 from ._calibrate import calibration_record as calibration_record
 from ._config import load_toml as load_toml
@@ -37,8 +37,6 @@ from ._implicit import implicit_sensitivity as implicit_sensitivity
 from ._metrics import step_metrics as step_metrics
 from ._plant import State as State
 from ._plant import euler_step as euler_step
-from ._report import readme_table as readme_table
-from ._report import reproduce as reproduce
 from ._robust import RobustResult as RobustResult
 from ._robust import robust_optimum as robust_optimum
 from ._rollout import Trajectory as Trajectory
@@ -53,7 +51,26 @@ from ._simulate import simulate as simulate
 from ._sweep import SweepResult as SweepResult
 from ._sweep import sweep as sweep
 
+#: Every number pamjax quotes from the paper, by table and figure (`pamjax._paper_values`).
+paper_values = _paper_values
+
 try:
     __version__ = _version("pamjax")
 except _PackageNotFoundError:  # running from a source tree that is not installed
     __version__ = "0.0.0"
+
+#: Names served by `pamjax.report`, imported on first use: the report stack loads matplotlib,
+#: which `import pamjax` should not.
+_REPORT_NAMES = ("reproduce", "readme_table", "load_report")
+
+
+def __getattr__(name: str):
+    if name in _REPORT_NAMES:
+        from . import report
+
+        return getattr(report, name)
+    raise AttributeError(f"module 'pamjax' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), *_REPORT_NAMES])

@@ -1,6 +1,8 @@
 """`pamjax reproduce`: the report's files, its numbers against independent computations, the CLI."""
 
 import json
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -8,12 +10,12 @@ import numpy as np
 import pytest
 
 import pamjax
-import pamjax._report_core
+import pamjax.report._sections
 from pamjax import _paper_values as pv
-from pamjax import _report_optional
-from pamjax._report import SECTIONS, figures, load_report, reproduce
-from pamjax._report_readme import README_BEGIN, README_END, main
 from pamjax.cli import main as cli_main
+from pamjax.report import SECTIONS, figures, load_report, reproduce
+from pamjax.report._markdown import README_BEGIN, README_END, render_report
+from pamjax.report._sections import section_calibration
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -48,14 +50,20 @@ def test_report_json_is_strict_and_matches_the_returned_report(report_dir):
     assert loaded["quick"] is True
 
 
-def test_missing_apis_are_reported_not_faked(report_dir):
-    out, report, _ = report_dir
-    markdown = (out / "REPORT.md").read_text()
-    for name, data in report["sections"].items():
-        if not data["available"]:
-            assert data.get("reason"), name
-            assert "figures" not in data or not data["figures"], name
-            assert data["reason"] in markdown
+def test_every_section_of_a_preset_run_has_data(report_dir):
+    _, report, _ = report_dir
+    assert {name: data["available"] for name, data in report["sections"].items()} == {
+        name: True for name in SECTIONS
+    }
+
+
+def test_a_custom_scenario_has_no_calibration_record_and_says_why(report_dir, paper):
+    _, report, _ = report_dir
+    data = section_calibration(paper.replace(C2=1.0), None)
+    assert data["available"] is False and "custom scenario" in data["reason"]
+    assert data["used"]["C2"] == 1.0 and "record" not in data
+    custom = {**report, "sections": {**report["sections"], "calibration": data}}
+    assert f"*Not available:* {data['reason']}." in render_report(custom)
 
 
 def test_progress_goes_to_the_log_one_line_per_section_start_and_end(report_dir):
@@ -112,8 +120,7 @@ def test_calibration_section_quotes_the_presets_record(report_dir):
     cal = report["sections"]["calibration"]
     paper = pamjax.preset("paper")
     assert cal["used"]["C2"] == paper.C2 and cal["used"]["horizon_s"] == paper.horizon
-    if cal["available"]:
-        assert cal["record"]  # non-empty provenance
+    assert cal["record"] == pamjax.calibration_record("paper") and cal["record"]["command"]
 
 
 def test_readme_table_is_generated_from_the_report(report_dir, capsys):
@@ -123,27 +130,32 @@ def test_readme_table_is_generated_from_the_report(report_dir, capsys):
     assert f"{grid['k_opt']:.1f}" in table
     for row in report["sections"]["tables_iv_v"]["table_v"]["rows"]:
         assert f"{row['pamjax']:.3f}" in table
-    assert main(["--readme-table", str(out / "report.json")]) == 0
+    assert cli_main(["readme-table", str(out / "report.json")]) == 0
     assert capsys.readouterr().out.strip() == table
+    assert cli_main(["readme-table", str(out / "report.json"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"table": table, "updated": None}
 
 
 def test_readme_update_rewrites_only_the_generated_block(report_dir, tmp_path, capsys):
     out, report, _ = report_dir
     readme = tmp_path / "README.md"
     readme.write_text(f"# title\n\n{README_BEGIN}\nold table\n{README_END}\n\n## after\n")
-    assert main(["--readme-table", str(out / "report.json"), "--update", str(readme)]) == 0
+    argv = ["readme-table", str(out / "report.json"), "--update", str(readme)]
+    assert cli_main(argv) == 0
     text = readme.read_text()
     assert "old table" not in text and pamjax.readme_table(report) in text
     assert text.startswith("# title\n\n") and text.endswith(f"{README_END}\n\n## after\n")
-    assert main(["--readme-table", str(out / "report.json"), "--update", str(readme)]) == 0
+    assert cli_main(argv) == 0
     assert readme.read_text() == text  # idempotent
     readme.write_text("no markers\n")
-    assert main(["--readme-table", str(out / "report.json"), "--update", str(readme)]) == 2
-    assert "GENERATED" in capsys.readouterr().err
+    capsys.readouterr()
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "GENERATED" in err
 
 
 def test_readme_table_missing_file_exits_2(tmp_path, capsys):
-    assert main(["--readme-table", str(tmp_path / "nope.json")]) == 2
+    assert cli_main(["readme-table", str(tmp_path / "nope.json")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nope.json" in err
 
@@ -170,17 +182,9 @@ def test_cli_reproduce_json_and_bad_output_dir(tmp_path, capsys):
     assert err.count("\n") == 1 and "output directory" in err
 
 
-def _required(module, name):
-    """True when the API exists in this build: its section must then be available and sound."""
-    return _report_optional._api(module, name) is not None
-
-
 def test_table_iii_rows_are_honest_gdm_results(report_dir, paper):
     _, report, _ = report_dir
     data = report["sections"]["table_iii"]
-    if not _required("pamjax.optimize", "gdm_multistart"):
-        assert data["available"] is False
-        return
     assert data["available"] and "fig4_convergence.png" in data["figures"]
     assert [r["k_start"] for r in data["rows"]] == list(pv.TABLE_III_STARTS)
     for row in data["rows"]:
@@ -194,9 +198,6 @@ def test_table_iii_rows_are_honest_gdm_results(report_dir, paper):
 def test_grad_check_section_matches_its_points(report_dir):
     _, report, _ = report_dir
     data = report["sections"]["grad_check"]
-    if not _required("pamjax", "grad_check"):
-        assert data["available"] is False
-        return
     assert data["available"] and data["figures"] == ["grad_check.png"]
     points = data["points"]
     assert data["summary"]["n_points"] == len(points) == 25  # --quick
@@ -206,9 +207,6 @@ def test_grad_check_section_matches_its_points(report_dir):
 def test_sensitivity_section_has_both_modes_beside_table_vii(report_dir):
     _, report, _ = report_dir
     data = report["sections"]["sensitivity"]
-    if not _required("pamjax", "sensitivity_table"):
-        assert data["available"] is False
-        return
     assert list(data["modes"]) == ["matched", "mismatch"]
     rows = {r["param"]: r for r in data["table_vii"]}
     assert {p: r["paper"] for p, r in rows.items()} == pv.TABLE_VII
@@ -223,7 +221,7 @@ def test_a_section_that_raises_is_recorded_and_the_cli_exits_1(tmp_path, monkeyp
     def broken(*_args):
         raise RuntimeError("simulated failure")
 
-    monkeypatch.setattr(pamjax._report_core, "section_fig5", broken)
+    monkeypatch.setattr(pamjax.report._sections, "section_fig5", broken)
     out = tmp_path / "broken"
     assert cli_main(["reproduce", "--out", str(out), "--quick"]) == 1
     err = capsys.readouterr().err
@@ -233,3 +231,18 @@ def test_a_section_that_raises_is_recorded_and_the_cli_exits_1(tmp_path, monkeyp
     assert "simulated failure" in report["sections"]["fig5"]["error"]
     assert report["sections"]["tables_iv_v"]["available"]  # the other sections still ran
     assert "**Failed:** `RuntimeError: simulated failure`" in (out / "REPORT.md").read_text()
+
+
+def test_import_pamjax_loads_neither_the_report_nor_matplotlib():
+    # A fresh interpreter: the test process itself has long imported both.
+    code = (
+        "import sys, pamjax\n"
+        "heavy = [m for m in sys.modules if m.split('.')[0] == 'matplotlib'\n"
+        "         or m.startswith(('pamjax.report', 'pamjax.plots', 'pamjax.cli'))]\n"
+        "assert not heavy, heavy\n"
+        "assert callable(pamjax.reproduce) and callable(pamjax.readme_table)\n"
+        "assert 'pamjax.report' in sys.modules  # loaded on first use, by name\n"
+        "assert 'reproduce' in dir(pamjax)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr

@@ -1,8 +1,10 @@
-"""`pamjax reproduce --out DIR`: the paper's tables and figures, recomputed (`pamjax._report`)."""
+"""`pamjax reproduce --out DIR` (the paper's tables and figures, recomputed: `pamjax.report`) and
+`pamjax readme-table REPORT.json [--update README.md]` (the README's comparison table from it)."""
 
 from __future__ import annotations
 
 from .._errors import RunFailed
+from ._common import add_json_option
 
 
 def register(sub, common) -> None:
@@ -17,9 +19,20 @@ def register(sub, common) -> None:
     )
     p.set_defaults(handler=run_reproduce)
 
+    p = sub.add_parser(
+        "readme-table",
+        help="the README's paper-vs-pamjax table from a reproduce report.json",
+        description="Print the comparison table, or rewrite README.md's generated block with it, so"
+        " that no number of the README's comparison is typed by hand.",
+    )
+    p.add_argument("report", metavar="REPORT.json", help="written by pamjax reproduce")
+    p.add_argument("--update", metavar="README.md", help="rewrite its generated block in place")
+    add_json_option(p)
+    p.set_defaults(handler=run_readme_table)
+
 
 def run_reproduce(args, scenario):
-    from .._report import reproduce
+    from ..report import reproduce
 
     # The calibration record belongs to the preset; once --config/--set change it, it is custom.
     custom = bool(args.config or args.assignments)
@@ -50,5 +63,15 @@ def run_reproduce(args, scenario):
     missing = [k for k, v in data["available"].items() if not v]
     text = f"wrote {data['report_md']}, report.json and {len(data['figures'])} figures"
     if missing:
-        text += f"\nnot available in this build: {', '.join(missing)}"
+        text += f"\nwithout data (see REPORT.md): {', '.join(missing)}"
     return data, text
+
+
+def run_readme_table(args, _scenario):
+    from ..report import load_report, readme_table, update_readme
+
+    table = readme_table(load_report(args.report))
+    if args.update:
+        update_readme(args.update, table)
+    text = f"updated {args.update}" if args.update else table
+    return {"table": table, "updated": args.update}, text

@@ -1,13 +1,16 @@
-"""REPORT.md and the README's comparison table, rendered from a report dict (see `_report`).
+"""REPORT.md and the README's comparison table, rendered from a report dict (`pamjax.report`).
 
-Only formatting lives here: every number comes from the report, which `_report` also writes as
+Only formatting lives here: every number comes from the report, which `reproduce` also writes as
 report.json, so the markdown can be regenerated from the JSON alone.
 """
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Any
+
+from .._errors import InputError
 
 TITLES = {
     "calibration": "Scenario and calibration",
@@ -243,38 +246,30 @@ def _cost(value: float) -> str:
     return f"{value:.3f}" if abs(value) < 1e6 else f"{value:.2e} (diverged)"
 
 
+def _percent(value: float) -> str:
+    return f"{100 * value:.0f} %"
+
+
 def _units(d: dict[str, Any]) -> list[str]:
     p, s = d["readings"]["paper"], d["readings"]["si"]
+
+    def row(label: str, key: str, show=fmt) -> list[str]:
+        return [label, show(p[key]), show(s[key])]
+
+    below = "K < 9000 N/m: "
     rows = [
-        ["m (as used)", fmt(p["m"], 3), fmt(s["m"], 3)],
-        ["r (as used)", fmt(p["r"], 3), fmt(s["r"], 3)],
-        ["u_max (as used)", fmt(p["u_max"], 3), fmt(s["u_max"], 3)],
-        ["grid optimum K* (N/m)", fmt(p["k_opt"], 1), fmt(s["k_opt"], 1)],
-        ["cost at K* (rad)", _cost(p["cost"]), _cost(s["cost"])],
-        [
-            "K < 9000 N/m: share of K whose rollout diverged",
-            f"{100 * p['diverged_fraction']:.0f} %",
-            f"{100 * s['diverged_fraction']:.0f} %",
-        ],
-        [
-            "K < 9000 N/m: share of K with the same cost as K = 10 N/m",
-            f"{100 * p['flat_fraction']:.0f} %",
-            f"{100 * s['flat_fraction']:.0f} %",
-        ],
-        [
-            "K < 9000 N/m: cost spread where it did not diverge (rad)",
-            fmt(p["flat_spread_rad"], 3),
-            fmt(s["flat_spread_rad"], 3),
-        ],
+        row("m (as used)", "m"),
+        row("r (as used)", "r"),
+        row("u_max (as used)", "u_max"),
+        row("grid optimum K* (N/m)", "k_opt", lambda v: fmt(v, 1)),
+        row("cost at K* (rad)", "cost", _cost),
+        row(below + "share of K whose rollout diverged", "diverged_fraction", _percent),
+        row(below + "share of K with the same cost as K = 10 N/m", "flat_fraction", _percent),
+        row(below + "cost spread where it did not diverge (rad)", "flat_spread_rad"),
     ]
     for i, k in enumerate(d["table_ks"]):
-        rows.append(
-            [
-                f"cost at K = {k:g} (paper: {d['paper_table_v'][i]:g})",
-                _cost(p["table_v_costs"][i]),
-                _cost(s["table_v_costs"][i]),
-            ]
-        )
+        label = f"cost at K = {k:g} (paper: {d['paper_table_v'][i]:g})"
+        rows.append([label, _cost(p["table_v_costs"][i]), _cost(s["table_v_costs"][i])])
     return _table(["", "paper preset", "si preset"], rows)
 
 
@@ -326,6 +321,15 @@ def render_report(report: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The README block that `update_readme` (`pamjax readme-table --update`) rewrites.
+README_BEGIN = "<!-- BEGIN GENERATED: comparison -->"
+README_END = "<!-- END GENERATED: comparison -->"
+
+
+def _vs(label: str, paper, ours, diff, paper_digits: int, digits: int) -> list[str]:
+    return [label, fmt(paper, paper_digits), fmt(ours, digits), signed(diff, digits)]
+
+
 def readme_table(report: dict[str, Any], footer: bool = True) -> str:
     """The README's paper-vs-pamjax table, every number taken from `report`.
 
@@ -336,55 +340,25 @@ def readme_table(report: dict[str, Any], footer: bool = True) -> str:
     g = sec["grid"]
     if g["available"]:
         rows.append(
-            [
-                "optimal K, dense grid (N/m)",
-                fmt(g["paper_k_opt"], 0),
-                fmt(g["k_opt"], 1),
-                signed(g["diff_k_opt"], 1),
-            ]
+            _vs("optimal K, dense grid (N/m)", g["paper_k_opt"], g["k_opt"], g["diff_k_opt"], 0, 1)
         )
         rows.append(
-            [
-                "minimum total error (rad)",
-                fmt(g["paper_cost"], 2),
-                fmt(g["cost"], 3),
-                signed(g["diff_cost"]),
-            ]
+            _vs("minimum total error (rad)", g["paper_cost"], g["cost"], g["diff_cost"], 2, 3)
         )
-    t3 = sec["table_iii"]
-    if t3["available"]:
-        for r in t3["rows"]:
-            rows.append(
-                [
-                    f"Table III: K* from K = {r['k_start']:g} (N/m)",
-                    fmt(r["paper_k_opt"], 0),
-                    fmt(r["k_opt"], 1),
-                    signed(r["diff_k_opt"], 1),
-                ]
-            )
-    t45 = sec["tables_iv_v"]
-    if t45["available"]:
-        for r in t45["table_v"]["rows"]:
-            rows.append(
-                [
-                    f"Table V: total error at K = {r['k']:g} (rad)",
-                    fmt(r["paper"], 3),
-                    fmt(r["pamjax"], 3),
-                    signed(r["diff"]),
-                ]
-            )
+    if sec["table_iii"]["available"]:
+        for r in sec["table_iii"]["rows"]:
+            label = f"Table III: K* from K = {r['k_start']:g} (N/m)"
+            rows.append(_vs(label, r["paper_k_opt"], r["k_opt"], r["diff_k_opt"], 0, 1))
+    if sec["tables_iv_v"]["available"]:
+        for r in sec["tables_iv_v"]["table_v"]["rows"]:
+            label = f"Table V: total error at K = {r['k']:g} (rad)"
+            rows.append(_vs(label, r["paper"], r["pamjax"], r["diff"], 3, 3))
     sens = sec["sensitivity"]
     if sens["available"]:
         for r in sens["table_vii"]:
             for m in sens["modes"]:
-                rows.append(
-                    [
-                        f"Table VII: S({r['param']}), {m}",
-                        fmt(r["paper"], 3),
-                        fmt(r["pamjax"][m], 3),
-                        signed(r["diff"][m]),
-                    ]
-                )
+                label = f"Table VII: S({r['param']}), {m}"
+                rows.append(_vs(label, r["paper"], r["pamjax"][m], r["diff"][m], 3, 3))
     add = sec["additional"]
     if add["available"]:
         for e in add["experiments"]:
@@ -401,8 +375,22 @@ def readme_table(report: dict[str, Any], footer: bool = True) -> str:
         return "\n".join(lines)
     lines += [
         "",
-        f"Generated by `python -m pamjax._report_readme` from the report of "
-        f"`{report['command']}` (pamjax {report['pamjax_version']}); diff = pamjax - paper; "
-        "details in REPORT.md and [docs/reproduce.md](docs/reproduce.md).",
+        f"Generated by `pamjax readme-table` from the report of `{report['command']}` (pamjax "
+        f"{report['pamjax_version']}); diff = pamjax - paper; details in REPORT.md and "
+        "[docs/reproduce.md](docs/reproduce.md).",
     ]
     return "\n".join(lines)
+
+
+def update_readme(path: str | Path, table: str) -> None:
+    """Replace the text between README_BEGIN and README_END in `path` by `table`."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    head, sep, rest = text.partition(README_BEGIN)
+    _, sep2, tail = rest.partition(README_END)
+    if not sep or not sep2:
+        raise InputError(f"{path} has no {README_BEGIN} ... {README_END} block")
+    path.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")

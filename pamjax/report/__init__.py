@@ -1,12 +1,14 @@
-"""`pamjax reproduce`: the paper's tables and figures recomputed, side by side with its numbers.
+"""The reproduction report: the paper's tables and figures recomputed, beside its numbers.
 
 `reproduce(out_dir, scenario)` runs every section (Tables III-VII, Figs 4-5, the cost landscape,
-autodiff vs FDM, the calibration, the additional experiments, the unit reading), writes
-`REPORT.md`, `report.json` (every number of the report) and the PNGs into `out_dir`, and returns
-the report as a dict. Progress goes to stderr, one line per section.
+autodiff vs FDM, the calibration, the additional experiments, the unit reading; `_sections`),
+writes `REPORT.md` (`_markdown`), `report.json` (every number of the report) and the PNGs into
+`out_dir`, and returns the report as a dict. Progress goes to stderr, one line per section.
+`load_report` reads a report.json back; `readme_table` renders the README's comparison table
+from it (`pamjax readme-table DIR/report.json [--update README.md]`).
 
-The README's comparison table is generated from a report.json by `pamjax._report_readme`
-(`python -m pamjax._report_readme --readme-table DIR/report.json [--update README.md]`).
+`import pamjax` does not import this package (it loads matplotlib); `pamjax.reproduce` and
+`pamjax.readme_table` import it on first use.
 """
 
 from __future__ import annotations
@@ -19,14 +21,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from . import _report_core as core
-from . import _report_markdown as markdown
-from . import _report_optional as optional
-from ._config import preset
-from ._errors import InputError
-from ._output import jsonable, to_json
-from ._report_markdown import readme_table as readme_table
-from ._scenario import Scenario
+from .._config import preset
+from .._errors import InputError
+from .._output import jsonable, to_json
+from .._scenario import Scenario
+from . import _markdown as markdown
+from . import _sections as sections_
+from ._markdown import readme_table as readme_table
+from ._markdown import update_readme as update_readme
 
 #: Section names, in the order they run and appear in REPORT.md.
 SECTIONS = (
@@ -47,25 +49,26 @@ def _stderr(message: str) -> None:
 
 
 def _run_section(name: str, scenario: Scenario, preset_name, opts, out: Path, sections: dict):
+    s = sections_
     if name == "calibration":
-        return optional.section_calibration(scenario, preset_name)
+        return s.section_calibration(scenario, preset_name)
     if name == "table_iii":
-        return optional.section_gdm(scenario, opts, out)
+        return s.section_gdm(scenario, opts, out)
     if name == "grid":
         runs = sections.get("table_iii", {}).get("_paths")
-        return core.section_grid(scenario, opts, out, paths=runs)
+        return s.section_grid(scenario, opts, out, paths=runs)
     if name == "tables_iv_v":
-        return core.section_tables_iv_v(scenario, out)
+        return s.section_tables_iv_v(scenario, out)
     if name == "fig5":
-        return core.section_fig5(scenario, out)
+        return s.section_fig5(scenario, out)
     if name == "grad_check":
-        return optional.section_grad_check(scenario, opts, out)
+        return s.section_grad_check(scenario, opts, out)
     if name == "sensitivity":
-        return optional.section_sensitivity(scenario, opts, out)
+        return s.section_sensitivity(scenario, opts, out)
     if name == "additional":
-        return core.section_additional(scenario, out)
+        return s.section_additional(scenario, out)
     if name == "units":
-        return core.section_units(opts, out)
+        return s.section_units(opts, out)
     raise ValueError(f"unknown section {name!r}")
 
 
@@ -95,7 +98,7 @@ def reproduce(
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create output directory {out}: {exc}") from None
-    opts = core.ReportOptions.make(quick)
+    opts = sections_.ReportOptions.make(quick)
     say = log or (lambda _msg: None)
     sections: dict[str, dict[str, Any]] = {}
     timings: dict[str, float] = {}
@@ -118,7 +121,7 @@ def reproduce(
         timings[name] = time.perf_counter() - t0
         status = "done" if data["available"] else ("FAILED" if name in failed else "not available")
         say(f"reproduce [{i}/{len(SECTIONS)}] {status} in {timings[name]:.1f} s")
-    from . import __version__
+    from .. import __version__
 
     report = {
         "pamjax_version": __version__,

@@ -1,9 +1,11 @@
-"""Report sections that need only the core: Tables IV-V, Fig 5, the landscape, units, extras.
+"""The report's sections: each recomputes one table or figure of the paper beside its numbers.
 
 Each `section_*` function computes one part of the reproduction report, draws its figures into
-`out` and returns a JSON-ready dict: plain floats, None for "never" (a response that never settles)
-and `"figures": [file names]`. Figures are drawn by `pamjax.plots`; the numbers quoted from
-the paper come from `pamjax._paper_values`, so every comparison here reads `paper` beside `pamjax`.
+`out` (with `pamjax.plots`) and returns a JSON-ready dict: plain floats, None for "never" (a
+response that never settles) and `"figures": [file names]`. The numbers quoted from the paper come
+from `pamjax._paper_values`, so every comparison reads `paper` beside `pamjax`. A section calls
+the public APIs (`pamjax.optimize.gdm_multistart`, `grad_check`, `sensitivity_table`, ...)
+directly: if one is broken the section fails loudly, and `reproduce` records the error.
 """
 
 from __future__ import annotations
@@ -15,19 +17,17 @@ from typing import Any
 
 import numpy as np
 
-from . import _paper_values as pv
-from ._config import preset
-from ._cost import costs_at
-from ._scenario import Scenario
-from ._simulate import simulate
-from .optimize._grid import grid_search
-
-
-def _plots():
-    """The figure module, imported on first use so `import pamjax` does not load matplotlib."""
-    from . import plots
-
-    return plots
+from .. import _paper_values as pv
+from .. import plots
+from .._calibrate import calibration_record
+from .._config import preset
+from .._cost import costs_at
+from .._gradients import grad_check
+from .._scenario import Scenario
+from .._sensitivity import sensitivity_table
+from .._simulate import simulate
+from ..optimize._gdm import gdm_multistart
+from ..optimize._grid import grid_search, k_grid
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +58,22 @@ def _ms(seconds: float | None) -> float | None:
     return None if seconds is None else 1000.0 * seconds
 
 
+def section_calibration(scenario: Scenario, preset_name: str | None) -> dict[str, Any]:
+    """The gains and horizon the scenario uses, and the record of how they were fitted."""
+    used = {name: float(getattr(scenario, name)) for name in ("C1", "C2", "C3")}
+    used["horizon_s"] = float(scenario.horizon)
+    record = calibration_record(preset_name) if preset_name else {}
+    if not record:
+        why = (
+            f"the preset {preset_name!r} carries no calibration record"
+            if preset_name
+            else "a custom scenario (--config/--set) has no calibration record"
+        )
+        return {"available": False, "reason": why, "used": used}
+    source = "pamjax.calibration_record"
+    return {"available": True, "source": source, "used": used, "record": dict(record)}
+
+
 def section_grid(
     scenario: Scenario, opts: ReportOptions, out: Path, paths: list | None = None
 ) -> dict[str, Any]:
@@ -66,7 +82,7 @@ def section_grid(
     `paths`: optional optimiser runs [(label, ks, costs)] drawn on the landscape (Fig 4's runs).
     """
     result = grid_search(scenario, n=opts.grid_n)
-    _plots().plot_landscape(
+    plots.plot_landscape(
         result.ks,
         result.costs,
         out / "landscape.png",
@@ -144,7 +160,7 @@ def section_tables_iv_v(scenario: Scenario, out: Path) -> dict[str, Any]:
 def section_fig5(scenario: Scenario, out: Path) -> dict[str, Any]:
     """Fig 5: step responses (angle and pressure) for K = 60, 320, 600, 2000, 8000."""
     sims = [simulate(k, scenario) for k in pv.FIG5_KS]
-    _plots().plot_step_responses(
+    plots.plot_step_responses(
         [(f"K = {s.k:g} N/m", s.trajectory) for s in sims],
         scenario,
         out / "fig5_step_responses.png",
@@ -205,7 +221,7 @@ def section_additional(scenario: Scenario, out: Path) -> dict[str, Any]:
         data, sims = _experiment(name, label, s)
         experiments.append(data)
         panels.append((label, s, [(f"K = {sim.k:g} N/m", sim.trajectory) for sim in sims]))
-    _plots().plot_panels(panels, out / "additional_experiments.png")
+    plots.plot_panels(panels, out / "additional_experiments.png")
     return {
         "experiments": experiments,
         "all_agree": all(e["agrees"] for e in experiments),
@@ -224,7 +240,7 @@ def section_units(opts: ReportOptions, out: Path) -> dict[str, Any]:
     Over the grid's K below 9000 N/m: `diverged_fraction` is the share of K whose forward-Euler
     rollout blew up (cost > DIVERGED_COST), `flat_spread_rad` is max - min of eq 21 over the rest,
     and `flat_fraction` the share of K whose cost equals the cost at the smallest K (within
-    FLAT_TOL): near 1 means the cost no longer tells springs apart (DESIGN.md section 2).
+    FLAT_TOL): near 1 means the cost no longer tells springs apart (docs/model.md).
     """
     readings = {}
     curves = []
@@ -247,7 +263,7 @@ def section_units(opts: ReportOptions, out: Path) -> dict[str, Any]:
             "u_max": float(s.u_max),
         }
         curves.append((f"{name} preset", result.ks, result.costs))
-    _plots().plot_landscapes(
+    plots.plot_landscapes(
         curves, out / "units_landscape.png", title="Unit reading: eq 21 vs K", y_max=100.0
     )
     return {
@@ -255,4 +271,124 @@ def section_units(opts: ReportOptions, out: Path) -> dict[str, Any]:
         "paper_table_v": list(pv.TABLE_V_SIM),
         "readings": readings,
         "figures": ["units_landscape.png"],
+    }
+
+
+def section_gdm(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
+    """Table III (the paper's GDM + random walk, FDM gradients, five starts) and Fig 4.
+
+    Also hands the runs' paths to the landscape figure (`_paths`, not written to the JSON).
+    """
+    seed = 0
+    result = gdm_multistart(scenario, pv.TABLE_III_STARTS, grad="fdm", seed=seed)
+    grid = grid_search(scenario, n=opts.grid_n)
+    rows, paths = [], []
+    for i, k0 in enumerate(pv.TABLE_III_STARTS):
+        ks, costs = np.asarray(result.k_history[i]), np.asarray(result.cost_history[i])
+        used = ~np.isnan(ks)
+        ks, costs = ks[used], costs[used]
+        cost = float(result.cost[i])
+        # First iteration whose cost is the run's final best: "converged within N iterations".
+        reached = np.nonzero(costs <= cost)[0]
+        rows.append(
+            {
+                "k_start": k0,
+                "paper_k_opt": pv.TABLE_III_K_OPT[i],
+                "k_opt": float(result.k_opt[i]),
+                "diff_k_opt": float(result.k_opt[i]) - pv.TABLE_III_K_OPT[i],
+                "paper_cost": pv.TABLE_III_COST,
+                "cost": cost,
+                "diff_cost": cost - pv.TABLE_III_COST,
+                "iterations": int(result.iterations[i]),
+                "iterations_to_best": int(reached[0]) + 1 if reached.size else None,
+                "walks": int(result.walks[i]),
+                "gap_to_grid_rel": (cost - grid.cost) / grid.cost,
+            }
+        )
+        paths.append((f"GDM from K = {k0:g}", ks, costs))
+        if k0 == pv.FIG4_START:
+            plots.plot_convergence(
+                [(f"GDM + random walk from K = {k0:g} N/m (FDM, seed {seed})", ks, costs)],
+                out / "fig4_convergence.png",
+                paper_k=pv.K_OPT_TEXT,
+                title="Fig 4: convergence from K = 10000 N/m",
+            )
+    return {
+        "rows": rows,
+        "grad": "fdm",
+        "seed": seed,
+        "grid_k_opt": grid.k_opt,
+        "grid_cost": grid.cost,
+        "paper_max_iterations": pv.TABLE_III_MAX_ITERATIONS,
+        "note": (
+            "pamjax's GDM (beta = 0.9, epsilon = 1, delta = 10e-5 read as 1e-4) with eq 22's FDM "
+            "gradient and the random walk of Table I, one vmapped call over the five starts. "
+            "`iterations` counts every gradient evaluation until the walk schedule is exhausted; "
+            "`to best` is the first iteration at which the final cost was reached; `gap to grid` "
+            "compares the cost with the dense-grid minimum of the landscape section."
+        ),
+        "figures": ["fig4_convergence.png"],
+        "_paths": paths,
+    }
+
+
+def section_grad_check(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
+    """Autodiff vs eq 22's central FDM over a log K grid (`pamjax.grad_check`), and its plot."""
+    result = grad_check(scenario, n=25 if opts.quick else 61)
+    points = result["points"]
+    plots.plot_grad_check(
+        [p["k"] for p in points],
+        [p["autodiff"] for p in points],
+        [p["fdm"] for p in points],
+        [p["kink"] for p in points],
+        out / "grad_check.png",
+    )
+    return {
+        "summary": result["summary"],
+        "points": points,
+        "note": (
+            "Autodiff differentiates the smooth piece of eq 21 that K lies on; the FDM of eq 22 "
+            "takes the secant across its stencil. Where an event (the sign of Delta flipping, the "
+            "valve saturating, eq 20 switching branch) falls inside the stencil the two differ: "
+            "those points are flagged. On plateaus both are ~0 and their ratio means nothing."
+        ),
+        "figures": ["grad_check.png"],
+    }
+
+
+def section_sensitivity(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
+    """Tables VI-VII (eq 23) in both modes, `matched` and `mismatch`, by the dense grid."""
+    ks = k_grid(opts.grid_n)
+    results = {m: sensitivity_table(scenario, m, "grid", ks=ks) for m in ("matched", "mismatch")}
+    by_param = {m: {row.param: row for row in r.rows} for m, r in results.items()}
+    rows = []
+    for param, paper in pv.TABLE_VII.items():
+        ours = {m: by_param[m][param].sensitivity for m in results}
+        diff = {m: v - paper for m, v in ours.items()}
+        rows.append({"param": param, "paper": paper, "pamjax": ours, "diff": diff})
+    table_vi = {
+        "deltas": list(pv.TABLE_VI_DELTAS),
+        "paper": list(pv.TABLE_VI_K_SHIFTS_B0),
+        "pamjax": {m: list(by_param[m]["B0"].k_shifts) for m in results},
+    }
+    plots.plot_sensitivity(
+        [r["param"] for r in rows],
+        [r["paper"] for r in rows],
+        {m: [r["pamjax"][m] for r in rows] for m in results},
+        out / "sensitivity.png",
+    )
+    return {
+        "modes": {
+            m: {"k_opt": r.k_opt, "cost": r.cost, "rows": [row.to_dict() for row in r.rows]}
+            for m, r in results.items()
+        },
+        "table_vii": rows,
+        "table_vi": table_vi,
+        "note": (
+            "matched: the controller's model moves with the perturbed muscle (design "
+            "sensitivity); mismatch: the controller keeps the nominal model (robustness). The "
+            "paper does not say which it used. K* is re-found on the dense grid (refined) for each "
+            "of the 24 perturbations, all in one batched call per mode."
+        ),
+        "figures": ["sensitivity.png"],
     }
