@@ -174,10 +174,10 @@ Newton's method first.
     code("""
 k_star = tables["matched"].k_opt
 local = pamjax.implicit_sensitivity(scenario, k_star, mode="matched")
-print(f"smoothed minimum K* = {local['k_opt']:.1f} N/m (exact-cost grid: {k_star:.1f} N/m), "
-      f"curvature {local['curvature']:.3g}")
+print(f"smoothed minimum K* = {local.k_opt:.1f} N/m (exact-cost grid: {k_star:.1f} N/m), "
+      f"curvature {local.curvature:.3g}")
 finite = {row.param: row.sensitivity for row in tables["matched"].rows}
-for p, d in local["dk_dtheta"].items():
+for p, d in local.dk_dtheta.items():
     print(f"{p}: dK*/dtheta = {d:+.4f}   |.| = {abs(d):.4f}   eq 23 (finite, exact cost) = "
           f"{finite[p]:.4f}")
 """),
@@ -259,15 +259,12 @@ for name in ("K0", "K1", "B0", "B1", "F0", "F1", "C1", "C2", "C3"):
     md("## Over the whole range: `pamjax.grad_check` (what `pamjax grad-check` prints)"),
     code("""
 check = pamjax.grad_check(scenario, n=41)
-points = check["points"]
-print({key: value for key, value in check["summary"].items() if not isinstance(value, str)})
-for p in points:
+print({key: value for key, value in check.summary.items() if not isinstance(value, str)})
+for p in check.points:
     if p["kink"]:
         print(f"flagged K = {p['k']:8.1f}: autodiff {p['autodiff']:+.3e}, FDM {p['fdm']:+.3e},"
               f" events {p['events']}")
-plots.plot_grad_check([p["k"] for p in points], [p["autodiff"] for p in points],
-                      [p["fdm"] for p in points], [p["kink"] for p in points],
-                      out / "grad_check.png")
+plots.plot_grad_check(check.k, check.autodiff, check.fdm, check.kink, out / "grad_check.png")
 display(Image(filename=out / "grad_check.png"))
 """),
     md("""

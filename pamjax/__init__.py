@@ -28,11 +28,13 @@ from ._cost import total_cost as total_cost
 from ._distributions import Dist as Dist
 from ._errors import InputError as InputError
 from ._errors import RunFailed as RunFailed
+from ._grad_check import GradCheck as GradCheck
+from ._grad_check import grad_check as grad_check
 from ._gradients import cost_gradient as cost_gradient
 from ._gradients import field_gradients as field_gradients
-from ._gradients import grad_check as grad_check
 from ._identify import Identified as Identified
 from ._identify import identify as identify
+from ._implicit import ImplicitSensitivity as ImplicitSensitivity
 from ._implicit import implicit_sensitivity as implicit_sensitivity
 from ._metrics import step_metrics as step_metrics
 from ._plant import State as State

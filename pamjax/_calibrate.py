@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -37,15 +36,13 @@ from ._errors import InputError
 from ._output import Progress
 from ._scenario import Scenario
 
-TABLE_V_K = _paper.TABLE_KS  # N/m
-TABLE_V_SIMULATION = _paper.TABLE_V_SIM  # rad, Table V "Simulation"
-
 #: log10 bounds of the global search for (C1, C2, C3).
 GAIN_BOX = ((-1.0, 2.0), (-2.0, 4.0), (-2.0, 4.0))
 HORIZONS = (2.0, 3.0, 4.0, 5.0, 6.0)  # s
 
 
-class CalibrationResult(NamedTuple):
+@dataclasses.dataclass(frozen=True)
+class CalibrationResult:
     """Fitted gains and horizon, with the fit at each Table V point."""
 
     C1: float
@@ -130,8 +127,8 @@ def calibrate(
     steps: int = 200,
     learning_rate: float = 0.02,
     seed: int = 0,
-    ks: Sequence[float] = TABLE_V_K,
-    targets: Sequence[float] = TABLE_V_SIMULATION,
+    ks: Sequence[float] = _paper.TABLE_KS,
+    targets: Sequence[float] = _paper.TABLE_V_SIM,
     chunk: int = 5000,
     show_progress: bool = True,
 ) -> CalibrationResult:

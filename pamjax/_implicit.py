@@ -99,6 +99,35 @@ def _implicit(scenario, k, params, steps, polish):
     return k, grad, curv, -cross / curv
 
 
+@dataclasses.dataclass(frozen=True)
+class ImplicitSensitivity:
+    """`implicit_sensitivity`'s result. `k_start`, `k_opt` in N/m; `grad` is df/dK at k_opt (rad
+    per N/m, ~0 at a stationary point), `curvature` d2f/dK2 (> 0 at a `minimum`); `dk_dtheta` maps
+    each parameter to dK*/dtheta (N/m per unit of theta)."""
+
+    mode: str
+    smoothing: float
+    k_start: float
+    k_opt: float
+    grad: float
+    curvature: float
+    minimum: bool
+    dk_dtheta: dict[str, float]
+
+    @property
+    def sensitivity(self) -> dict[str, float]:
+        """|dK*/dtheta| per parameter, comparable with eq 23's S."""
+        return {p: abs(v) for p, v in self.dk_dtheta.items()}
+
+    def to_dict(self) -> dict:
+        """The `implicit` object of `pamjax sensitivity --implicit --json`."""
+        return {
+            **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)},
+            "dk_dtheta": dict(self.dk_dtheta),
+            "sensitivity": self.sensitivity,
+        }
+
+
 def implicit_sensitivity(
     scenario: Scenario,
     k: float,
@@ -108,7 +137,7 @@ def implicit_sensitivity(
     smoothing: float | None = None,
     polish: bool = True,
     steps: int = 30,
-) -> dict:
+) -> ImplicitSensitivity:
     """dK*/dtheta for every coefficient in `params`, by the implicit function theorem.
 
     `k` (N/m) is a starting point near a minimum (e.g. the grid optimum); with `polish` the
@@ -117,10 +146,7 @@ def implicit_sensitivity(
     `smoothing` is the width eps of the smoothed cost (default: the scenario's, or
     `DEFAULT_SMOOTHING` if that is 0). `mode` as in `sensitivity_table`.
 
-    Returns a plain dict: `k_start`, `k_opt` (N/m), `grad` (df/dK at k_opt, rad per N/m, ~0 at a
-    stationary point), `curvature` (d2f/dK2, > 0 at a minimum), `minimum` (bool), `smoothing`,
-    `mode`, `dk_dtheta` ({param: dK*/dtheta in N/m per unit of theta}) and `sensitivity`
-    ({param: |dK*/dtheta|}, comparable with eq 23's S).
+    Returns an `ImplicitSensitivity` (`.to_dict()` for JSON).
     """
     params = tuple(params)
     if not params:
@@ -133,15 +159,13 @@ def implicit_sensitivity(
     if bad:
         raise InputError(f"unknown parameter(s): {', '.join(bad)}")
     k_opt, grad, curv, dk = _implicit(base, float(k), params, steps, polish)
-    dk = [float(v) for v in dk]
-    return {
-        "mode": mode,
-        "smoothing": float(eps),
-        "k_start": float(k),
-        "k_opt": float(k_opt),
-        "grad": float(grad),
-        "curvature": float(curv),
-        "minimum": bool(curv > 0),
-        "dk_dtheta": dict(zip(params, dk, strict=True)),
-        "sensitivity": {p: abs(v) for p, v in zip(params, dk, strict=True)},
-    }
+    return ImplicitSensitivity(
+        mode=mode,
+        smoothing=float(eps),
+        k_start=float(k),
+        k_opt=float(k_opt),
+        grad=float(grad),
+        curvature=float(curv),
+        minimum=bool(curv > 0),
+        dk_dtheta=dict(zip(params, map(float, dk), strict=True)),
+    )

@@ -8,10 +8,6 @@ prototype used a 300 N/m spring), both are kept and the docstring says which is 
 
 from __future__ import annotations
 
-#: Section V-A: the design range of K (N/m) and the target angle (rad) of every main experiment.
-K_RANGE = (0.0, 10000.0)
-XD = 0.877
-
 #: Section V-A: the optimiser's settings (beta, delta as printed "10e-5", step size epsilon).
 GDM_SETTINGS = {"beta": 0.9, "delta": 10e-5, "epsilon": 1.0}
 

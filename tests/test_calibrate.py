@@ -8,27 +8,22 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax._calibrate import (
-    TABLE_V_K,
-    TABLE_V_SIMULATION,
-    _batched_loss,
-    calibrate,
-    calibration_record,
-)
+from pamjax import _paper_values as pv
+from pamjax._calibrate import _batched_loss, calibrate, calibration_record
 from pamjax.cli import main
 
 
 def test_preset_matches_its_record(paper):
     meta = calibration_record("paper")
-    assert tuple(meta["ks"]) == TABLE_V_K and tuple(meta["targets"]) == TABLE_V_SIMULATION
-    costs = jax.vmap(pamjax.total_cost, (0, None))(jnp.asarray(TABLE_V_K), paper)
+    assert tuple(meta["ks"]) == pv.TABLE_KS and tuple(meta["targets"]) == pv.TABLE_V_SIM
+    costs = jax.vmap(pamjax.total_cost, (0, None))(jnp.asarray(pv.TABLE_KS), paper)
     np.testing.assert_allclose(np.asarray(costs), meta["fitted"], rtol=1e-5)
     assert meta["command"].startswith("pamjax calibrate")
 
 
 def test_preset_within_five_percent_of_table_v(paper):
-    costs = jax.vmap(pamjax.total_cost, (0, None))(jnp.asarray(TABLE_V_K), paper)
-    rel = np.asarray(costs) / np.asarray(TABLE_V_SIMULATION) - 1
+    costs = jax.vmap(pamjax.total_cost, (0, None))(jnp.asarray(pv.TABLE_KS), paper)
+    rel = np.asarray(costs) / np.asarray(pv.TABLE_V_SIM) - 1
     assert np.all(np.abs(rel) < 0.05), rel
 
 
@@ -53,10 +48,10 @@ def test_refinement_never_worse_than_global_stage(paper, small_fit):
         maxval=np.log(10.0) * np.array([2.0, 4.0, 4.0]),
     )
     s = paper.replace(horizon=2.0)
-    raw = _batched_loss(draws, s, jnp.asarray(TABLE_V_K), jnp.asarray(TABLE_V_SIMULATION))
+    raw = _batched_loss(draws, s, jnp.asarray(pv.TABLE_KS), jnp.asarray(pv.TABLE_V_SIM))
     assert result.loss <= float(jnp.min(raw)) + 1e-15
     refit = result.apply(paper)
-    costs = jax.vmap(pamjax.total_cost, (0, None))(jnp.asarray(TABLE_V_K), refit)
+    costs = jax.vmap(pamjax.total_cost, (0, None))(jnp.asarray(pv.TABLE_KS), refit)
     np.testing.assert_allclose(np.asarray(costs), result.fitted, rtol=1e-12)
     assert result.loss == pytest.approx(np.mean(np.square(result.relative_residuals)))
 

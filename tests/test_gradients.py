@@ -38,12 +38,12 @@ def test_default_fdm_step_is_relative():
 
 def test_grad_check_summary_and_flags(short):
     result = pamjax.grad_check(short, n=41)
-    s = result["summary"]
-    assert s["n_points"] == 41 == len(result["points"])
-    assert s["n_flagged"] == sum(p["kink"] for p in result["points"])
+    s = result.summary
+    assert s["n_points"] == 41 == len(result.points) == result.k.size
+    assert s["n_flagged"] == sum(p["kink"] for p in result.points) == int(result.kink.sum())
     # Off the flagged points autodiff and FDM agree to float64 precision (issue 3: median < 1e-6).
     assert s["median_rel_diff_unflagged"] < 1e-6
-    for p in result["points"]:
+    for p in result.points:
         assert p["kink"] == (bool(p["events"]) or p["plateau"])
         assert set(p) >= {"k", "autodiff", "fdm", "kink", "rel_diff", "events", "plateau"}
 
@@ -52,7 +52,7 @@ def test_grad_check_flags_an_event_inside_a_wide_stencil(short):
     # With a 5 % stencil some event (a sign flip, saturation, ...) lies inside it at most K, and
     # there FDM and autodiff disagree; the check must say so rather than report agreement.
     result = pamjax.grad_check(short, ks=[50.0, 300.0, 2000.0], rel_step=0.05)
-    flagged = [p for p in result["points"] if p["events"]]
+    flagged = [p for p in result.points if p["events"]]
     assert flagged, "no event found in a 5 % stencil"
     assert all(isinstance(e, str) for p in flagged for e in p["events"])
 
@@ -60,7 +60,7 @@ def test_grad_check_flags_an_event_inside_a_wide_stencil(short):
 def test_kink_flag_is_honest(short):
     # Unflagged points must truly agree, with the default step, over a dense grid.
     result = pamjax.grad_check(short, n=81)
-    for p in result["points"]:
+    for p in result.points:
         if not p["kink"]:
             assert p["rel_diff"] < 1e-4, p
 

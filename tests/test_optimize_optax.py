@@ -1,5 +1,7 @@
 """optax on log K (smoothed gradient, exact score) and the multi-variable design."""
 
+import json
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -24,6 +26,8 @@ def test_optax_never_worsens_its_start_and_reports_exact_cost(short, optimizer):
         assert c == pytest.approx(float(pamjax.total_cost(k, short)), rel=1e-9)
         assert 1.0 <= k <= 1e5  # log K stays in its box
     assert r.k_history.shape == (2, 60)
+    data = json.loads(json.dumps(r.to_dict()))
+    assert data["k_opt"] == r.k_opt.tolist() and len(data["cost_history"][1]) == 60
 
 
 @pytest.mark.parametrize("optimizer", ["adam", "sgd"])
@@ -45,6 +49,8 @@ def test_design_k_and_fl(short):
         assert d.cost[i] == pytest.approx(float(pamjax.total_cost(d.opt["k"][i], s)), rel=1e-9)
         start_cost = float(pamjax.total_cost(d.start["k"][i], short))
         assert d.cost[i] <= start_cost + 1e-12
+    data = json.loads(json.dumps(d.to_dict()))
+    assert data["names"] == ["k", "FL"] and data["opt"]["FL"] == d.opt["FL"].tolist()
 
 
 def test_parse_design():

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from .._gradients import FDM_REL_STEP, grad_check
+from .._grad_check import grad_check
+from .._gradients import FDM_REL_STEP
 from .._scenario import Scenario
 from ._common import positive_float, positive_int
 
@@ -22,12 +23,12 @@ def register(sub, common) -> None:
 def run_grad_check(args, scenario: Scenario):
     result = grad_check(scenario, ks=args.k, n=args.n, rel_step=args.rel_step)
     lines = [f"{'K (N/m)':>12} {'autodiff':>14} {'FDM':>14} {'rel diff':>10}  flag"]
-    for p in result["points"]:
+    for p in result.points:
         flag = "plateau" if p["plateau"] else ",".join(p["events"])
         lines.append(
             f"{p['k']:12.4f} {p['autodiff']:14.6g} {p['fdm']:14.6g} {p['rel_diff']:10.2e}  {flag}"
         )
-    s = result["summary"]
+    s = result.summary
     med = s["median_rel_diff_unflagged"]
     lines.append(
         f"{s['n_points']} points, {s['n_flagged']} flagged ({s['n_kink']} with an event inside the "
@@ -35,4 +36,4 @@ def run_grad_check(args, scenario: Scenario):
         + ("n/a" if med is None else f"{med:.2e}")
         + f"; {s['fdm_step']}"
     )
-    return result, "\n".join(lines)
+    return result.to_dict(), "\n".join(lines)

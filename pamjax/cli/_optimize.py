@@ -209,7 +209,10 @@ def _text(data, args) -> str:
     b = data["best"]
     lines.append(f"best: K* = {b['k_opt']:.4f} N/m, cost = {b['cost']:.6g} rad")
     if data["method"] == "gdm":
-        lines.append("paper (Table III): K* 317-321 N/m, cost 11.08 rad, within 350 iterations")
+        lines.append(
+            f"paper (Table III): K* {min(TABLE_III_K_OPT):g}-{max(TABLE_III_K_OPT):g} N/m, cost"
+            f" {TABLE_III_COST:g} rad, within {TABLE_III_MAX_ITERATIONS} iterations"
+        )
     if args.plot:
         lines.append(f"plot written to {args.plot}")
     return "\n".join(lines)

@@ -82,13 +82,13 @@ def run_sensitivity(args, scenario: Scenario):
         imp = implicit_sensitivity(
             scenario, result.k_opt, args.params, mode=args.mode, smoothing=args.smoothing
         )
-        data["implicit"] = imp
+        data["implicit"] = imp.to_dict()
         lines = [
-            f"implicit function theorem (smoothing {imp['smoothing']:g}): K* = {imp['k_opt']:.2f}"
-            f" N/m on the smoothed cost{'' if imp['minimum'] else ' (NOT a minimum)'}",
+            f"implicit function theorem (smoothing {imp.smoothing:g}): K* = {imp.k_opt:.2f}"
+            f" N/m on the smoothed cost{'' if imp.minimum else ' (NOT a minimum)'}",
         ]
         for row in result.rows:
-            d = imp["dk_dtheta"][row.param]
+            d = imp.dk_dtheta[row.param]
             lines.append(
                 f"{row.param:>6} dK*/dtheta {d:+10.3f}   |.| {abs(d):8.3f}"
                 f"   eq 23 S {row.sensitivity:8.3f}"

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -25,7 +24,8 @@ from ._optax import LOG_K_BOUNDS, make_optimizer, optax_minimize, smoothed
 LOG_SPAN = float(np.log(100.0))
 
 
-class DesignResult(NamedTuple):
+@dataclasses.dataclass(frozen=True, eq=False)
+class DesignResult:
     """`design_optimize`'s result: one row per start; `start`/`opt` map each name to an array."""
 
     names: tuple[str, ...]
@@ -35,6 +35,16 @@ class DesignResult(NamedTuple):
     smoothed_cost: np.ndarray
     iterations: np.ndarray
     cost_history: np.ndarray  # (n_starts, steps), exact cost
+
+    def to_dict(self) -> dict:
+        """Every field as plain lists (one entry per start); `start`/`opt` keyed by name."""
+        arrays = ("cost", "smoothed_cost", "iterations", "cost_history")
+        return {
+            "names": list(self.names),
+            "start": {n: v.tolist() for n, v in self.start.items()},
+            "opt": {n: v.tolist() for n, v in self.opt.items()},
+            **{name: getattr(self, name).tolist() for name in arrays},
+        }
 
 
 def parse_design(text: str | tuple[str, ...]) -> tuple[str, ...]:

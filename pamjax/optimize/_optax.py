@@ -24,6 +24,7 @@ import numpy as np
 import optax
 
 from .._cost import total_cost
+from .._paper_values import GDM_SETTINGS
 from .._scenario import Scenario
 
 OPTIMIZERS = ("adam", "sgd")
@@ -52,7 +53,8 @@ class OptaxRun(NamedTuple):
     cost_history: jnp.ndarray  # (steps,) exact cost of each iterate
 
 
-class OptaxResult(NamedTuple):
+@dataclasses.dataclass(frozen=True, eq=False)
+class OptaxResult:
     """`optax_optimize`'s result: numpy arrays, one row per start."""
 
     k_start: np.ndarray
@@ -63,6 +65,10 @@ class OptaxResult(NamedTuple):
     k_history: np.ndarray  # (n_starts, steps)
     cost_history: np.ndarray  # (n_starts, steps), exact cost
 
+    def to_dict(self) -> dict:
+        """Every field as plain lists (one entry per start)."""
+        return {f.name: getattr(self, f.name).tolist() for f in dataclasses.fields(self)}
+
 
 def make_optimizer(name: str, learning_rate: float | None = None):
     """An optax GradientTransformation: "adam", or "sgd" with momentum 0.9 (the paper's beta)."""
@@ -71,7 +77,7 @@ def make_optimizer(name: str, learning_rate: float | None = None):
     lr = DEFAULT_LEARNING_RATE[name] if learning_rate is None else learning_rate
     if name == "adam":
         return optax.adam(lr)
-    return optax.sgd(lr, momentum=0.9)
+    return optax.sgd(lr, momentum=GDM_SETTINGS["beta"])
 
 
 def smoothed(scenario: Scenario, smoothing: float | None = None) -> Scenario:

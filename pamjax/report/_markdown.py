@@ -115,9 +115,11 @@ def _table_iii(d: dict[str, Any]) -> list[str]:
         for r in d["rows"]
     ]
     lines = _table(header, rows)
+    paper_ks = [r["paper_k_opt"] for r in d["rows"]]
     lines += [
         "",
-        f"The paper: every start converged to 317-321 N/m with cost 11.08 rad, within "
+        f"The paper: every start converged to {min(paper_ks):g}-{max(paper_ks):g} N/m with cost "
+        f"{d['rows'][0]['paper_cost']:g} rad, within "
         f"{d['paper_max_iterations']} iterations. Dense-grid optimum of this scenario: "
         f"K* = {d['grid_k_opt']:.1f} N/m, cost {d['grid_cost']:.3f} rad.",
     ]
@@ -212,8 +214,10 @@ def _sensitivity(d: dict[str, Any]) -> list[str]:
 
 
 def _additional(d: dict[str, Any]) -> list[str]:
+    best = d["experiments"][0]["best_k_paper"]
     lines = [
-        "The paper ran these on the prototype only (Figs 7-8) and found K = 300 N/m best in each;",
+        f"The paper ran these on the prototype only (Figs 7-8) and found K = {best:g} N/m best in"
+        " each;",
         "here they are simulated with the same scenario.",
     ]
     for e in d["experiments"]:

@@ -22,7 +22,7 @@ from .. import plots
 from .._calibrate import calibration_record
 from .._config import preset
 from .._cost import costs_at
-from .._gradients import grad_check
+from .._grad_check import grad_check
 from .._scenario import Scenario
 from .._sensitivity import sensitivity_table
 from .._simulate import simulate
@@ -334,18 +334,11 @@ def section_gdm(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
 
 def section_grad_check(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
     """Autodiff vs eq 22's central FDM over a log K grid (`pamjax.grad_check`), and its plot."""
-    result = grad_check(scenario, n=25 if opts.quick else 61)
-    points = result["points"]
-    plots.plot_grad_check(
-        [p["k"] for p in points],
-        [p["autodiff"] for p in points],
-        [p["fdm"] for p in points],
-        [p["kink"] for p in points],
-        out / "grad_check.png",
-    )
+    r = grad_check(scenario, n=25 if opts.quick else 61)
+    plots.plot_grad_check(r.k, r.autodiff, r.fdm, r.kink, out / "grad_check.png")
     return {
-        "summary": result["summary"],
-        "points": points,
+        "summary": r.summary,
+        "points": r.points,
         "note": (
             "Autodiff differentiates the smooth piece of eq 21 that K lies on; the FDM of eq 22 "
             "takes the secant across its stencil. Where an event (the sign of Delta flipping, the "
