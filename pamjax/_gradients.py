@@ -78,9 +78,15 @@ def field_gradients(k, scenario: Scenario, method: str = "grad") -> dict[str, fl
     k = jnp.asarray(k, float)
     if method == "fdm":
         return dict(zip(NUMERIC_FIELDS, map(float, _fdm_fields(k, scenario)), strict=True))
-    diff = jax.grad if method == "grad" else jax.jacfwd
-    grads = jax.jit(diff(total_cost, argnums=1))(k, scenario)
+    grads = _FIELD_DERIVATIVES[method](k, scenario)
     return {name: float(getattr(grads, name)) for name in NUMERIC_FIELDS}
+
+
+#: The compiled field derivatives, made once, so repeated calls reuse one program per method.
+_FIELD_DERIVATIVES = {
+    "grad": jax.jit(jax.grad(total_cost, argnums=1)),
+    "jvp": jax.jit(jax.jacfwd(total_cost, argnums=1)),
+}
 
 
 @jax.jit

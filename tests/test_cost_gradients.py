@@ -9,17 +9,14 @@ import pytest
 
 from pamjax import total_cost
 
+from helpers import central_difference
+
 
 @pytest.fixture(scope="module")
 def smooth(paper):
     # A settled, non-chattering controller with the smoothed sign, clip and eq-20 branch: the cost
     # is then a smooth function of K and of every numeric field.
     return dataclasses.replace(paper, C1=3.0, C2=0.5, C3=5.0, smoothing=0.02, horizon=2.0)
-
-
-def central_difference(f, x, rel=1e-6):
-    h = rel * max(1.0, abs(x))
-    return (f(x + h) - f(x - h)) / (2 * h)
 
 
 @pytest.mark.parametrize("k", [40.0, 300.0, 2500.0, 8000.0])

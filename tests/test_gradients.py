@@ -1,7 +1,5 @@
 """Gradients of eq 21: jvp = grad, FDM agrees off kinks, events are flagged, field gradients."""
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -66,11 +64,10 @@ def test_kink_flag_is_honest(short):
 
 
 def test_gradient_wrt_a_field_matches_fdm(short):
-    k = 320.0
-    for field in ("K0",):  # every field: test_field_gradients_reverse_forward_and_fdm
-        g = float(pamjax.cost_gradient(k, short, method="grad", wrt=field))
-        f = float(pamjax.cost_gradient(k, short, method="fdm", wrt=field))
-        assert g == pytest.approx(f, rel=1e-5, abs=1e-9), field
+    # cost_gradient(wrt=field); every field at once: test_field_gradients_reverse_forward_and_fdm
+    g = float(pamjax.cost_gradient(320.0, short, method="grad", wrt="K0"))
+    f = float(pamjax.cost_gradient(320.0, short, method="fdm", wrt="K0"))
+    assert abs(g) > 1e-6 and g == pytest.approx(f, rel=1e-5)
 
 
 def test_field_gradients_reverse_forward_and_fdm(short):
@@ -82,6 +79,16 @@ def test_field_gradients_reverse_forward_and_fdm(short):
         assert rev[name] == pytest.approx(fwd[name], rel=1e-10, abs=1e-12), name
     agree = [name for name in rev if fdm[name] == pytest.approx(rev[name], rel=1e-4, abs=1e-8)]
     assert len(agree) >= len(rev) - 2, (rev, fdm)  # a field may put an event in its stencil
+
+
+def test_field_gradients_compile_once_per_method(short):
+    from pamjax._gradients import _FIELD_DERIVATIVES
+
+    pamjax.field_gradients(300.0, short)
+    compiled = _FIELD_DERIVATIVES["grad"]._cache_size()
+    again = pamjax.field_gradients(450.0, short.replace(B0=21.0))
+    assert _FIELD_DERIVATIVES["grad"]._cache_size() == compiled
+    assert again != pamjax.field_gradients(300.0, short)  # a new point, the same program
 
 
 def test_gradient_is_vmappable_and_jittable(short):
@@ -105,4 +112,3 @@ def test_bad_method_and_field(short):
 def test_penalty_gradient_is_that_of_abs_k(short):
     # Eq 21 for K <= 0: 10e10 + |K|, so df/dK = -1 there.
     assert float(pamjax.cost_gradient(-5.0, short, method="grad")) == pytest.approx(-1.0)
-    assert dataclasses.is_dataclass(short)

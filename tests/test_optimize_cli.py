@@ -47,12 +47,15 @@ def test_optimize_grid_and_adam(capsys):
 def test_optimize_design(capsys):
     data = _json(
         capsys,
-        ["optimize", *SHORT, "--method", "adam", "--design", "k,FL", "--starts", "500",
+        ["optimize", *SHORT, "--method", "adam", "--design", "k,FL", "--starts", "500", "5000",
          "--steps", "10"],
     )  # fmt: skip
     assert data["design"] == ["k", "FL"]
-    assert set(data["runs"][0]["opt"]) == {"k", "FL"}
-    assert data["best"]["opt"] == data["runs"][0]["opt"]
+    assert all(set(run["opt"]) == {"k", "FL"} for run in data["runs"])
+    costs = [run["cost"] for run in data["runs"]]
+    assert costs[0] != costs[1]  # two different runs, so "best" has a choice to make
+    best = data["runs"][costs.index(min(costs))]
+    assert data["best"] == {"k_opt": best["k_opt"], "cost": best["cost"], "opt": best["opt"]}
 
 
 def test_grad_check_json(capsys):

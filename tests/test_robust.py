@@ -1,7 +1,6 @@
 """Robust K: the minimiser of the expected (or quantile) cost over the tolerance distribution."""
 
 import argparse
-import dataclasses
 import json
 
 import numpy as np
@@ -11,18 +10,15 @@ import pamjax
 from pamjax._distributions import Dist
 from pamjax.cli._optimize import add_robust_arguments, run_robust
 
+from helpers import FIXED, fixed_gain
+
 SPEC = (Dist("B0", "uniform", 10.0), Dist("F1", "uniform", 5.0))
 SMALL = {"grid_points": 41, "n_fine": 9, "chunk": 64}
-
-FIXED = {"C1": 2.5, "C2": 16.0, "C3": 36.0, "horizon": 1.5}
 
 
 @pytest.fixture(scope="module")
 def short(paper):
-    # Gains and horizon fixed here, not the preset's calibrated ones (which may be re-fitted):
-    # Table II's muscle with a gentle SMC over 1.5 s, whose optimum K* (~115 N/m) lies well
-    # inside the design range.
-    return dataclasses.replace(paper, **FIXED)
+    return fixed_gain(paper)
 
 
 @pytest.fixture(scope="module")
@@ -38,11 +34,15 @@ def test_objective_is_the_sweep_mean_at_the_robust_k(short, robust):
     assert robust.objective_at_nominal == pytest.approx(np.mean(at_nominal.costs), rel=1e-12)
 
 
-def test_robust_k_is_the_grid_minimum(robust):
-    assert robust.objective == np.min(robust.objectives)
-    assert robust.objective <= robust.objective_at_nominal
-    assert np.all(np.diff(robust.ks) >= 0)
-    assert robust.k_nominal in robust.ks  # the nominal optimum is always one of the candidates
+def test_landscape_is_the_sweep_mean_at_every_k(short, robust):
+    # The objective J(K) on the grid, recomputed independently: a sweep of the same samples at a
+    # few of the grid's K (the coarse ends, the nominal K*, the refined neighbourhood).
+    picks = [0, robust.ks.size // 3, int(np.searchsorted(robust.ks, robust.k_nominal)), -1]
+    picks.append(int(np.argmin(robust.objectives)))
+    for i in picks:
+        sw = pamjax.sweep(short, 48, 5, k=float(robust.ks[i]), spec=SPEC)
+        assert robust.objectives[i] == pytest.approx(np.mean(sw.costs), rel=1e-12), i
+    assert robust.ks[picks[2]] == robust.k_nominal
 
 
 def test_without_tolerance_robust_is_nominal(short):

@@ -1,6 +1,5 @@
 """Eq 23 / Tables VI-VII: the batched re-optimisation, the K0 structural relation, the CLI."""
 
-import dataclasses
 import json
 
 import jax
@@ -14,15 +13,12 @@ from pamjax.cli import main
 from pamjax.optimize import k_grid
 from pamjax.optimize._grid import refined_optimum
 
-FIXED = {"C1": 2.5, "C2": 16.0, "C3": 36.0, "horizon": 1.5}
+from helpers import fixed_gain
 
 
 @pytest.fixture(scope="module")
 def short(paper):
-    # Gains and horizon fixed here, not the preset's calibrated ones (which may be re-fitted):
-    # Table II's muscle with a gentle SMC over 1.5 s, whose optimum K* (~115 N/m) lies well
-    # inside the design range.
-    return dataclasses.replace(paper, **FIXED)
+    return fixed_gain(paper)
 
 
 @pytest.mark.parametrize("deltas", [(20.0, 10.0, -10.0, -20.0), (7.0, -3.0)])

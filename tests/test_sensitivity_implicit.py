@@ -4,7 +4,6 @@ import dataclasses
 import json
 
 import jax
-import jax.numpy as jnp
 import pytest
 
 import pamjax
@@ -13,15 +12,17 @@ from pamjax._sensitivity import PARAMS
 from pamjax.cli import main
 from pamjax.optimize import grid_search
 
+from helpers import fixed_gain, stack
+
 EPS = 0.05  # smoothing width of these tests
 
 
 @pytest.fixture(scope="module")
 def smooth(paper):
-    # Gains and horizon fixed here (not the preset's calibrated ones, which may change): with
-    # them the smoothed cost has a single, well-curved minimum near K = 330 N/m, so a small move
-    # of theta moves that minimum smoothly and finite differences can resolve it.
-    return dataclasses.replace(paper, C1=2.5, C2=16.0, C3=36.0, horizon=1.0, smoothing=EPS)
+    # The fixed gains over 1 s: the smoothed cost then has a single, well-curved minimum near
+    # K = 330 N/m, so a small move of theta moves that minimum smoothly and finite differences
+    # can resolve it.
+    return fixed_gain(paper, horizon=1.0, smoothing=EPS)
 
 
 @pytest.fixture(scope="module")
@@ -35,10 +36,6 @@ def case(request, smooth, k_start):
     return mode, pamjax.implicit_sensitivity(smooth, k_start, PARAMS, mode=mode)
 
 
-def _stack(scenarios):
-    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, float) for x in xs]), *scenarios)
-
-
 def test_implicit_matches_finite_perturbation_of_smoothed_cost(smooth, case):
     mode, result = case
     assert result.minimum and result.smoothing == EPS
@@ -50,7 +47,7 @@ def test_implicit_matches_finite_perturbation_of_smoothed_cost(smooth, case):
     moved = [base.perturb(p, sign * h) for p, h in zip(PARAMS, hs, strict=True)
              for sign in (1.0, -1.0)]  # fmt: skip
     polish = jax.jit(jax.vmap(polish_minimum, in_axes=(0, None)))
-    ks = polish(_stack(moved), result.k_opt)[0]
+    ks = polish(stack(moved), result.k_opt)[0]
     for j, (p, h) in enumerate(zip(PARAMS, hs, strict=True)):
         fd = float(ks[2 * j] - ks[2 * j + 1]) / (2 * h)
         assert result.dk_dtheta[p] == pytest.approx(fd, rel=2e-3, abs=1e-4), p

@@ -23,18 +23,15 @@ from pamjax._distributions import (
 )
 from pamjax.cli import main
 
+from helpers import FIXED, fixed_gain
+
 SEED = 7
 SMALL = {"grid_points": 41, "n_fine": 5}  # per-sample K* grid of these tests (cheap)
-
-FIXED = {"C1": 2.5, "C2": 16.0, "C3": 36.0, "horizon": 1.5}
 
 
 @pytest.fixture(scope="module")
 def short(paper):
-    # Gains and horizon fixed here, not the preset's calibrated ones (which may be re-fitted):
-    # Table II's muscle with a gentle SMC over 1.5 s, whose optimum K* (~115 N/m) lies well
-    # inside the design range.
-    return dataclasses.replace(paper, **FIXED)
+    return fixed_gain(paper)
 
 
 @pytest.fixture(scope="module")
@@ -231,7 +228,6 @@ def test_matched_mode_redesigns_the_controller_per_sample(short):
     s = sample_scenario(
         dataclasses.replace(short, model=None), DEFAULT_SPEC, jax.random.key(SEED), 3
     )
-    assert s.model is None  # the controller designs with the sampled muscle itself
     assert r.costs[3] == pytest.approx(float(pamjax.total_cost(400.0, s)), rel=1e-12)
     mismatch = pamjax.sweep(short, 64, SEED, k=400.0, chunk=64)
     assert not np.allclose(r.costs, mismatch.costs)

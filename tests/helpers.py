@@ -1,0 +1,30 @@
+"""What several test files share: the fixed-gain scenario, central differences, stacking.
+
+Imported as `from helpers import ...` (pytest puts tests/ on sys.path through conftest.py).
+"""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+#: Gains and horizon fixed here, not the preset's calibrated ones (which may be re-fitted): Table
+#: II's muscle with a gentle SMC over 1.5 s, whose optimum K* (~115 N/m) lies well inside the
+#: design range.
+FIXED = {"C1": 2.5, "C2": 16.0, "C3": 36.0, "horizon": 1.5}
+
+
+def fixed_gain(scenario, **changes):
+    """`scenario` with the `FIXED` gains and horizon, then `changes` (e.g. horizon, smoothing)."""
+    return dataclasses.replace(scenario, **{**FIXED, **changes})
+
+
+def central_difference(f, x, rel=1e-6):
+    """(f(x + h) - f(x - h)) / 2h with the scaled step h = rel * max(1, |x|)."""
+    h = rel * max(1.0, abs(x))
+    return (f(x + h) - f(x - h)) / (2 * h)
+
+
+def stack(scenarios):
+    """A batch of scenarios (one pytree, every leaf stacked along a leading axis) for vmap."""
+    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, float) for x in xs]), *scenarios)
