@@ -26,6 +26,7 @@ import jax.numpy as jnp
 
 from ._cost import total_cost
 from ._errors import InputError
+from ._output import fields_of
 from ._paper_values import TABLE_VII
 from ._scenario import Scenario
 from .optimize._grid import refined_optimum
@@ -121,11 +122,7 @@ class ImplicitSensitivity:
 
     def to_dict(self) -> dict:
         """The `implicit` object of `pamjax sensitivity --implicit --json`."""
-        return {
-            **{f.name: getattr(self, f.name) for f in dataclasses.fields(self)},
-            "dk_dtheta": dict(self.dk_dtheta),
-            "sensitivity": self.sensitivity,
-        }
+        return {**fields_of(self), "sensitivity": self.sensitivity}
 
 
 def implicit_sensitivity(

@@ -1,5 +1,8 @@
 """What pamjax writes for people and for programs: the progress bar and strict JSON.
 
+pamjax's results are frozen dataclasses with a `to_dict()` (plain data, the `--json` object);
+`fields_of` is where such a `to_dict` starts.
+
 People read a one-line progress bar on stderr, drawn only when stderr is a terminal, so logs and
 `--json` output stay clean. Programs read JSON that is strict (`allow_nan=False`): a float that is
 not finite ("never settles", a diverged rollout) becomes null, and numpy or JAX scalars and arrays
@@ -9,6 +12,7 @@ become plain numbers and lists. The CLI's `--json`, report.json and validate.jso
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -49,6 +53,13 @@ class Progress:
         if self.enabled:
             self.stream.write("\n")
             self.stream.flush()
+
+
+def fields_of(result: Any, *names: str) -> dict[str, Any]:
+    """`{name: result.name}` for `names` (default: every field of the dataclass `result`), in that
+    order: where a result's `to_dict` starts."""
+    names = names or tuple(f.name for f in dataclasses.fields(result))
+    return {name: getattr(result, name) for name in names}
 
 
 def jsonable(value: Any) -> Any:

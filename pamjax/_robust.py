@@ -22,6 +22,7 @@ import numpy as np
 from . import _distributions as dist
 from ._cost import costs_at, total_cost
 from ._errors import InputError
+from ._output import fields_of
 from ._scenario import Scenario
 from ._sharding import map_chunks, sample_mesh
 from .optimize._grid import k_grid, nominal_optimum
@@ -47,23 +48,17 @@ class RobustResult:
     objectives: np.ndarray
 
     def to_dict(self) -> dict:
-        return {
-            "k_robust": self.k_robust,
-            "objective": self.objective,
-            "objective_name": self.objective_name,
-            "k_nominal": self.k_nominal,
-            "nominal_cost": self.nominal_cost,
-            "objective_at_nominal": self.objective_at_nominal,
-            "nominal_cost_at_robust": self.nominal_cost_at_robust,
-            "k_shift": self.k_robust - self.k_nominal,
-            "objective_gain": self.objective_at_nominal - self.objective,
-            "samples": self.samples,
-            "seed": self.seed,
-            "devices": self.devices,
-            "mode": self.mode,
-            "spec": dist.spec_to_list(self.spec),
-            "landscape": {"k": self.ks.tolist(), "objective": self.objectives.tolist()},
-        }
+        """The `robust` object of `pamjax optimize --robust --json`."""
+        data = fields_of(self, "k_robust", "objective", "objective_name", "k_nominal")
+        data.update(
+            fields_of(self, "nominal_cost", "objective_at_nominal", "nominal_cost_at_robust")
+        )
+        data["k_shift"] = self.k_robust - self.k_nominal
+        data["objective_gain"] = self.objective_at_nominal - self.objective
+        data.update(fields_of(self, "samples", "seed", "devices", "mode"))
+        data["spec"] = dist.spec_to_list(self.spec)
+        data["landscape"] = {"k": self.ks.tolist(), "objective": self.objectives.tolist()}
+        return data
 
     def text(self) -> str:
         j = self.objective_name

@@ -74,17 +74,17 @@ class Muscle:
     """The PAM coefficients of eqs 1-4, as the controller's model of the muscle (eq 14).
 
     Used as `Scenario.model` when the controller's model differs from the plant (the `mismatch`
-    sensitivity mode). Units as in `Scenario`.
+    sensitivity mode). Units as in `Scenario` (P in kPa for the `paper` reading, MPa for `si`).
     """
 
-    F0: Any
-    F1: Any
-    K0: Any
-    K1: Any
-    B0: Any
-    B1: Any
-    B2: Any
-    B3: Any
+    F0: Any  # N; force F(P) = F0 + F1 P, eq 4
+    F1: Any  # N per unit of P
+    K0: Any  # N/m; stiffness K(P) = K0 + K1 P, eq 2
+    K1: Any  # N/m per unit of P
+    B0: Any  # N s/m; inflation damping B0 + B1 P, eq 3
+    B1: Any  # N s/m per unit of P
+    B2: Any  # N s/m; deflation damping B2 + B3 P, eq 3
+    B3: Any  # N s/m per unit of P
 
 
 @jax.tree_util.register_dataclass

@@ -28,6 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._errors import InputError
+from ._output import fields_of
 from ._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
 from ._scenario import MUSCLE_FIELDS, Scenario
 from .optimize._gdm import gdm_optimum, start_keys
@@ -48,12 +49,7 @@ class SensitivityRow:
     sensitivity: float
 
     def to_dict(self) -> dict:
-        return {
-            "param": self.param,
-            "deltas": list(self.deltas),
-            "k_shifts": list(self.k_shifts),
-            "sensitivity": self.sensitivity,
-        }
+        return {**fields_of(self), "deltas": list(self.deltas), "k_shifts": list(self.k_shifts)}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,16 +64,12 @@ class SensitivityResult:
     rows: tuple[SensitivityRow, ...]
 
     def to_dict(self) -> dict:
-        """The `pamjax sensitivity --json` object (DESIGN.md section 4), plus the paper's S."""
-        return {
-            "mode": self.mode,
-            "method": self.method,
-            "k_opt": self.k_opt,
-            "cost": self.cost,
-            "relative_deltas": self.relative,
-            "rows": [row.to_dict() for row in self.rows],
-            "paper": {"table_vii": TABLE_VII, "table_vi_b0_k_shifts": TABLE_VI_K_SHIFTS_B0},
-        }
+        """The `pamjax sensitivity --json` object (docs/architecture.md), plus the paper's S."""
+        data = fields_of(self, "mode", "method", "k_opt", "cost")
+        data["relative_deltas"] = self.relative
+        data["rows"] = [row.to_dict() for row in self.rows]
+        data["paper"] = {"table_vii": TABLE_VII, "table_vi_b0_k_shifts": TABLE_VI_K_SHIFTS_B0}
+        return data
 
     def text(self) -> str:
         """The table beside the paper's Table VII (and Table VI for B0)."""

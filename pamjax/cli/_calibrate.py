@@ -9,7 +9,7 @@ from pathlib import Path
 from .._calibrate import HORIZONS, CalibrationResult, calibrate
 from .._config import dumps_toml
 from .._scenario import Scenario
-from ._common import add_seed_option, positive_float, positive_int
+from ._common import add_seed_option, add_values_option, positive_float, positive_int
 
 _HEADER = """\
 # The `{name}` preset: Table II read as printed (m = 15 g, r = 5 mm, L = 1 cm, u in kPa) -- see
@@ -22,13 +22,13 @@ def register(sub, common) -> None:
     p = sub.add_parser(
         "calibrate", parents=[common], help="fit the SMC gains and horizon to Table V (simulation)"
     )
-    p.add_argument(
+    add_values_option(
+        p,
         "--horizons",
-        nargs="+",
-        type=positive_float,
-        default=list(HORIZONS),
-        metavar="S",
-        help="candidate horizons in seconds (default: %(default)s)",
+        positive_float,
+        HORIZONS,
+        "S",
+        "candidate horizons, s (default %(default)s)",
     )
     p.add_argument("--samples", type=positive_int, default=20000, help="global-stage draws")
     p.add_argument("--refine", type=positive_int, default=64, help="candidates refined by Adam")
@@ -55,15 +55,8 @@ def preset_text(scenario: Scenario, result: CalibrationResult, command: str, nam
 
 
 def run(args, scenario: Scenario):
-    result = calibrate(
-        scenario,
-        horizons=args.horizons,
-        samples=args.samples,
-        refine=args.refine,
-        steps=args.steps,
-        seed=args.seed,
-        show_progress=not args.json,
-    )
+    options = {name: getattr(args, name) for name in ("horizons", "samples", "refine", "steps")}
+    result = calibrate(scenario, **options, seed=args.seed, show_progress=not args.json)
     fitted = result.apply(scenario)
     data = result.to_dict()
     lines = [

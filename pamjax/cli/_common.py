@@ -6,7 +6,7 @@
   `--set NAME=VALUE` group, and the scenario it names (preset, then the file, then each --set);
 - `add_json_option` and `to_json` (strict JSON, from `pamjax._output`);
 - argument types (`finite_float`, `positive_float`, `positive_int`, `non_negative_int`) that name
-  the bad value;
+  the bad value, and the options several commands share (`add_seed_option`, `add_values_option`);
 - `exit_code(prog, run)`: the exit-code rule, 0 done, 1 a run that failed or was interrupted
   (`RunFailed`, Ctrl-C), 2 bad input (`InputError`), each with one line on stderr.
 
@@ -58,6 +58,14 @@ def add_seed_option(parser, what: str) -> None:
     """`--seed S` (an integer >= 0, default 0): the PRNG seed of `what`."""
     parser.add_argument(
         "--seed", type=non_negative_int, default=0, metavar="S", help=f"PRNG seed of {what}"
+    )
+
+
+def add_values_option(parser, flag: str, kind, default, metavar: str, help: str) -> None:
+    """`FLAG V [V ...]`: one or more values, each read by `kind` (an argument type, or `str`);
+    `default` is a sequence."""
+    parser.add_argument(
+        flag, nargs="+", type=kind, default=list(default), metavar=metavar, help=help
     )
 
 

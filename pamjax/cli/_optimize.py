@@ -11,7 +11,6 @@ from __future__ import annotations
 import sys
 import time
 
-from .._distributions import parse_spec
 from .._errors import InputError
 from .._paper_values import (
     TABLE_III_COST,
@@ -21,8 +20,8 @@ from .._paper_values import (
 )
 from .._robust import robust_optimum
 from .._scenario import Scenario
-from ._common import add_seed_option, finite_float, positive_int
-from ._sweep import add_dist_arguments
+from ._common import add_seed_option, add_values_option, finite_float, positive_int
+from ._sweep import add_dist_arguments, dist_options
 
 METHODS = ("gdm", "grid", "adam", "sgd")
 
@@ -30,14 +29,8 @@ METHODS = ("gdm", "grid", "adam", "sgd")
 def register(sub, common) -> None:
     p = sub.add_parser("optimize", parents=[common], help="find the optimal spring constant K*")
     p.add_argument("--method", choices=METHODS, default="gdm", help="default: gdm (the paper's)")
-    p.add_argument(
-        "--starts",
-        nargs="+",
-        type=finite_float,
-        default=list(TABLE_III_STARTS),
-        metavar="K",
-        help="initial K in N/m (default: Table III's 10 100 2000 5000 10000)",
-    )
+    starts = "initial K in N/m (default: Table III's 10 100 2000 5000 10000)"
+    add_values_option(p, "--starts", finite_float, TABLE_III_STARTS, "K", starts)
     p.add_argument("--grad", choices=("fdm", "autodiff"), default="fdm", help="gdm's gradient")
     add_seed_option(p, "the random walk (and of --robust's samples)")
     p.add_argument("--max-iter", type=positive_int, default=3000, help="gdm iteration budget")
@@ -249,15 +242,8 @@ def run_robust(args, scenario: Scenario):
     `cost` there is the objective (mean or quantile of eq 21 over the samples, rad)."""
     if args.quantile is not None and not 0 < args.quantile < 1:
         raise InputError(f"--quantile must be in (0, 1), got {args.quantile}")
-    result = robust_optimum(
-        scenario,
-        args.samples,
-        args.seed,
-        quantile=args.quantile,
-        spec=parse_spec(args.dist),
-        mode=args.tolerance_mode,
-        progress=True,
-    )
+    options = dist_options(args)
+    result = robust_optimum(scenario, args.samples, args.seed, args.quantile, **options)
     run = {
         "k_start": None,
         "k_opt": result.k_robust,

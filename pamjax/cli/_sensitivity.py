@@ -8,38 +8,19 @@ from .._paper_values import TABLE_VI_DELTAS
 from .._scenario import MODES, Scenario
 from .._sensitivity import METHODS, PARAMS, sensitivity_table
 from ..optimize._grid import k_grid
-from ._common import add_seed_option, finite_float, positive_int
+from ._common import add_seed_option, add_values_option, finite_float, positive_int
 
 
 def register(sub, common) -> None:
-    p = sub.add_parser(
-        "sensitivity",
-        parents=[common],
-        help="eq 23 / Tables VI-VII: shift of the optimal K per PAM coefficient",
-    )
-    p.add_argument(
-        "--mode",
-        choices=MODES,
-        default="matched",
-        help="controller model moves with"
-        " the plant (matched) or stays nominal (mismatch); default matched",
-    )
+    what = "eq 23 / Tables VI-VII: shift of the optimal K per PAM coefficient"
+    p = sub.add_parser("sensitivity", parents=[common], help=what)
+    mode = "the controller's model moves with the plant (matched, default) or stays nominal"
+    p.add_argument("--mode", choices=MODES, default="matched", help=mode)
     p.add_argument("--method", choices=METHODS, default="grid", help="how K* is re-found")
-    p.add_argument(
-        "--params",
-        nargs="+",
-        default=list(PARAMS),
-        metavar="NAME",
-        help=f"coefficients to perturb (default {' '.join(PARAMS)})",
-    )
-    p.add_argument(
-        "--deltas",
-        nargs="+",
-        type=finite_float,
-        default=list(TABLE_VI_DELTAS),
-        metavar="D",
-        help="perturbations in the coefficient's unit (default 20 10 -10 -20)",
-    )
+    params = f"coefficients to perturb (default {' '.join(PARAMS)})"
+    add_values_option(p, "--params", str, PARAMS, "NAME", params)
+    deltas = "perturbations in the coefficient's unit (default 20 10 -10 -20)"
+    add_values_option(p, "--deltas", finite_float, TABLE_VI_DELTAS, "D", deltas)
     p.add_argument("--relative", action="store_true", help="read --deltas as % of nominal")
     p.add_argument(
         "--grid-points",

@@ -27,6 +27,11 @@ def add_dist_arguments(p) -> None:
     )
 
 
+def dist_options(args) -> dict:
+    """The keywords that `add_dist_arguments`' options give `sweep` and `robust_optimum`."""
+    return {"spec": parse_spec(args.dist), "mode": args.tolerance_mode, "progress": True}
+
+
 def register(sub, common) -> None:
     p = sub.add_parser(
         "sweep", parents=[common], help="Monte Carlo over muscle tolerances: cost at K, optimal K"
@@ -74,12 +79,10 @@ def run_sweep(args, scenario: Scenario):
         args.samples,
         args.seed,
         k=args.k,
-        spec=parse_spec(args.dist),
         chunk=args.chunk,
-        mode=args.tolerance_mode,
         optimum=args.optimum,
         keep_samples=args.keep_samples,
-        progress=True,
+        **dist_options(args),
     )
     text = result.text()
     if args.plot:

@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._cost import costs_at
+from .._output import fields_of
 from .._scenario import Scenario
 
 #: The grids' design range, N/m. The paper searches 0 - 10000 N/m (Section V-A); a log grid
@@ -34,12 +35,7 @@ class GridResult:
     costs: np.ndarray
 
     def to_dict(self) -> dict:
-        return {
-            "k_opt": self.k_opt,
-            "cost": self.cost,
-            "ks": self.ks.tolist(),
-            "costs": self.costs.tolist(),
-        }
+        return {**fields_of(self), "ks": self.ks.tolist(), "costs": self.costs.tolist()}
 
 
 def k_grid(n: int = 4001, k_min: float = K_RANGE[0], k_max: float = K_RANGE[1]) -> jnp.ndarray:
