@@ -14,7 +14,8 @@ import pamjax.report._sections
 from pamjax import _paper_values as pv
 from pamjax.cli import main as cli_main
 from pamjax.report import SECTIONS, figures, load_report, reproduce
-from pamjax.report._markdown import README_BEGIN, README_END, render_report
+from pamjax.report._markdown import render_report
+from pamjax.report._readme import README_BEGIN, README_END
 from pamjax.report._sections import section_calibration
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -63,7 +64,7 @@ def test_a_custom_scenario_has_no_calibration_record_and_says_why(report_dir, pa
     assert data["available"] is False and "custom scenario" in data["reason"]
     assert data["used"]["C2"] == 1.0 and "record" not in data
     custom = {**report, "sections": {**report["sections"], "calibration": data}}
-    assert f"*Not available:* {data['reason']}." in render_report(custom)
+    assert f"*Not available:* {data['reason']}." in render_report(custom, summary="")
 
 
 def test_progress_goes_to_the_log_one_line_per_section_start_and_end(report_dir):

@@ -27,8 +27,8 @@ from .._output import jsonable, to_json
 from .._scenario import Scenario
 from . import _markdown as markdown
 from . import _sections as sections_
-from ._markdown import readme_table as readme_table
-from ._markdown import update_readme as update_readme
+from ._readme import readme_table as readme_table
+from ._readme import update_readme as update_readme
 
 #: Section names, in the order they run and appear in REPORT.md.
 SECTIONS = (
@@ -139,7 +139,8 @@ def reproduce(
     report["figures"] = figures(report)
     report = jsonable(report)
     (out / "report.json").write_text(to_json(report, indent=2) + "\n")
-    (out / "REPORT.md").write_text(markdown.render_report(report))
+    summary = readme_table(report, footer=False)
+    (out / "REPORT.md").write_text(markdown.render_report(report, summary))
     say(f"reproduce: wrote {out / 'REPORT.md'} in {report['total_s']:.1f} s")
     return report
 

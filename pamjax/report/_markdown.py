@@ -1,4 +1,5 @@
-"""REPORT.md and the README's comparison table, rendered from a report dict (`pamjax.report`).
+"""REPORT.md, rendered from a report dict (`pamjax.report`), and the cell formats it shares with
+the README's table (`_readme`).
 
 Only formatting lives here: every number comes from the report, which `reproduce` also writes as
 report.json, so the markdown can be regenerated from the JSON alone.
@@ -7,10 +8,7 @@ report.json, so the markdown can be regenerated from the JSON alone.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Any
-
-from .._errors import InputError
 
 TITLES = {
     "calibration": "Scenario and calibration",
@@ -56,7 +54,7 @@ def signed(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:+.{digits}f}"
 
 
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+def md_table(header: list[str], rows: list[list[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return lines
@@ -88,7 +86,7 @@ def _calibration(d: dict[str, Any]) -> list[str]:
         n = len(record["ks"])
         if all(isinstance(record[c], list) and len(record[c]) == n for c in columns):
             rows = [[fmt(record[c][i], 6 if c != "ks" else 0) for c in columns] for i in range(n)]
-            lines += [*_table(columns, rows), ""]
+            lines += [*md_table(columns, rows), ""]
             for c in columns:
                 record.pop(c)
     lines += [f"- {key}: `{json.dumps(value, default=str)}`" for key, value in record.items()]
@@ -114,7 +112,7 @@ def _table_iii(d: dict[str, Any]) -> list[str]:
         ]
         for r in d["rows"]
     ]
-    lines = _table(header, rows)
+    lines = md_table(header, rows)
     paper_ks = [r["paper_k_opt"] for r in d["rows"]]
     lines += [
         "",
@@ -146,7 +144,7 @@ def _tables_iv_v(d: dict[str, Any]) -> list[str]:
             paper = "never" if cell["paper_never"] else fmt(cell["paper"], digits)
             ours = fmt(cell["pamjax"], digits, never="never")
             rows.append([label, fmt(r["k"], 0), paper, ours, signed(cell["diff"], digits)])
-    lines += _table(["metric", "K (N/m)", "paper", "pamjax", "diff"], rows)
+    lines += md_table(["metric", "K (N/m)", "paper", "pamjax", "diff"], rows)
     v = d["table_v"]
     lines += ["", "Table V, total error (eq 21, rad):", ""]
     rows = [
@@ -161,7 +159,7 @@ def _tables_iv_v(d: dict[str, Any]) -> list[str]:
         for r in v["rows"]
     ]
     header = ["K (N/m)", "paper (simulation)", "pamjax", "diff", "rel. diff", "paper (prototype)"]
-    lines += _table(header, rows)
+    lines += md_table(header, rows)
     lines += [
         "",
         f"Best of the five springs: paper {v['best_k_paper']:g} N/m, pamjax "
@@ -182,7 +180,7 @@ def _grad_check(d: dict[str, Any]) -> list[str]:
     summary = d.get("summary", {})
     if summary:
         rows = [[k, _short(v)] for k, v in summary.items()]
-        lines += ["", *_table(["summary", "value"], rows)]
+        lines += ["", *md_table(["summary", "value"], rows)]
     return lines
 
 
@@ -196,7 +194,7 @@ def _sensitivity(d: dict[str, Any]) -> list[str]:
         row += [fmt(r["pamjax"][m], 3) for m in modes]
         row += [signed(r["diff"][m]) for m in modes]
         rows.append(row)
-    lines = ["Table VII (S = mean |dK*/d theta|, eq 23):", "", *_table(header, rows)]
+    lines = ["Table VII (S = mean |dK*/d theta|, eq 23):", "", *md_table(header, rows)]
     t6 = d.get("table_vi")
     if t6:
         lines += [
@@ -207,7 +205,7 @@ def _sensitivity(d: dict[str, Any]) -> list[str]:
         ]
         rows = [["paper", *[fmt(v, 0) for v in t6["paper"]]]]
         rows += [[f"pamjax ({m})", *[fmt(v, 1) for v in t6["pamjax"][m]]] for m in modes]
-        lines += _table(["", *[f"dB0 = {x:+g}" for x in t6["deltas"]]], rows)
+        lines += md_table(["", *[f"dB0 = {x:+g}" for x in t6["deltas"]]], rows)
     if d.get("note"):
         lines += ["", d["note"]]
     return lines
@@ -241,7 +239,7 @@ def _additional(d: dict[str, Any]) -> list[str]:
             f"{'agrees' if e['agrees'] else 'differs'}).",
             "",
         ]
-        lines += _table(header, rows)
+        lines += md_table(header, rows)
     return lines
 
 
@@ -274,7 +272,7 @@ def _units(d: dict[str, Any]) -> list[str]:
     for i, k in enumerate(d["table_ks"]):
         label = f"cost at K = {k:g} (paper: {d['paper_table_v'][i]:g})"
         rows.append([label, _cost(p["table_v_costs"][i]), _cost(s["table_v_costs"][i])])
-    return _table(["", "paper preset", "si preset"], rows)
+    return md_table(["", "paper preset", "si preset"], rows)
 
 
 _RENDER = {
@@ -290,8 +288,9 @@ _RENDER = {
 }
 
 
-def render_report(report: dict[str, Any]) -> str:
-    """REPORT.md: every section with its tables and figures, or why it is missing."""
+def render_report(report: dict[str, Any], summary: str) -> str:
+    """REPORT.md: the `summary` table (`readme_table(report, footer=False)`), then every section
+    with its tables and figures, or why it is missing."""
     lines = [
         "# pamjax: the paper, reproduced",
         "",
@@ -309,7 +308,7 @@ def render_report(report: dict[str, Any]) -> str:
         ]
     if report["failed"]:
         lines += ["", f"**Sections that failed:** {', '.join(report['failed'])}."]
-    lines += ["", "## Summary", "", readme_table(report, footer=False)]
+    lines += ["", "## Summary", "", summary]
     for name, data in report["sections"].items():
         lines += ["", f"## {TITLES[name]}", ""]
         if name == "calibration":
@@ -319,82 +318,7 @@ def render_report(report: dict[str, Any]) -> str:
         if data["available"]:
             lines += ["", *_figures(data)]
     lines += ["", "## Timings", ""]
-    lines += _table(
+    lines += md_table(
         ["section", "seconds"], [[k, f"{v:.1f}"] for k, v in report["timings_s"].items()]
     )
     return "\n".join(lines) + "\n"
-
-
-#: The README block that `update_readme` (`pamjax readme-table --update`) rewrites.
-README_BEGIN = "<!-- BEGIN GENERATED: comparison -->"
-README_END = "<!-- END GENERATED: comparison -->"
-
-
-def _vs(label: str, paper, ours, diff, paper_digits: int, digits: int) -> list[str]:
-    return [label, fmt(paper, paper_digits), fmt(ours, digits), signed(diff, digits)]
-
-
-def readme_table(report: dict[str, Any], footer: bool = True) -> str:
-    """The README's paper-vs-pamjax table, every number taken from `report`.
-
-    `footer` adds a line naming the command and version the numbers come from.
-    """
-    sec = report["sections"]
-    rows: list[list[str]] = []
-    g = sec["grid"]
-    if g["available"]:
-        rows.append(
-            _vs("optimal K, dense grid (N/m)", g["paper_k_opt"], g["k_opt"], g["diff_k_opt"], 0, 1)
-        )
-        rows.append(
-            _vs("minimum total error (rad)", g["paper_cost"], g["cost"], g["diff_cost"], 2, 3)
-        )
-    if sec["table_iii"]["available"]:
-        for r in sec["table_iii"]["rows"]:
-            label = f"Table III: K* from K = {r['k_start']:g} (N/m)"
-            rows.append(_vs(label, r["paper_k_opt"], r["k_opt"], r["diff_k_opt"], 0, 1))
-    if sec["tables_iv_v"]["available"]:
-        for r in sec["tables_iv_v"]["table_v"]["rows"]:
-            label = f"Table V: total error at K = {r['k']:g} (rad)"
-            rows.append(_vs(label, r["paper"], r["pamjax"], r["diff"], 3, 3))
-    sens = sec["sensitivity"]
-    if sens["available"]:
-        for r in sens["table_vii"]:
-            for m in sens["modes"]:
-                label = f"Table VII: S({r['param']}), {m}"
-                rows.append(_vs(label, r["paper"], r["pamjax"][m], r["diff"][m], 3, 3))
-    add = sec["additional"]
-    if add["available"]:
-        for e in add["experiments"]:
-            rows.append(
-                [
-                    f"best K, {e['label']} (N/m)",
-                    f"{e['best_k_paper']:g} (prototype)",
-                    f"{e['best_k_pamjax']:g}",
-                    "same" if e["agrees"] else "differs",
-                ]
-            )
-    lines = _table(["quantity", "paper", "pamjax", "diff"], rows)
-    if not footer:
-        return "\n".join(lines)
-    lines += [
-        "",
-        f"Generated by `pamjax readme-table` from the report of `{report['command']}` (pamjax "
-        f"{report['pamjax_version']}); diff = pamjax - paper; details in REPORT.md and "
-        "[docs/reproduce.md](docs/reproduce.md).",
-    ]
-    return "\n".join(lines)
-
-
-def update_readme(path: str | Path, table: str) -> None:
-    """Replace the text between README_BEGIN and README_END in `path` by `table`."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
-    head, sep, rest = text.partition(README_BEGIN)
-    _, sep2, tail = rest.partition(README_END)
-    if not sep or not sep2:
-        raise InputError(f"{path} has no {README_BEGIN} ... {README_END} block")
-    path.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
