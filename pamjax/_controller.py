@@ -4,7 +4,7 @@ u = (e + xd'' + C1 e' - f(x) + C2 sgn(D) + C3 D) / g(x),   e = xd - x1,  D = x2d
 x2d = xd' + C1 e,
 
 a backstepping SMC for the Lyapunov function V = e^2/2 + D^2/2, so c1 = C1 and the sign acts on D
-(DESIGN.md section 1). The target is a step, so xd' = xd'' = 0. The controller designs with
+(docs/model.md). The target is a step, so xd' = xd'' = 0. The controller designs with
 `scenario.controller_muscle()` and inflation damping (eqs 8-9), whatever the plant does.
 """
 

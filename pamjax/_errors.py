@@ -1,4 +1,4 @@
-"""Exceptions that the CLI turns into exit codes (see DESIGN.md section 4)."""
+"""Exceptions that the CLI turns into exit codes (docs/architecture.md, `cli/_common.exit_code`)."""
 
 
 class InputError(ValueError):

@@ -98,7 +98,7 @@ class Scenario:
     - m (pulley mass), r (pulley radius), FL (spring pre-tension), M (load), L (arm), g0 (gravity):
       the joint of eqs 6-9. The spring constant K_L is not a field: it is the design variable `k`
       passed beside the scenario.
-    - C1, C2, C3: sliding-mode gains of eq 14 (c1 = C1, see DESIGN.md section 1).
+    - C1, C2, C3: sliding-mode gains of eq 14 (c1 = C1, see docs/model.md).
     - xd: step target (rad); alpha: overshoot weight of eq 20; u_max: valve limit, u in [0, u_max];
       x1_0, x2_0: initial angle (rad) and velocity (rad/s).
 

@@ -3,7 +3,7 @@
 All re-optimisations (the nominal one plus len(params) x len(deltas) perturbed ones, 25 for the
 paper's table) run as one vmapped call over a batch of scenarios.
 
-Two readings of "perturb the model" (DESIGN.md section 2):
+Two readings of "perturb the model" (`Scenario.with_mode`; docs/sensitivity.md):
 
 - `matched`: the controller's model moves with the plant (design sensitivity: the controller is
   designed for the perturbed muscle);

@@ -33,7 +33,7 @@ class Simulation:
         return int(np.sum(self.trajectory.singular))
 
     def to_dict(self) -> dict:
-        """The CLI's `simulate --json` object (DESIGN.md section 4)."""
+        """The CLI's `simulate --json` object (docs/architecture.md)."""
         tr = self.trajectory
         return {
             "k": self.k,

@@ -102,7 +102,7 @@ class SweepResult:
     k_opts: np.ndarray | None
 
     def to_dict(self) -> dict:
-        """The `pamjax sweep --json` object (DESIGN.md section 4)."""
+        """The `pamjax sweep --json` object (docs/architecture.md)."""
         k_opt = self.k_opt or {}
         return {
             "samples": self.samples,

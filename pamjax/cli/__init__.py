@@ -1,3 +1,3 @@
-"""The `pamjax` command line (DESIGN.md section 4). Entry point: `main`."""
+"""The `pamjax` command line (docs/architecture.md). Entry point: `main`."""
 
 from ._main import main as main

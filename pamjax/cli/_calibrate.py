@@ -13,7 +13,7 @@ from ._common import add_seed_option, add_values_option, positive_float, positiv
 
 _HEADER = """\
 # The `{name}` preset: Table II read as printed (m = 15 g, r = 5 mm, L = 1 cm, u in kPa) -- see
-# DESIGN.md section 2 and docs/model.md. C1, C2, C3 and the horizon are not in the paper: they were
+# docs/model.md. C1, C2, C3 and the horizon are not in the paper: they were
 # fitted to Table V's simulation column by the command in [meta] (its residual per K is there too).
 """
 
