@@ -79,11 +79,11 @@ class Muscle:
 
     F0: Any  # N; force F(P) = F0 + F1 P, eq 4
     F1: Any  # N per unit of P
-    K0: Any  # N/m; stiffness K(P) = K0 + K1 P, eq 2
+    K0: Any  # N/m; stiffness K*(P) = K0 + K1 P, eq 1
     K1: Any  # N/m per unit of P
-    B0: Any  # N s/m; inflation damping B0 + B1 P, eq 3
+    B0: Any  # N s/m; inflation damping B(P) = B0 + B1 P, eq 2
     B1: Any  # N s/m per unit of P
-    B2: Any  # N s/m; deflation damping B2 + B3 P, eq 3
+    B2: Any  # N s/m; deflation damping B(P) = B2 + B3 P, eq 3
     B3: Any  # N s/m per unit of P
 
 
