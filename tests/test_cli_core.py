@@ -115,3 +115,19 @@ def test_console_script_entry_point():
         check=True,
     )
     assert json.loads(out.stdout)["costs"][0]["k"] == 300.0
+
+
+def test_a_reader_that_closes_stdout_early_gets_no_traceback():
+    # `pamjax params --json | head -c 10`: the reader is gone before pamjax writes (it takes a
+    # second to import JAX), so the write fails with EPIPE; that is exit 1, silently.
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pamjax", "params", "--json"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    proc.stdout.close()
+    err = proc.stderr.read()
+    proc.stderr.close()
+    assert proc.wait(timeout=120) == 1
+    assert "Traceback" not in err and "Error" not in err, err

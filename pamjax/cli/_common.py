@@ -8,7 +8,8 @@
 - argument types (`finite_float`, `positive_float`, `positive_int`, `non_negative_int`) that name
   the bad value, and the options several commands share (`add_seed_option`, `add_values_option`);
 - `exit_code(prog, run)`: the exit-code rule, 0 done, 1 a run that failed or was interrupted
-  (`RunFailed`, Ctrl-C), 2 bad input (`InputError`), each with one line on stderr.
+  (`RunFailed`, Ctrl-C; or stdout closed by its reader, silently), 2 bad input (`InputError`),
+  each with one line on stderr, never a traceback.
 
 `pamjax SUBCOMMAND` (`pamjax.cli._main`) is built from these; so are the other entry points.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 from collections.abc import Callable
 
@@ -92,6 +94,10 @@ def exit_code(prog: str, run: Callable[[], int]) -> int:
         return 1
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
+        return 1
+    except BrokenPipeError:  # whoever read stdout went away (`pamjax ... | head -1`)
+        # Point stdout at /dev/null so the interpreter's last flush does not fail a second time.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
 
 
