@@ -22,10 +22,7 @@ local stage what polishes it. The result records the targets, the fit and the re
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Sequence
-from importlib import resources
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -33,20 +30,19 @@ import numpy as np
 import optax
 
 from . import _paper_values as _paper
-from ._cost import total_cost
+from ._config import preset_data
+from ._cost import costs_at
 from ._errors import InputError
-from ._progress import progress
+from ._output import Progress
 from ._scenario import Scenario
-
-TABLE_V_K = _paper.TABLE_KS  # N/m
-TABLE_V_SIMULATION = _paper.TABLE_V_SIM  # rad, Table V "Simulation"
 
 #: log10 bounds of the global search for (C1, C2, C3).
 GAIN_BOX = ((-1.0, 2.0), (-2.0, 4.0), (-2.0, 4.0))
 HORIZONS = (2.0, 3.0, 4.0, 5.0, 6.0)  # s
 
 
-class CalibrationResult(NamedTuple):
+@dataclasses.dataclass(frozen=True)
+class CalibrationResult:
     """Fitted gains and horizon, with the fit at each Table V point."""
 
     C1: float
@@ -87,7 +83,7 @@ def _with_gains(scenario: Scenario, log_gains) -> Scenario:
 def fit_loss(log_gains, scenario: Scenario, ks, targets):
     """Mean squared relative error of eq 21 at `ks` against `targets`, for natural-log gains."""
     s = _with_gains(scenario, log_gains)
-    costs = jax.vmap(total_cost, in_axes=(0, None))(ks, s)
+    costs = costs_at(ks, s)
     return jnp.mean((costs / targets - 1.0) ** 2)
 
 
@@ -131,8 +127,8 @@ def calibrate(
     steps: int = 200,
     learning_rate: float = 0.02,
     seed: int = 0,
-    ks: Sequence[float] = TABLE_V_K,
-    targets: Sequence[float] = TABLE_V_SIMULATION,
+    ks: Sequence[float] = _paper.TABLE_KS,
+    targets: Sequence[float] = _paper.TABLE_V_SIM,
     chunk: int = 5000,
     show_progress: bool = True,
 ) -> CalibrationResult:
@@ -157,7 +153,7 @@ def calibrate(
     best = None
     per_horizon = {}
     total = len(horizons) * (-(-samples // chunk) + 1)
-    bar = progress(total, "calibrate", enabled=show_progress)
+    bar = Progress(total, "calibrate", enabled=show_progress)
     for horizon in horizons:
         s = dataclasses.replace(scenario, horizon=float(horizon))
         losses = []
@@ -177,7 +173,7 @@ def calibrate(
 
     loss, horizon, (c1, c2, c3) = best
     fitted_s = dataclasses.replace(scenario, C1=c1, C2=c2, C3=c3, horizon=horizon)
-    fitted = jax.vmap(total_cost, in_axes=(0, None))(ks_arr, fitted_s)
+    fitted = costs_at(ks_arr, fitted_s)
     return CalibrationResult(
         float(c1),
         float(c2),
@@ -192,9 +188,6 @@ def calibrate(
 
 
 def calibration_record(preset_name: str = "paper") -> dict:
-    """The provenance stored in a preset's `[meta]` table: command, targets, fit, residuals."""
-    try:
-        text = resources.files("pamjax").joinpath("presets", f"{preset_name}.toml").read_text()
-    except FileNotFoundError:
-        raise InputError(f"unknown preset {preset_name!r}") from None
-    return tomllib.loads(text).get("meta", {})
+    """The provenance stored in a preset's `[meta]` table: command, targets, fit, residuals
+    (empty when the preset has none); `InputError` for an unknown preset."""
+    return preset_data(preset_name).get("meta", {})

@@ -6,17 +6,13 @@ structural settings (time step, horizon, damping law, smoothing, unit reading) a
 because they fix the shape of the rollout.
 
 Every field is named after the paper's symbol; those symbols are what the CLI's `--set NAME=VALUE`,
-the TOML files and `pamjax params` use.
+the TOML files and `pamjax params` use (presets, TOML and `--set` are read in `pamjax._config`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
-from collections.abc import Mapping
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import jax
@@ -26,6 +22,8 @@ from ._errors import InputError
 
 DAMPING_LAWS = ("inflation", "switching")
 UNIT_READINGS = ("paper", "si")
+#: How a study that perturbs the muscle treats the controller (`Scenario.with_mode`).
+MODES = ("matched", "mismatch")
 
 #: Numeric fields, in the order `pamjax params` prints them, with their unit in each reading.
 NUMERIC_FIELDS: dict[str, tuple[str, str]] = {
@@ -76,17 +74,17 @@ class Muscle:
     """The PAM coefficients of eqs 1-4, as the controller's model of the muscle (eq 14).
 
     Used as `Scenario.model` when the controller's model differs from the plant (the `mismatch`
-    sensitivity mode). Units as in `Scenario`.
+    sensitivity mode). Units as in `Scenario` (P in kPa for the `paper` reading, MPa for `si`).
     """
 
-    F0: Any
-    F1: Any
-    K0: Any
-    K1: Any
-    B0: Any
-    B1: Any
-    B2: Any
-    B3: Any
+    F0: Any  # N; force F(P) = F0 + F1 P, eq 4
+    F1: Any  # N per unit of P
+    K0: Any  # N/m; stiffness K*(P) = K0 + K1 P, eq 1
+    K1: Any  # N/m per unit of P
+    B0: Any  # N s/m; inflation damping B(P) = B0 + B1 P, eq 2
+    B1: Any  # N s/m per unit of P
+    B2: Any  # N s/m; deflation damping B(P) = B2 + B3 P, eq 3
+    B3: Any  # N s/m per unit of P
 
 
 @jax.tree_util.register_dataclass
@@ -100,7 +98,7 @@ class Scenario:
     - m (pulley mass), r (pulley radius), FL (spring pre-tension), M (load), L (arm), g0 (gravity):
       the joint of eqs 6-9. The spring constant K_L is not a field: it is the design variable `k`
       passed beside the scenario.
-    - C1, C2, C3: sliding-mode gains of eq 14 (c1 = C1, see DESIGN.md section 1).
+    - C1, C2, C3: sliding-mode gains of eq 14 (c1 = C1, see docs/model.md).
     - xd: step target (rad); alpha: overshoot weight of eq 20; u_max: valve limit, u in [0, u_max];
       x1_0, x2_0: initial angle (rad) and velocity (rad/s).
 
@@ -158,9 +156,7 @@ class Scenario:
         unknown = sorted(set(changes) - set(_ALL_FIELDS))
         if unknown:
             raise InputError(f"unknown scenario field(s): {', '.join(unknown)}")
-        new = dataclasses.replace(self, **changes)
-        validate(new)
-        return new
+        return dataclasses.replace(self, **changes).validate()
 
     def controller_muscle(self) -> Muscle:
         """The muscle coefficients the controller designs with (eq 14): `model` or the plant's."""
@@ -173,6 +169,47 @@ class Scenario:
     def with_mismatched_model(self) -> Scenario:
         """This scenario with the controller's model frozen at the current plant coefficients."""
         return dataclasses.replace(self, model=self.controller_muscle())
+
+    def with_mode(self, mode: str) -> Scenario:
+        """The base of a study that perturbs the muscle, in one of `MODES`:
+
+        - "matched": `model=None`, so the controller designs with whatever the plant is and is
+          redesigned for every perturbed or sampled muscle (design sensitivity);
+        - "mismatch": the model frozen at the current controller muscle, so only the plant moves
+          (robustness to a muscle that differs from its model).
+        """
+        if mode not in MODES:
+            raise InputError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
+        if mode == "mismatch":
+            return self.with_mismatched_model()
+        return dataclasses.replace(self, model=None)
+
+    def perturb(self, name: str, delta: Any) -> Scenario:
+        """This scenario with field `name` moved by `delta` (the plant's value; a frozen `model`
+        stays where it is, see `with_mode`). jit/vmap-safe: `delta` may be traced, nothing is
+        validated."""
+        return dataclasses.replace(self, **{name: getattr(self, name) + delta})
+
+    def validate(self) -> Scenario:
+        """Check for values no rollout can use; raise `InputError` naming the field; return self.
+
+        A numeric field that is traced (inside jit/vmap/grad) cannot be checked and is skipped;
+        the static fields are always checked.
+        """
+        traced = {n for n in NUMERIC_FIELDS if isinstance(getattr(self, n), jax.core.Tracer)}
+        for name in NUMERIC_FIELDS:
+            value = getattr(self, name)
+            if name in traced:
+                continue
+            if isinstance(value, bool) or not _is_real(value):
+                raise InputError(f"{name} must be a real number, got {value!r}")
+            if not all(math.isfinite(v) for v in _flat(value)):
+                raise InputError(f"{name} must be finite, got {value!r}")
+        for name in ("m", "r", "u_max"):
+            if name not in traced and any(v <= 0 for v in _flat(getattr(self, name))):
+                raise InputError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        _validate_static(self)
+        return self
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python view: every field under its symbol (floats, strings), `model` nested."""
@@ -193,22 +230,8 @@ def _as_float(value: Any) -> Any:
         return [float(v) for v in value.ravel()]
 
 
-def validate(scenario: Scenario) -> Scenario:
-    """Check a scenario for values no rollout can use; raise `InputError` naming the field.
-
-    Skipped for traced values (inside jit/vmap/grad), where the checks cannot be made.
-    """
-    for name in NUMERIC_FIELDS:
-        value = getattr(scenario, name)
-        if isinstance(value, jax.core.Tracer):
-            return scenario
-        if isinstance(value, bool) or not _is_real(value):
-            raise InputError(f"{name} must be a real number, got {value!r}")
-        if not all(math.isfinite(v) for v in _flat(value)):
-            raise InputError(f"{name} must be finite, got {value!r}")
-    for name in ("m", "r", "u_max"):
-        if any(v <= 0 for v in _flat(getattr(scenario, name))):
-            raise InputError(f"{name} must be > 0, got {getattr(scenario, name)!r}")
+def _validate_static(scenario: Scenario) -> None:
+    """The static fields' checks of `Scenario.validate` (they never depend on a traced value)."""
     for name, kind in STATIC_FIELDS.items():
         value = getattr(scenario, name)
         if kind is float and (isinstance(value, bool) or not isinstance(value, int | float)):
@@ -233,7 +256,6 @@ def validate(scenario: Scenario) -> Scenario:
         raise InputError(f"damping must be one of {DAMPING_LAWS}, got {scenario.damping!r}")
     if scenario.units not in UNIT_READINGS:
         raise InputError(f"units must be one of {UNIT_READINGS}, got {scenario.units!r}")
-    return scenario
 
 
 def _is_real(value: Any) -> bool:
@@ -251,110 +273,3 @@ def _flat(value: Any) -> list[float]:
     if arr.dtype.kind not in "iuf":
         raise TypeError(value)
     return [float(v) for v in arr.ravel()]
-
-
-# ---------------------------------------------------------------------------------------------
-# Presets and TOML
-
-
-PRESETS = ("paper", "si")
-
-
-def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenario:
-    """A scenario from a flat mapping of symbols (as in TOML), on top of `base` if given."""
-    values = dict(values)
-    model = values.pop("model", None)
-    unknown = sorted(set(values) - set(NUMERIC_FIELDS) - set(STATIC_FIELDS))
-    if unknown:
-        raise InputError(f"unknown scenario field(s): {', '.join(unknown)}")
-    if model is not None:
-        if not isinstance(model, Mapping) or set(model) != set(MUSCLE_FIELDS):
-            raise InputError(f"model must give exactly {', '.join(MUSCLE_FIELDS)}")
-        values["model"] = Muscle(**{k: _number("model." + k, v) for k, v in model.items()})
-    for name in NUMERIC_FIELDS:
-        if name in values:
-            values[name] = _number(name, values[name])
-    if base is None:
-        missing = sorted(set(NUMERIC_FIELDS) - set(values))
-        if missing:
-            raise InputError(f"missing scenario field(s): {', '.join(missing)}")
-        return validate(Scenario(**values))
-    return validate(dataclasses.replace(base, **values))
-
-
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"{name} must be a number, got {value!r}")
-    return float(value)
-
-
-def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
-    """Read a scenario TOML file (flat `symbol = value` pairs, optional `[model]` table)."""
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(f"config file not found: {path}") from None
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise InputError(f"cannot read config file {path}: {exc}") from None
-    data.pop("meta", None)  # provenance notes, not fields
-    return from_dict(data, base)
-
-
-def dumps_toml(scenario: Scenario) -> str:
-    """The scenario as TOML text that `load_toml` reads back to an equal scenario."""
-    lines = []
-    for name, value in scenario.to_dict().items():
-        if name == "model":
-            continue
-        lines.append(f"{name} = {_toml_value(value)}")
-    if scenario.model is not None:
-        lines.append("\n[model]")
-        for name in MUSCLE_FIELDS:
-            lines.append(f"{name} = {_toml_value(float(getattr(scenario.model, name)))}")
-    return "\n".join(lines) + "\n"
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, float):
-        return repr(value)
-    raise InputError(f"cannot write {value!r} to TOML (batched scenarios are not saved)")
-
-
-def save_toml(scenario: Scenario, path: str | Path) -> None:
-    """Write `scenario` to `path` as TOML."""
-    Path(path).write_text(dumps_toml(scenario))
-
-
-def preset(name: str) -> Scenario:
-    """A built-in scenario: `paper` (Table II as printed, calibrated gains) or `si`."""
-    if name not in PRESETS:
-        raise InputError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
-    text = resources.files("pamjax").joinpath("presets", f"{name}.toml").read_text()
-    data = tomllib.loads(text)
-    data.pop("meta", None)
-    return from_dict(data)
-
-
-def paper_scenario() -> Scenario:
-    """The `paper` preset: Table II read as printed (m = 15, r = 5, u in kPa), calibrated gains."""
-    return preset("paper")
-
-
-def parse_assignment(text: str) -> tuple[str, Any]:
-    """Parse one `--set NAME=VALUE` into (name, value); numbers for numeric fields."""
-    name, sep, raw = text.partition("=")
-    name, raw = name.strip(), raw.strip()
-    if not sep or not name:
-        raise InputError(f"--set expects NAME=VALUE, got {text!r}")
-    if name not in NUMERIC_FIELDS and name not in STATIC_FIELDS:
-        raise InputError(f"unknown scenario field: {name}")
-    if name in NUMERIC_FIELDS or STATIC_FIELDS[name] is float:
-        try:
-            value = float(raw)
-        except ValueError:
-            raise InputError(f"{name} must be a number, got {raw!r}") from None
-        return name, value
-    return name, raw

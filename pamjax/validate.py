@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ._config import PRESETS, load_toml, parse_assignment, preset
 from ._errors import InputError, RunFailed
 from ._metrics import step_metrics
-from ._scenario import PRESETS, load_toml, parse_assignment, preset
 from ._simulate import simulate
-from .cli._args import finite_float, positive_float, positive_int
+from .cli._common import finite_float, positive_float, positive_int
 from .hardware import _protocol as P
 from .hardware._experiment import Experiment, Timeouts, open_csv, timing_stats
 from .hardware._link import open_link
@@ -272,7 +272,7 @@ def _fmt_stats(st) -> str:
 
 
 def _plot(runs, sims, scenario, path) -> None:
-    from ._plots import plt
+    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
     for i, (xd, sim) in enumerate(sims.items()):

@@ -1,7 +1,6 @@
 """Robust K: the minimiser of the expected (or quantile) cost over the tolerance distribution."""
 
 import argparse
-import dataclasses
 import json
 
 import numpy as np
@@ -9,20 +8,17 @@ import pytest
 
 import pamjax
 from pamjax._distributions import Dist
-from pamjax.cli._robust import add_robust_arguments, run_robust
+from pamjax.cli._optimize import add_robust_arguments, run_robust
+
+from helpers import FIXED, fixed_gain
 
 SPEC = (Dist("B0", "uniform", 10.0), Dist("F1", "uniform", 5.0))
 SMALL = {"grid_points": 41, "n_fine": 9, "chunk": 64}
 
-FIXED = {"C1": 2.5, "C2": 16.0, "C3": 36.0, "horizon": 1.5}
-
 
 @pytest.fixture(scope="module")
 def short(paper):
-    # Gains and horizon fixed here, not the preset's calibrated ones (which may be re-fitted):
-    # Table II's muscle with a gentle SMC over 1.5 s, whose optimum K* (~115 N/m) lies well
-    # inside the design range.
-    return dataclasses.replace(paper, **FIXED)
+    return fixed_gain(paper)
 
 
 @pytest.fixture(scope="module")
@@ -38,11 +34,15 @@ def test_objective_is_the_sweep_mean_at_the_robust_k(short, robust):
     assert robust.objective_at_nominal == pytest.approx(np.mean(at_nominal.costs), rel=1e-12)
 
 
-def test_robust_k_is_the_grid_minimum(robust):
-    assert robust.objective == np.min(robust.objectives)
-    assert robust.objective <= robust.objective_at_nominal
-    assert np.all(np.diff(robust.ks) >= 0)
-    assert robust.k_nominal in robust.ks  # the nominal optimum is always one of the candidates
+def test_landscape_is_the_sweep_mean_at_every_k(short, robust):
+    # The objective J(K) on the grid, recomputed independently: a sweep of the same samples at a
+    # few of the grid's K (the coarse ends, the nominal K*, the refined neighbourhood).
+    picks = [0, robust.ks.size // 3, int(np.searchsorted(robust.ks, robust.k_nominal)), -1]
+    picks.append(int(np.argmin(robust.objectives)))
+    for i in picks:
+        sw = pamjax.sweep(short, 48, 5, k=float(robust.ks[i]), spec=SPEC)
+        assert robust.objectives[i] == pytest.approx(np.mean(sw.costs), rel=1e-12), i
+    assert robust.ks[picks[2]] == robust.k_nominal
 
 
 def test_without_tolerance_robust_is_nominal(short):
@@ -74,12 +74,13 @@ def test_bad_input(short, kwargs):
 def test_cli_hook(short, robust, monkeypatch):
     # The options reach robust_optimum as given (the test's small grids patched in, so the run
     # is the fixture's own and its compiled program is reused).
-    import pamjax.cli._robust as cli
+    import pamjax.cli._optimize as cli
 
     real = cli.robust_optimum
     monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
     parser = argparse.ArgumentParser()
     parser.add_argument("--seed", type=int, default=0)  # as `optimize` has its own
+    parser.add_argument("--plot")
     add_robust_arguments(parser)
     args = parser.parse_args(
         ["--robust", "--samples", "48", "--seed", "5", "--dist", "B0=uniform:10%",
@@ -92,18 +93,20 @@ def test_cli_hook(short, robust, monkeypatch):
     assert "robust K" in text and "nominal K*" in text
 
 
-def test_optimize_robust_subcommand(robust, monkeypatch, capsys):
-    import pamjax.cli._robust as cli
+def test_optimize_robust_subcommand(robust, monkeypatch, capsys, tmp_path):
+    import pamjax.cli._optimize as cli
     from pamjax.cli import main
 
     real = cli.robust_optimum
     monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
     sets = [arg for name, value in FIXED.items() for arg in ("--set", f"{name}={value}")]
+    plot = tmp_path / "robust.png"
     code = main(
         ["optimize", "--robust", "--samples", "48", "--seed", "5", "--json", *sets,
-         "--dist", "B0=uniform:10%", "--dist", "F1=uniform:5%"]
+         "--dist", "B0=uniform:10%", "--dist", "F1=uniform:5%", "--plot", str(plot)]
     )  # fmt: skip
     assert code == 0
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and plot.stat().st_size > 10_000
     data = json.loads(capsys.readouterr().out)
     assert data["best"] == {"k_opt": robust.k_robust, "cost": robust.objective}
     assert data["runs"][0]["k_opt"] == robust.k_robust

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 
-from .._cost import total_cost
-from .._scenario import NUMERIC_FIELDS, Scenario, dumps_toml
+from .._config import dumps_toml
+from .._cost import costs_at
+from .._scenario import NUMERIC_FIELDS, Scenario
 from .._simulate import simulate
-from ._args import finite_float, positive_float
+from ._common import finite_float, positive_float
 
 
 def register(sub, common) -> None:
@@ -40,7 +40,7 @@ def run_params(args, scenario: Scenario):
 
 def run_cost(args, scenario: Scenario):
     ks = jnp.asarray(args.k, dtype=float)
-    costs = jax.vmap(total_cost, in_axes=(0, None))(ks, scenario)
+    costs = costs_at(ks, scenario)
     rows = [{"k": float(k), "cost": float(c)} for k, c in zip(args.k, costs, strict=True)]
     text = "\n".join(f"K = {r['k']:>10g} N/m   cost = {r['cost']:.6g} rad" for r in rows)
     return {"costs": rows}, text
@@ -49,9 +49,9 @@ def run_cost(args, scenario: Scenario):
 def run_simulate(args, scenario: Scenario):
     sim = simulate(args.k, scenario)
     if args.plot:
-        from .._plots import plot_step_response
+        from ..plots import plot_step_responses
 
-        plot_step_response([sim], scenario, args.plot)
+        plot_step_responses([(f"K = {sim.k:g} N/m", sim.trajectory)], scenario, args.plot)
     lines = [f"K = {args.k:g} N/m, target {float(scenario.xd):g} rad"]
     for name, value in sim.metrics.items():
         lines.append(f"  {name:<24} {'never' if value is None else f'{value:.4g}'}")
