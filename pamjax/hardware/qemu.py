@@ -40,7 +40,7 @@ import threading
 from pathlib import Path
 
 from .._errors import InputError
-from ..cli._args import positive_int
+from ..cli._common import positive_int
 from ._rigmodel import RigParams
 from ._rigpresets import RIG_PRESETS
 
