@@ -29,16 +29,18 @@ import time
 from pathlib import Path
 
 from ._errors import InputError, RunFailed
-from ._scenario import PRESETS, load_toml, parse_assignment, preset
+from ._output import jsonable
 from ._simulate import simulate
-from .cli._args import (
+from .cli._common import (
+    Parser,
+    add_scenario_options,
     finite_float,
-    nonnegative_float,
-    nonnegative_int,
+    non_negative_float,
+    non_negative_int,
     positive_float,
     positive_int,
+    scenario_from_args,
 )
-from .cli._main import _jsonable
 from .hardware import _protocol as P
 from .hardware._compare import markdown, run_entry, summary
 from .hardware._experiment import Experiment, Interrupted, Signals, Timeouts, config_message
@@ -50,32 +52,25 @@ from .hardware._log import RunDir, timing_stats
 MAX_SAMPLES = 2_000_000
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        raise InputError(f"{self.prog}: {message}")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m pamjax.validate", description=__doc__.split("\n")[0])
+    p = Parser(prog="python -m pamjax.validate", description=__doc__.split("\n")[0])
     p.add_argument("--port", required=True, help="serial port or pyserial URL")
     p.add_argument("--spring-k", type=positive_float, required=True, metavar="K", help="N/m")
     p.add_argument(
         "--xd", type=finite_float, nargs="+", metavar="RAD", help="targets (default: scenario's)"
     )
-    p.add_argument("--load-kg", type=nonnegative_float, metavar="M", help="load M at arm L (kg)")
+    p.add_argument("--load-kg", type=non_negative_float, metavar="M", help="load M at arm L (kg)")
     p.add_argument("--repeats", type=positive_int, default=1, metavar="N")
     p.add_argument("--mode", choices=("rig", "host"), default="rig", help="who runs the SMC")
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
-    p.add_argument("--preset", default="paper", help=f"scenario preset ({', '.join(PRESETS)})")
-    p.add_argument("--config", metavar="FILE.toml")
-    p.add_argument("--set", dest="assignments", action="append", default=[], metavar="NAME=VALUE")
+    add_scenario_options(p)
     p.add_argument("--baud", type=positive_int, default=115200)
     p.add_argument("--handshake-timeout", type=positive_float, default=3.0, metavar="S")
     p.add_argument("--sample-timeout", type=positive_float, default=1.0, metavar="S")
     p.add_argument("--rest-timeout", type=positive_float, default=20.0, metavar="S")
     p.add_argument(
-        "--max-lost", type=nonnegative_int, default=0, metavar="N", help="lost samples tolerated"
+        "--max-lost", type=non_negative_int, default=0, metavar="N", help="lost samples tolerated"
     )
     p.add_argument(
         "--max-samples",
@@ -86,16 +81,6 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print validate.json to stdout too")
     return p
-
-
-def _scenario(args):
-    scenario = preset(args.preset)
-    if args.config:
-        scenario = load_toml(args.config, base=scenario)
-    changes = dict(parse_assignment(t) for t in args.assignments)
-    if args.load_kg is not None:
-        changes["M"] = args.load_kg
-    return scenario.replace(**changes) if changes else scenario
 
 
 def _check_work(scenario, xds, repeats: int, limit: int) -> None:
@@ -159,7 +144,7 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     signal before the run started.
     """
     signals = signals or Signals()
-    scenario = _scenario(args)
+    scenario = scenario_from_args(args, None if args.load_kg is None else {"M": args.load_kg})
     k = float(args.spring_k)
     xds = args.xd if args.xd else [float(scenario.xd)]
     _check_work(scenario, xds, args.repeats, args.max_samples)
@@ -276,7 +261,7 @@ def _write_outputs(out: RunDir, report: dict, runs, run_sims, k: float, signals:
     try:
         if any(len(r.t) for r in runs):
             _plot(runs, run_sims, k, out.path / "rig_vs_sim.png")
-        report = _jsonable({**report, "signals": list(signals.received)})
+        report = jsonable({**report, "signals": list(signals.received)})
         out.write("report.md", markdown(report, k))
         out.write("validate.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
         return report
@@ -295,9 +280,10 @@ def _pamjax_version() -> str:
 
 def _plot(runs, run_sims, k: float, path) -> None:
     """Fig 6 style: each run (solid) and its simulation from the same start (dashed)."""
-    from ._plots import plt
+    from matplotlib.figure import Figure
 
-    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    fig = Figure(figsize=(7, 4), layout="constrained")
+    ax = fig.subplots()
     colors = {xd: f"C{i}" for i, xd in enumerate(dict.fromkeys(r.xd for r in runs))}
     for r, sim in zip(runs, run_sims, strict=True):
         first = r.repeat == 0
@@ -315,7 +301,6 @@ def _plot(runs, run_sims, k: float, path) -> None:
     ax.legend(loc="lower right", fontsize=8)
     ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _abort_message(report: dict, out: str, signals: Signals) -> str:

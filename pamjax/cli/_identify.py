@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from .._config import dumps_toml
 from .._errors import InputError
 from .._identify import IDENTIFIABLE, identify
-from .._scenario import Scenario, dumps_toml
-from ._args import positive_float, positive_int
+from .._scenario import Scenario
+from ._common import positive_float, positive_int
 
 
 def register(sub, common) -> None:

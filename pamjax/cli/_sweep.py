@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-import sys
-
 from .._distributions import parse_spec
-from .._errors import InputError
-from .._scenario import Scenario
-from .._sensitivity import MODES
+from .._scenario import MODES, Scenario
 from .._sweep import sweep
-from ._args import positive_float, positive_int
+from ._common import add_seed_option, positive_float, positive_int
 
 
 def add_dist_arguments(p) -> None:
@@ -31,6 +27,11 @@ def add_dist_arguments(p) -> None:
     )
 
 
+def dist_options(args) -> dict:
+    """The keywords that `add_dist_arguments`' options give `sweep` and `robust_optimum`."""
+    return {"spec": parse_spec(args.dist), "mode": args.tolerance_mode, "progress": True}
+
+
 def register(sub, common) -> None:
     p = sub.add_parser(
         "sweep", parents=[common], help="Monte Carlo over muscle tolerances: cost at K, optimal K"
@@ -38,7 +39,7 @@ def register(sub, common) -> None:
     p.add_argument(
         "--samples", type=positive_int, required=True, metavar="N", help="Monte Carlo samples"
     )
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="PRNG seed (default 0)")
+    add_seed_option(p, "the samples (default 0)")
     p.add_argument(
         "--k",
         type=positive_float,
@@ -73,23 +74,19 @@ def register(sub, common) -> None:
 
 
 def run_sweep(args, scenario: Scenario):
-    if args.seed < 0:
-        raise InputError(f"--seed must be >= 0, got {args.seed}")
     result = sweep(
         scenario,
         args.samples,
         args.seed,
         k=args.k,
-        spec=parse_spec(args.dist),
         chunk=args.chunk,
-        mode=args.tolerance_mode,
         optimum=args.optimum,
         keep_samples=args.keep_samples,
-        progress=sys.stderr.isatty(),
+        **dist_options(args),
     )
     text = result.text()
     if args.plot:
-        from .._plots_sweep import plot_sweep
+        from ..plots import plot_sweep
 
         plot_sweep(result, args.plot)
         text += f"\nplot written to {args.plot}"

@@ -35,9 +35,15 @@ import tty
 import numpy as np
 
 from ..._errors import InputError
-from ..._scenario import PRESETS, load_toml, parse_assignment, preset
-from ...cli._args import nonnegative_float, nonnegative_int, positive_float, positive_int
-from ...cli._main import _Parser
+from ...cli._common import (
+    Parser,
+    add_scenario_options,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+    positive_int,
+    scenario_from_args,
+)
 from .. import _protocol as P
 from ._firmware import EmulatedRig, Faults
 from ._physics import DELAY_SLOTS, RIG_FITS, RIG_PRESETS, RigParams
@@ -63,19 +69,15 @@ def _int_in(low: int, high: int, what: str):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m pamjax.hardware.emulator", description=__doc__.split("\n")[0])
-    p.add_argument(
-        "--preset", default="paper", choices=PRESETS, help="the emulated plant's scenario"
-    )
-    p.add_argument("--config", metavar="FILE.toml", help="scenario TOML applied on the preset")
-    p.add_argument("--set", dest="assignments", action="append", default=[], metavar="NAME=VALUE")
+    p = Parser(prog="python -m pamjax.hardware.emulator", description=__doc__.split("\n")[0])
+    add_scenario_options(p)  # the emulated plant's scenario
     p.add_argument(
         "--rig", default="ideal", choices=sorted(RIG_PRESETS), help="non-ideality preset"
     )
     for name in RigParams._fields:
         p.add_argument(
             "--" + name.replace("_", "-"),
-            type=nonnegative_float,
+            type=non_negative_float,
             metavar="X",
             help=f"override {name} (>= 0)",
         )
@@ -101,10 +103,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--spring-k", type=positive_float, help="the installed spring (N/m); default: CONFIG's k"
     )
     p.add_argument(
-        "--load-kg", type=nonnegative_float, help="the installed load (kg); default: CONFIG's M"
+        "--load-kg", type=non_negative_float, help="the installed load (kg); default: CONFIG's M"
     )
     for name in FAULT_FLAGS:
-        p.add_argument("--" + name, type=nonnegative_int, metavar="N")
+        p.add_argument("--" + name, type=non_negative_int, metavar="N")
     p.add_argument(
         "--garbage",
         type=_int_in(0, 10**6, "byte count (0 to 1e6)"),
@@ -230,11 +232,7 @@ def _setup(argv):
         raise InputError(
             f"--time-scale must be within [{low:g}, {high:g}], got {args.time_scale:g}"
         )
-    plant = preset(args.preset)
-    if args.config:
-        plant = load_toml(args.config, base=plant)
-    changes = dict(parse_assignment(t) for t in args.assignments)
-    plant = plant.replace(**changes) if changes else plant
+    plant = scenario_from_args(args)
     rig = rig_from_args(args, plant)
     faults = Faults(*(getattr(args, n.replace("-", "_")) for n in FAULT_FLAGS))
     try:

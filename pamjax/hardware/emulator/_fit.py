@@ -31,13 +31,13 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ..._config import preset
 from ..._cost import total_cost
 from ..._errors import InputError
 from ..._paper_values import TABLE_KS as KS
 from ..._paper_values import TABLE_V_PROTOTYPE as PROTOTYPE
-from ..._scenario import Scenario, preset
-from ...cli._args import positive_int
-from ...cli._main import _Parser
+from ..._scenario import Scenario
+from ...cli._common import Parser, positive_int
 from ._physics import FITTED, PRESETS_FILE, RigParams, rig_cost
 
 GRID = {
@@ -162,7 +162,7 @@ def write_preset(report: dict, path: Path | None = None) -> Path:
 
 
 def main(argv=None) -> int:
-    p = _Parser(prog="python -m pamjax.hardware.fit_rig", description=__doc__.split("\n")[0])
+    p = Parser(prog="python -m pamjax.hardware.fit_rig", description=__doc__.split("\n")[0])
     p.add_argument(
         "--steps", type=positive_int, default=300, help="Adam steps from each grid start"
     )

@@ -1,6 +1,7 @@
-"""REPORT.md and the README's comparison table, rendered from a report dict (see `_report`).
+"""REPORT.md, rendered from a report dict (`pamjax.report`), and the cell formats it shares with
+the README's table (`_readme`).
 
-Only formatting lives here: every number comes from the report, which `_report` also writes as
+Only formatting lives here: every number comes from the report, which `reproduce` also writes as
 report.json, so the markdown can be regenerated from the JSON alone.
 """
 
@@ -53,7 +54,7 @@ def signed(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:+.{digits}f}"
 
 
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
+def md_table(header: list[str], rows: list[list[str]]) -> list[str]:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in rows]
     return lines
@@ -85,7 +86,7 @@ def _calibration(d: dict[str, Any]) -> list[str]:
         n = len(record["ks"])
         if all(isinstance(record[c], list) and len(record[c]) == n for c in columns):
             rows = [[fmt(record[c][i], 6 if c != "ks" else 0) for c in columns] for i in range(n)]
-            lines += [*_table(columns, rows), ""]
+            lines += [*md_table(columns, rows), ""]
             for c in columns:
                 record.pop(c)
     lines += [f"- {key}: `{json.dumps(value, default=str)}`" for key, value in record.items()]
@@ -111,10 +112,12 @@ def _table_iii(d: dict[str, Any]) -> list[str]:
         ]
         for r in d["rows"]
     ]
-    lines = _table(header, rows)
+    lines = md_table(header, rows)
+    paper_ks = [r["paper_k_opt"] for r in d["rows"]]
     lines += [
         "",
-        f"The paper: every start converged to 317-321 N/m with cost 11.08 rad, within "
+        f"The paper: every start converged to {min(paper_ks):g}-{max(paper_ks):g} N/m with cost "
+        f"{d['rows'][0]['paper_cost']:g} rad, within "
         f"{d['paper_max_iterations']} iterations. Dense-grid optimum of this scenario: "
         f"K* = {d['grid_k_opt']:.1f} N/m, cost {d['grid_cost']:.3f} rad.",
     ]
@@ -141,7 +144,7 @@ def _tables_iv_v(d: dict[str, Any]) -> list[str]:
             paper = "never" if cell["paper_never"] else fmt(cell["paper"], digits)
             ours = fmt(cell["pamjax"], digits, never="never")
             rows.append([label, fmt(r["k"], 0), paper, ours, signed(cell["diff"], digits)])
-    lines += _table(["metric", "K (N/m)", "paper", "pamjax", "diff"], rows)
+    lines += md_table(["metric", "K (N/m)", "paper", "pamjax", "diff"], rows)
     v = d["table_v"]
     lines += ["", "Table V, total error (eq 21, rad):", ""]
     rows = [
@@ -156,7 +159,7 @@ def _tables_iv_v(d: dict[str, Any]) -> list[str]:
         for r in v["rows"]
     ]
     header = ["K (N/m)", "paper (simulation)", "pamjax", "diff", "rel. diff", "paper (prototype)"]
-    lines += _table(header, rows)
+    lines += md_table(header, rows)
     lines += [
         "",
         f"Best of the five springs: paper {v['best_k_paper']:g} N/m, pamjax "
@@ -177,7 +180,7 @@ def _grad_check(d: dict[str, Any]) -> list[str]:
     summary = d.get("summary", {})
     if summary:
         rows = [[k, _short(v)] for k, v in summary.items()]
-        lines += ["", *_table(["summary", "value"], rows)]
+        lines += ["", *md_table(["summary", "value"], rows)]
     return lines
 
 
@@ -191,7 +194,7 @@ def _sensitivity(d: dict[str, Any]) -> list[str]:
         row += [fmt(r["pamjax"][m], 3) for m in modes]
         row += [signed(r["diff"][m]) for m in modes]
         rows.append(row)
-    lines = ["Table VII (S = mean |dK*/d theta|, eq 23):", "", *_table(header, rows)]
+    lines = ["Table VII (S = mean |dK*/d theta|, eq 23):", "", *md_table(header, rows)]
     t6 = d.get("table_vi")
     if t6:
         lines += [
@@ -202,15 +205,17 @@ def _sensitivity(d: dict[str, Any]) -> list[str]:
         ]
         rows = [["paper", *[fmt(v, 0) for v in t6["paper"]]]]
         rows += [[f"pamjax ({m})", *[fmt(v, 1) for v in t6["pamjax"][m]]] for m in modes]
-        lines += _table(["", *[f"dB0 = {x:+g}" for x in t6["deltas"]]], rows)
+        lines += md_table(["", *[f"dB0 = {x:+g}" for x in t6["deltas"]]], rows)
     if d.get("note"):
         lines += ["", d["note"]]
     return lines
 
 
 def _additional(d: dict[str, Any]) -> list[str]:
+    best = d["experiments"][0]["best_k_paper"]
     lines = [
-        "The paper ran these on the prototype only (Figs 7-8) and found K = 300 N/m best in each;",
+        f"The paper ran these on the prototype only (Figs 7-8) and found K = {best:g} N/m best in"
+        " each;",
         "here they are simulated with the same scenario.",
     ]
     for e in d["experiments"]:
@@ -234,7 +239,7 @@ def _additional(d: dict[str, Any]) -> list[str]:
             f"{'agrees' if e['agrees'] else 'differs'}).",
             "",
         ]
-        lines += _table(header, rows)
+        lines += md_table(header, rows)
     return lines
 
 
@@ -243,39 +248,31 @@ def _cost(value: float) -> str:
     return f"{value:.3f}" if abs(value) < 1e6 else f"{value:.2e} (diverged)"
 
 
+def _percent(value: float) -> str:
+    return f"{100 * value:.0f} %"
+
+
 def _units(d: dict[str, Any]) -> list[str]:
     p, s = d["readings"]["paper"], d["readings"]["si"]
+
+    def row(label: str, key: str, show=fmt) -> list[str]:
+        return [label, show(p[key]), show(s[key])]
+
+    below = "K < 9000 N/m: "
     rows = [
-        ["m (as used)", fmt(p["m"], 3), fmt(s["m"], 3)],
-        ["r (as used)", fmt(p["r"], 3), fmt(s["r"], 3)],
-        ["u_max (as used)", fmt(p["u_max"], 3), fmt(s["u_max"], 3)],
-        ["grid optimum K* (N/m)", fmt(p["k_opt"], 1), fmt(s["k_opt"], 1)],
-        ["cost at K* (rad)", _cost(p["cost"]), _cost(s["cost"])],
-        [
-            "K < 9000 N/m: share of K whose rollout diverged",
-            f"{100 * p['diverged_fraction']:.0f} %",
-            f"{100 * s['diverged_fraction']:.0f} %",
-        ],
-        [
-            "K < 9000 N/m: share of K with the same cost as K = 10 N/m",
-            f"{100 * p['flat_fraction']:.0f} %",
-            f"{100 * s['flat_fraction']:.0f} %",
-        ],
-        [
-            "K < 9000 N/m: cost spread where it did not diverge (rad)",
-            fmt(p["flat_spread_rad"], 3),
-            fmt(s["flat_spread_rad"], 3),
-        ],
+        row("m (as used)", "m"),
+        row("r (as used)", "r"),
+        row("u_max (as used)", "u_max"),
+        row("grid optimum K* (N/m)", "k_opt", lambda v: fmt(v, 1)),
+        row("cost at K* (rad)", "cost", _cost),
+        row(below + "share of K whose rollout diverged", "diverged_fraction", _percent),
+        row(below + "share of K with the same cost as K = 10 N/m", "flat_fraction", _percent),
+        row(below + "cost spread where it did not diverge (rad)", "flat_spread_rad"),
     ]
     for i, k in enumerate(d["table_ks"]):
-        rows.append(
-            [
-                f"cost at K = {k:g} (paper: {d['paper_table_v'][i]:g})",
-                _cost(p["table_v_costs"][i]),
-                _cost(s["table_v_costs"][i]),
-            ]
-        )
-    return _table(["", "paper preset", "si preset"], rows)
+        label = f"cost at K = {k:g} (paper: {d['paper_table_v'][i]:g})"
+        rows.append([label, _cost(p["table_v_costs"][i]), _cost(s["table_v_costs"][i])])
+    return md_table(["", "paper preset", "si preset"], rows)
 
 
 _RENDER = {
@@ -291,8 +288,9 @@ _RENDER = {
 }
 
 
-def render_report(report: dict[str, Any]) -> str:
-    """REPORT.md: every section with its tables and figures, or why it is missing."""
+def render_report(report: dict[str, Any], summary: str) -> str:
+    """REPORT.md: the `summary` table (`readme_table(report, footer=False)`), then every section
+    with its tables and figures, or why it is missing."""
     lines = [
         "# pamjax: the paper, reproduced",
         "",
@@ -310,7 +308,7 @@ def render_report(report: dict[str, Any]) -> str:
         ]
     if report["failed"]:
         lines += ["", f"**Sections that failed:** {', '.join(report['failed'])}."]
-    lines += ["", "## Summary", "", readme_table(report, footer=False)]
+    lines += ["", "## Summary", "", summary]
     for name, data in report["sections"].items():
         lines += ["", f"## {TITLES[name]}", ""]
         if name == "calibration":
@@ -320,89 +318,7 @@ def render_report(report: dict[str, Any]) -> str:
         if data["available"]:
             lines += ["", *_figures(data)]
     lines += ["", "## Timings", ""]
-    lines += _table(
+    lines += md_table(
         ["section", "seconds"], [[k, f"{v:.1f}"] for k, v in report["timings_s"].items()]
     )
     return "\n".join(lines) + "\n"
-
-
-def readme_table(report: dict[str, Any], footer: bool = True) -> str:
-    """The README's paper-vs-pamjax table, every number taken from `report`.
-
-    `footer` adds a line naming the command and version the numbers come from.
-    """
-    sec = report["sections"]
-    rows: list[list[str]] = []
-    g = sec["grid"]
-    if g["available"]:
-        rows.append(
-            [
-                "optimal K, dense grid (N/m)",
-                fmt(g["paper_k_opt"], 0),
-                fmt(g["k_opt"], 1),
-                signed(g["diff_k_opt"], 1),
-            ]
-        )
-        rows.append(
-            [
-                "minimum total error (rad)",
-                fmt(g["paper_cost"], 2),
-                fmt(g["cost"], 3),
-                signed(g["diff_cost"]),
-            ]
-        )
-    t3 = sec["table_iii"]
-    if t3["available"]:
-        for r in t3["rows"]:
-            rows.append(
-                [
-                    f"Table III: K* from K = {r['k_start']:g} (N/m)",
-                    fmt(r["paper_k_opt"], 0),
-                    fmt(r["k_opt"], 1),
-                    signed(r["diff_k_opt"], 1),
-                ]
-            )
-    t45 = sec["tables_iv_v"]
-    if t45["available"]:
-        for r in t45["table_v"]["rows"]:
-            rows.append(
-                [
-                    f"Table V: total error at K = {r['k']:g} (rad)",
-                    fmt(r["paper"], 3),
-                    fmt(r["pamjax"], 3),
-                    signed(r["diff"]),
-                ]
-            )
-    sens = sec["sensitivity"]
-    if sens["available"]:
-        for r in sens["table_vii"]:
-            for m in sens["modes"]:
-                rows.append(
-                    [
-                        f"Table VII: S({r['param']}), {m}",
-                        fmt(r["paper"], 3),
-                        fmt(r["pamjax"][m], 3),
-                        signed(r["diff"][m]),
-                    ]
-                )
-    add = sec["additional"]
-    if add["available"]:
-        for e in add["experiments"]:
-            rows.append(
-                [
-                    f"best K, {e['label']} (N/m)",
-                    f"{e['best_k_paper']:g} (prototype)",
-                    f"{e['best_k_pamjax']:g}",
-                    "same" if e["agrees"] else "differs",
-                ]
-            )
-    lines = _table(["quantity", "paper", "pamjax", "diff"], rows)
-    if not footer:
-        return "\n".join(lines)
-    lines += [
-        "",
-        f"Generated by `python -m pamjax._report_readme` from the report of "
-        f"`{report['command']}` (pamjax {report['pamjax_version']}); diff = pamjax - paper; "
-        "details in REPORT.md and [docs/reproduce.md](docs/reproduce.md).",
-    ]
-    return "\n".join(lines)
