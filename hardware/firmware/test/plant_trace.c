@@ -3,7 +3,7 @@
  * "angle velocity pressure" (%.17g). tests/test_firmware.py compares it with pamjax.
  *
  * Usage: plant_trace N F0 F1 K0 K1 B0 B1 m r FL M L g0 C1 C2 C3 k xd u_max [9 rig parameters]
- * (the rig parameters in pamjax.hardware._rigmodel.RigParams order; default all 0, the ideal rig). */
+ * (the rig parameters in pamjax.hardware.emulator._physics.RigParams order; default all 0, the ideal rig). */
 #include <stdio.h>
 #include <stdlib.h>
 

@@ -1,4 +1,4 @@
-/* See plant.h. Each line follows pamjax/hardware/_rigmodel.py (rig_step, valve, measure) and
+/* See plant.h. Each line follows pamjax/hardware/emulator/_physics.py (rig_step, valve, measure) and
  * pamjax/_plant.py (drift_and_gain, euler_step) so that the ideal rig rounds like the simulation. */
 #include "plant.h"
 

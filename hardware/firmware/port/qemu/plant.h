@@ -1,7 +1,7 @@
 /* The PAM-spring joint simulated on the MCU (the QEMU board's stand-in for the valve, the joint and
  * the IMU), in double precision: the same equations and order of operations as pamjax's plant
  * (pamjax/_plant.py: eqs 8-9 with inflation damping, the Euler step of eq 19) and the emulated
- * rig's non-idealities (pamjax/hardware/_rigmodel.py: valve dead time, lag, dead zone, supply
+ * rig's non-idealities (pamjax/hardware/emulator/_physics.py: valve dead time, lag, dead zone, supply
  * deficit, Coulomb friction, the lower stop at 0 rad, sensor noise and quantisation). With every
  * non-ideality 0 it is pamjax's simulation; the sensor noise comes from its own generator
  * (xorshift64* and Box-Muller), so noisy runs agree with the emulator's in distribution only.
@@ -18,7 +18,7 @@
 
 #define PLANT_DELAY_SLOTS 24 /* dead times up to 23 periods, as the emulator */
 
-/* pamjax.hardware._rigmodel.RigParams, same fields, same order, same units (s, kPa, rad/s^2, rad). */
+/* pamjax.hardware.emulator._physics.RigParams, same fields, same order, same units (s, kPa, rad/s^2, rad). */
 typedef struct {
     double dead_time, lag, dead_zone, friction, supply_deficit;
     double noise_angle, noise_velocity, quant_angle, quant_velocity;
