@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax.hardware._rigmodel import IDEAL, RigParams, rig_rollout
-from pamjax.hardware._rigpresets import RIG_PRESETS
+from pamjax.hardware.emulator._physics import IDEAL, RIG_PRESETS, RigParams, rig_rollout
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "hardware" / "firmware"

@@ -145,3 +145,14 @@ finite_float.__name__ = "number"
 positive_float.__name__ = "positive number"
 positive_int.__name__ = "positive integer"
 non_negative_int.__name__ = "integer >= 0"
+
+
+def non_negative_float(text: str) -> float:
+    """A finite number >= 0 (loads, non-idealities)."""
+    value = finite_float(text)
+    if value < 0:
+        raise ValueError(f"must be >= 0: {text!r}")
+    return value
+
+
+non_negative_float.__name__ = "number >= 0"

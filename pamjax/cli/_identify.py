@@ -7,7 +7,7 @@ from pathlib import Path
 
 from .._config import dumps_toml
 from .._errors import InputError
-from .._identify import IDENTIFIABLE, identify, runs_from_log
+from .._identify import IDENTIFIABLE, identify
 from .._scenario import Scenario
 from ._common import positive_float, positive_int
 
@@ -46,7 +46,7 @@ def _spring_k(args) -> float:
 
 
 def run_identify(args, scenario: Scenario):
-    from ..hardware._experiment import read_csv
+    from ..hardware._log import read_csv, runs_from_log
 
     try:
         columns = read_csv(args.log)

@@ -41,8 +41,7 @@ from pathlib import Path
 
 from .._errors import InputError
 from ..cli._common import positive_int
-from ._rigmodel import RigParams
-from ._rigpresets import RIG_PRESETS
+from .emulator._physics import RIG_PRESETS, RigParams
 
 QEMU = "qemu-system-arm"
 MACHINE = "netduinoplus2"

@@ -1,12 +1,13 @@
 """The emulated rig's firmware: the same state machine as `hardware/firmware/src/pj_rig.c`.
 
 `EmulatedRig.feed(bytes)` handles host frames, `EmulatedRig.tick()` runs one period (watchdog,
-sensor, limits, the SMC step, the valve and the plant of `_rigmodel`), and both append wire bytes
-to `EmulatedRig.outbox`. No I/O here: `emulator.py` moves the bytes through a pseudo-terminal.
+sensor, limits, the SMC step, the valve and the plant of `_physics`), and both append wire bytes
+to `EmulatedRig.outbox`. No I/O here: `__main__.py` moves the bytes through a pseudo-terminal.
 
 Faults are injected through `Faults` (sample counts are over the emulator's whole life, 0-based):
 drop one byte of SAMPLE n, corrupt one byte of SAMPLE n, stall (stop talking and listening) after
-n SAMPLEs, disconnect after n SAMPLEs, IMU failure at SAMPLE n.
+n SAMPLEs, disconnect after n SAMPLEs, IMU failure at SAMPLE n, SAMPLE n's angle sent as NaN (a
+firmware bug or a corrupted float that still has a valid CRC).
 """
 
 from __future__ import annotations
@@ -20,11 +21,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._controller import smc
-from .._plant import State
-from .._scenario import Scenario
-from . import _protocol as P
-from ._rigmodel import RigParams, initial_state, measure, pressure_to_pwm, rig_step
+from ..._controller import smc
+from ..._plant import State
+from ..._scenario import Scenario
+from .. import _protocol as P
+from ._physics import RigParams, initial_state, measure, pressure_to_pwm, rig_step
 
 FW_VERSION = (1, 0, 0)
 RIG_U_MAX = 200.0
@@ -43,6 +44,7 @@ class Faults:
     stall_at: int | None = None
     disconnect_at: int | None = None
     sensor_fail_at: int | None = None
+    nan_at: int | None = None
 
 
 @jax.jit
@@ -56,7 +58,7 @@ def _period(physics, command, k, plant, rig, key, control_k, control):
 
 
 class EmulatedRig:
-    """The rig behind the protocol: firmware state machine + the `_rigmodel` plant.
+    """The rig behind the protocol: firmware state machine + the `_physics` plant.
 
     `plant` is the emulator's scenario (the true muscle and joint); the spring constant and the
     load come from each CONFIG unless `spring_k` / `load_kg` fix them (a spring really installed).
@@ -84,7 +86,8 @@ class EmulatedRig:
         self.log = log
         self.watchdog_periods = watchdog_periods
         self.outbox = bytearray()
-        self.decoder = P.Decoder()
+        # As the C firmware: non-finite values are decoded and rejected by the handlers below.
+        self.decoder = P.Decoder(finite=False)
         self.state = P.RigState.IDLE
         self.fault = P.Fault.NONE
         self.config: P.Config | None = None
@@ -287,14 +290,9 @@ class EmulatedRig:
         if self.index >= c.n_samples:
             flags |= P.FLAG_LAST
         u32 = float(np.float32(u))
-        sample = P.Sample(self.index - 1, x1m, x2m, u32, pressure_to_pwm(u32), flags)
-        mangle = (
-            "drop"
-            if n == self.faults.drop_at
-            else "corrupt"
-            if n == self.faults.corrupt_at
-            else None
-        )
+        angle = math.nan if n == self.faults.nan_at else x1m
+        sample = P.Sample(self.index - 1, angle, x2m, u32, pressure_to_pwm(u32), flags)
+        mangle = {self.faults.drop_at: "drop", self.faults.corrupt_at: "corrupt"}.get(n)
         self._send(sample, mangle)
         self.samples_sent += 1
         if c.mode == P.Mode.RIG:
