@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 reproduce: $(STAMP)
-	$(BIN)/pamjax reproduce --out results/paper
+	$(BIN)/pamjax reproduce --out results/paper --overwrite
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

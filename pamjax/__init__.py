@@ -41,6 +41,7 @@ from ._plant import State as State
 from ._plant import euler_step as euler_step
 from ._robust import RobustResult as RobustResult
 from ._robust import robust_optimum as robust_optimum
+from ._rollout import UNSTABLE_COST as UNSTABLE_COST
 from ._rollout import Trajectory as Trajectory
 from ._rollout import cost_rollout as cost_rollout
 from ._rollout import rollout as rollout

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from . import _limits as limits
 from . import _paper_values as _paper
 from ._config import preset_data
 from ._cost import costs_at
@@ -136,12 +137,16 @@ def calibrate(
 
     Reproducible: the same arguments and seed give the same result. See the module docstring.
     """
-    if samples < 1 or refine < 1 or steps < 0:
-        raise InputError("samples and refine must be >= 1 and steps >= 0")
+    samples, refine = limits.check_count(samples, "samples"), limits.check_count(refine, "refine")
+    steps, seed = limits.check_count(steps, "steps", 0), limits.check_seed(seed)
     if len(ks) != len(targets) or not ks:
         raise InputError("ks and targets must have the same, non-zero length")
-    if any(h < scenario.T for h in horizons):
-        raise InputError(f"every horizon must be >= T = {scenario.T} s")
+    if not horizons or any(not h >= scenario.T for h in horizons):
+        raise InputError(f"every horizon must be >= T = {scenario.T} s (and one at least)")
+    horizon_steps = [scenario.replace(horizon=float(h)).n_steps for h in horizons]
+    limits.check(
+        limits.calibrate_work(samples, min(refine, samples), steps, len(ks), horizon_steps, chunk)
+    )
     ks_arr = jnp.asarray(ks, float)
     t_arr = jnp.asarray(targets, float)
     box = np.log(10.0) * np.asarray(GAIN_BOX)
@@ -171,6 +176,11 @@ def calibrate(
             best = (float(loss[i]), float(horizon), np.exp(np.asarray(x[i])))
     bar.close()
 
+    if not np.isfinite(best[0]):
+        raise InputError(
+            "no gain triple of the global stage gives a finite loss at any horizon (every"
+            " rollout unstable): a smaller T, or other values"
+        )
     loss, horizon, (c1, c2, c3) = best
     fitted_s = dataclasses.replace(scenario, C1=c1, C2=c2, C3=c3, horizon=horizon)
     fitted = costs_at(ks_arr, fitted_s)

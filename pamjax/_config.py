@@ -46,7 +46,10 @@ def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenar
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(f"{name} must be a number, got {value!r}")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:  # a TOML integer past float64's range
+        raise InputError(f"{name} must be finite, got an integer past float64's range") from None
 
 
 def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
@@ -56,6 +59,11 @@ def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
             data = tomllib.load(fh)
     except FileNotFoundError:
         raise InputError(f"config file not found: {path}") from None
+    except UnicodeDecodeError as exc:  # TOML is UTF-8; tomllib raises this, not TOMLDecodeError
+        raise InputError(
+            f"cannot read config file {path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}"
+            f" at offset {exc.start})"
+        ) from None
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise InputError(f"cannot read config file {path}: {exc}") from None
     data.pop("meta", None)  # provenance notes, not fields
@@ -118,8 +126,17 @@ def parse_assignment(text: str) -> tuple[str, Any]:
         raise InputError(f"unknown scenario field: {name}")
     if name in NUMERIC_FIELDS or STATIC_FIELDS[name] is float:
         try:
-            value = float(raw)
+            return name, parse_number(raw)
         except ValueError:
             raise InputError(f"{name} must be a number, got {raw!r}") from None
-        return name, value
     return name, raw
+
+
+def parse_number(text: str) -> float:
+    """A number from text as Python writes it (`1e-3`, `inf`, `nan` included; checking that it
+    is finite is the caller's job), ASCII only: `float()` would also read other scripts' digits
+    ("١٢" is 12.0), which TOML does not, so a value gets the same answer on the command line and
+    in a file. `ValueError` otherwise."""
+    if not text.isascii():
+        raise ValueError(f"not a number (ASCII digits only): {text!r}")
+    return float(text)

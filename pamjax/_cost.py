@@ -21,8 +21,10 @@ def total_cost(k, scenario: Scenario):
     of `scenario`. The penalty branch never sees the rollout, so its gradient is d|K|/dK.
 
     `k` is made a strongly typed array before the jitted call, so a Python float and a 0-d array
-    hit the same compiled program. Far above the paper's range (K > ~2e4 N/m in the `paper`
-    preset) the forward-Euler step itself diverges and the cost grows without bound.
+    hit the same compiled program. Far above the paper's range (K > ~3.1e4 N/m in the `paper`
+    preset, ~9e3 N/m in `si`) the forward-Euler step itself diverges: there the cost is
+    `UNSTABLE_COST` (+inf; its gradient is 0, or NaN where the rollout overflowed), see
+    `pamjax._rollout` and `pamjax._stability.explain_unstable` for the bound in words.
     """
     return _total_cost(jnp.asarray(k, jnp.result_type(k, float)), scenario)
 

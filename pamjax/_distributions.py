@@ -18,8 +18,8 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
+from . import _limits as limits
 from ._errors import InputError
 from ._scenario import NUMERIC_FIELDS, Scenario
 
@@ -135,11 +135,45 @@ def study_base(
 ) -> tuple[Scenario, tuple[Dist, ...]]:
     """Check a Monte Carlo study's `samples` (>= 1) and `seed` (>= 0) and its `spec`; return the
     scenario its samples perturb (`scenario.with_mode(mode)`) and the checked spec."""
-    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
-        raise InputError(f"samples must be a positive integer, got {samples!r}")
-    if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
-        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
-    return scenario.with_mode(mode), check_spec(spec)
+    limits.check_count(samples, "samples")
+    limits.check_seed(seed)
+    base, spec = scenario.with_mode(mode), check_spec(spec)
+    check_reach(base, spec)
+    return base, spec
+
+
+#: The sampler's normal draws lie within +-NORMAL_REACH sigma: `jax.random.normal` is
+#: sqrt(2) erfinv(u) with u uniform in [nextafter(-1, 0), 1), so |z| <= 8.3 in float64 (5.4 in
+#: float32); `reach` uses the bound of the dtype in use.
+def normal_reach() -> float:
+    """The largest |z| `jax.random.normal` can return in the float dtype in use."""
+    one = jnp.asarray(1.0, float)
+    low = jnp.nextafter(-one, jnp.zeros_like(one))
+    return float(-jnp.sqrt(2.0) * jax.scipy.special.erfinv(low)) * (1 + 1e-9)
+
+
+def reach(scenario: Scenario, d: Dist) -> tuple[float, float]:
+    """The lowest and highest value `sample_scenario` can draw for the field of `d`."""
+    nominal = float(getattr(scenario, d.name))
+    step = abs(nominal) * d.width / 100.0 if d.relative else d.width
+    step *= 1.0 if d.kind == "uniform" else normal_reach()
+    return nominal - step, nominal + step
+
+
+def check_reach(scenario: Scenario, spec: Sequence[Dist]) -> None:
+    """Bad input (`InputError`) if some `Dist` of `spec` can draw a value its field cannot
+    take (`Scenario.validate`: m <= 0, say, or an overflow to inf): each field is checked at
+    both ends of its reach, the others at their nominal values."""
+    for d in spec:
+        for end in reach(scenario, d):
+            try:
+                scenario.replace(**{d.name: end})
+            except InputError as exc:
+                raise InputError(
+                    f"{d} can draw {d.name} = {end:.4g} (its reach is nominal +- "
+                    f"{'width' if d.kind == 'uniform' else f'{normal_reach():.2f} sigma'}): "
+                    f"{exc}"
+                ) from None
 
 
 def spec_to_list(spec: Sequence[Dist]) -> list[dict]:

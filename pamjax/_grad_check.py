@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _limits as limits
 from ._cost import total_cost
 from ._gradients import FDM_REL_STEP, fdm_step
 from ._rollout import rollout
@@ -67,9 +68,12 @@ class GradCheck:
 
     `k` (N/m); `autodiff` and `fdm` (rad per N/m); `rel_diff` = |autodiff - fdm| /
     max(|autodiff|, |fdm|); `dk` the FDM step (N/m); `cost` (rad); `kink`: an event inside the
-    stencil, or a plateau; `plateau`: both gradients below `plateau_tol` relative to the cost
-    (the exact cost is flat there, so the relative difference means nothing); `events`: which
-    events changed across each stencil (names from `EVENT_NAMES`).
+    stencil, a plateau or a `nonfinite` point; `plateau`: both gradients below `plateau_tol`
+    relative to the cost (the exact cost is flat there, so the relative difference means
+    nothing); `events`: which
+    events changed across each stencil (names from `EVENT_NAMES`); `nonfinite`: the cost or a
+    gradient is not finite there (an unstable rollout at K or inside the stencil): that point's
+    autodiff, fdm, rel_diff and cost are NaN (null in JSON), and it is flagged, never compared.
     """
 
     k: np.ndarray
@@ -82,21 +86,24 @@ class GradCheck:
     plateau: np.ndarray
     events: tuple[tuple[str, ...], ...]
     summary: dict
+    nonfinite: np.ndarray
 
     @property
     def points(self) -> list[dict]:
-        """One plain dict per K, as `pamjax grad-check --json` prints them."""
+        """One plain dict per K, as `pamjax grad-check --json` prints them (None for the
+        numbers of a `nonfinite` point)."""
         return [
             {
                 "k": float(self.k[i]),
-                "autodiff": float(self.autodiff[i]),
-                "fdm": float(self.fdm[i]),
-                "rel_diff": float(self.rel_diff[i]),
+                "autodiff": _number(self.autodiff[i]),
+                "fdm": _number(self.fdm[i]),
+                "rel_diff": _number(self.rel_diff[i]),
                 "dk": float(self.dk[i]),
-                "cost": float(self.cost[i]),
+                "cost": _number(self.cost[i]),
                 "kink": bool(self.kink[i]),
                 "plateau": bool(self.plateau[i]),
                 "events": list(self.events[i]),
+                "nonfinite": bool(self.nonfinite[i]),
             }
             for i in range(self.k.size)
         ]
@@ -104,6 +111,10 @@ class GradCheck:
     def to_dict(self) -> dict:
         """The `pamjax grad-check --json` object: `points` and `summary`."""
         return {"points": self.points, "summary": dict(self.summary)}
+
+
+def _number(x) -> float | None:
+    return float(x) if np.isfinite(x) else None
 
 
 def grad_check(
@@ -120,21 +131,27 @@ def grad_check(
     maximum relative difference over the points that are not flagged.
     """
     if ks is None:
+        n = limits.check_count(n, "n")
+        limits.check(limits.grad_check_work(n, scenario.n_steps))
         ks = np.geomspace(*K_RANGE, n)
     ks = np.asarray(ks, dtype=float)
     if ks.ndim != 1 or ks.size == 0 or not np.all(ks > 0):
         raise ValueError("grad_check needs a non-empty 1-D array of K > 0")
+    limits.check(limits.grad_check_work(ks.size, scenario.n_steps))
     auto, fdm, h, value, changed = (
         np.asarray(a)
         for a in jax.vmap(_check_point, in_axes=(0, None, None))(
             jnp.asarray(ks), scenario, rel_step
         )
     )
+    nonfinite = ~(np.isfinite(auto) & np.isfinite(fdm) & np.isfinite(value))
+    auto, fdm, value = (np.where(nonfinite, np.nan, a) for a in (auto, fdm, value))
     scale = np.maximum(np.abs(auto), np.abs(fdm))
-    plateau = scale <= plateau_tol * np.maximum(np.abs(value), 1.0)
     with np.errstate(invalid="ignore", divide="ignore"):
+        plateau = scale <= plateau_tol * np.maximum(np.abs(value), 1.0)
         rel = np.where(scale > 0, np.abs(auto - fdm) / np.where(scale > 0, scale, 1.0), 0.0)
-    kink = changed.any(axis=1) | plateau
+    rel = np.where(nonfinite, np.nan, rel)
+    kink = changed.any(axis=1) | plateau | nonfinite
     events = tuple(
         tuple(name for name, c in zip(EVENT_NAMES, row, strict=True) if c) for row in changed
     )
@@ -144,10 +161,11 @@ def grad_check(
         "n_flagged": int(kink.sum()),
         "n_kink": int(changed.any(axis=1).sum()),
         "n_plateau": int(plateau.sum()),
+        "n_nonfinite": int(nonfinite.sum()),
         "median_rel_diff_unflagged": float(np.median(clean)) if clean.size else None,
         "max_rel_diff_unflagged": float(np.max(clean)) if clean.size else None,
         "fdm_step": f"dK = {rel_step:g} * max(|K|, 1) N/m (eq 22, central)",
         "autodiff": "reverse mode (jax.grad); forward mode (jvp) agrees to round-off",
         "smoothing": scenario.smoothing,
     }
-    return GradCheck(ks, auto, fdm, rel, h, value, kink, plateau, events, summary)
+    return GradCheck(ks, auto, fdm, rel, h, value, kink, plateau, events, summary, nonfinite)

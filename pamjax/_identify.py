@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _limits as limits
 from ._errors import InputError
 from ._plant import State, euler_step
 from ._scenario import Scenario
@@ -150,6 +151,8 @@ def identify(
         raise InputError(
             f"params must be distinct names from {', '.join(IDENTIFIABLE)}, got {names}"
         )
+    iterations = limits.check_count(iterations, "iterations")
+    limits.check(limits.identify_work(iterations, len(names), int(np.sum(runs.mask))))
     weight = scenario.T if velocity_weight is None else velocity_weight
     k = float(k)
     initial = np.array([float(getattr(scenario, n)) for n in names])

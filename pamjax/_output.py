@@ -8,6 +8,9 @@ People read a one-line progress bar on stderr, drawn only when stderr is a termi
 not finite ("never settles", a diverged rollout) becomes null, and numpy or JAX scalars and arrays
 become plain numbers and lists. The CLI's `--json`, report.json and validate.json all go through
 `to_json`.
+
+A run that writes files writes them into a `RunDir`: one run per directory, never two runs' files
+side by side (`pamjax reproduce --out`, `python -m pamjax.validate --out`).
 """
 
 from __future__ import annotations
@@ -15,9 +18,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
+
+from ._errors import InputError
 
 
 class Progress:
@@ -81,3 +89,61 @@ def jsonable(value: Any) -> Any:
 def to_json(value: Any, **kwargs) -> str:
     """Strict JSON text of `value` (see `jsonable`); `kwargs` go to `json.dumps` (e.g. indent)."""
     return json.dumps(jsonable(value), allow_nan=False, **kwargs)
+
+
+class RunDir:
+    """A run's output directory (`--out`): created if missing; one run's files at a time.
+
+    `files` are the names a run writes there. `check()`, before any work, refuses (`InputError`)
+    an empty path, a directory that cannot be written, a non-file under one of those names, and
+    a directory that already holds some of them (an earlier run) unless `overwrite`;
+    `clear()` (with `overwrite`, just before the new run writes) deletes them, so a directory
+    never holds two runs' files side by side. Other files are left alone. `write` puts a whole
+    file or nothing (a kill mid-write leaves no truncated file).
+    """
+
+    def __init__(self, path: str, files: tuple[str, ...], overwrite: bool, option: str = "--out"):
+        self.raw, self.path = path, Path(path)
+        self.files, self.overwrite, self.option = tuple(files), overwrite, option
+
+    def check(self) -> RunDir:
+        out, opt = self.path, self.option
+        if not str(self.raw).strip():
+            raise InputError(f"{opt} is empty: give the directory for this run's files")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=out):
+                pass
+        except OSError as exc:
+            raise InputError(f"cannot write to {opt} {out}: {exc.strerror or exc}") from None
+        used = []
+        for name in self.files:
+            path = out / name
+            if path.is_symlink() or path.is_file():
+                used.append(name)
+            elif os.path.lexists(path):
+                raise InputError(
+                    f"{opt} {out}: {name} there is a directory or other non-file, not a run's "
+                    f"file; remove it or choose another {opt}"
+                )
+        if used and not self.overwrite:
+            shown = ", ".join(used[:4]) + (f" and {len(used) - 4} more" if len(used) > 4 else "")
+            raise InputError(
+                f"{opt} {out} already holds a run ({shown}): choose another directory, "
+                "or pass --overwrite to delete that run first"
+            )
+        return self
+
+    def clear(self) -> None:
+        """With `overwrite`: delete the earlier run's files (only those named in `files`)."""
+        if self.overwrite:
+            for name in self.files:
+                path = self.path / name
+                if path.is_symlink() or path.is_file():
+                    path.unlink()
+
+    def write(self, name: str, text: str) -> None:
+        """Write a whole file or nothing."""
+        tmp = self.path / f".{name}.tmp"
+        tmp.write_text(text)
+        os.replace(tmp, self.path / name)

@@ -20,6 +20,7 @@ import jax
 import numpy as np
 
 from . import _distributions as dist
+from . import _limits as limits
 from ._cost import costs_at, total_cost
 from ._errors import InputError
 from ._output import fields_of
@@ -57,7 +58,11 @@ class RobustResult:
         data["objective_gain"] = self.objective_at_nominal - self.objective
         data.update(fields_of(self, "samples", "seed", "devices", "mode"))
         data["spec"] = dist.spec_to_list(self.spec)
-        data["landscape"] = {"k": self.ks.tolist(), "objective": self.objectives.tolist()}
+        # A K where some sample's rollout is unstable has no objective (inf): null, and counted.
+        finite = np.isfinite(self.objectives)
+        objective = [float(v) if f else None for v, f in zip(self.objectives, finite, strict=True)]
+        data["landscape"] = {"k": self.ks.tolist(), "objective": objective}
+        data["unstable_k"] = int(np.sum(~finite))
         return data
 
     def text(self) -> str:
@@ -77,10 +82,11 @@ class RobustResult:
 
 
 def _objective(costs: np.ndarray, quantile: float | None) -> np.ndarray:
-    """J per column of `costs` (samples x Ks): the mean or the q-quantile over samples."""
-    if quantile is None:
-        return np.mean(costs, axis=0)
-    return np.quantile(costs, quantile, axis=0)
+    """J per column of `costs` (samples x Ks): the mean or the q-quantile over samples; inf
+    where a sample's rollout is unstable (its cost inf; the quantile's interpolation would make
+    that NaN, which argmin would pick)."""
+    j = np.mean(costs, axis=0) if quantile is None else np.quantile(costs, quantile, axis=0)
+    return np.where(np.isnan(j), np.inf, j)
 
 
 def _sample_costs(index, operands, *, spec):
@@ -125,6 +131,9 @@ def robust_optimum(
     if quantile is not None and not 0 < quantile < 1:
         raise InputError(f"quantile must be in (0, 1), got {quantile!r}")
     base, spec = dist.study_base(scenario, samples, seed, spec, mode)
+    per_sample = grid_points + 1 + n_fine
+    work = limits.sweep_work(samples, per_sample, base.n_steps, chunk, per_sample, "robust design")
+    limits.check(work)
     mesh = sample_mesh() if mesh is None else mesh
     k_nom, c_nom = nominal_optimum(base)
 
@@ -146,6 +155,12 @@ def robust_optimum(
         order = np.argsort(ks, kind="stable")
         ks, js = ks[order], js[order]
     best = int(np.argmin(js))
+    if not (np.isfinite(js[best]) and np.isfinite(j_nom)):
+        where = "every K of the grid" if not np.isfinite(js[best]) else f"K* = {k_nom:.4g} N/m"
+        raise InputError(
+            f"some of the {samples} samples have an unstable rollout at {where}: the spec reaches"
+            " scenarios forward Euler cannot simulate there (narrow it)"
+        )
     k_rob = float(ks[best])
     return RobustResult(
         k_robust=k_rob,

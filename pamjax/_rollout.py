@@ -9,6 +9,15 @@ Two paths share one step function:
 
 Sample i is the state x(i) at t = i T, i = 0 ... n_steps; pressure[i] is the controller's output at
 x(i), applied over [t_i, t_i+1) (the last one would be applied next).
+
+An unstable rollout has no cost. Past some K (about 3.1e4 N/m in the `paper` preset) the forward
+Euler step of eq 19 diverges: the angle grows geometrically (1e47 rad, then NaN), and once the
+valve saturates the plant is open-loop, so it never comes back. `cost_rollout` then returns
+`UNSTABLE_COST` (+inf) instead of that number: the rollout is *unstable* when its final angle lies
+outside |x1| <= `escape_radius` (`ESCAPE_ANGLE` beyond the target and the start) or is not
+finite, or the sum of eq 20 is not finite. Checked once, on the final state (a check in every
+step would cost the hot loop 12-22 %, docs/limits.md); a response that leaves the region and
+comes back is not flagged, but a diverging Euler rollout does not come back.
 """
 
 from __future__ import annotations
@@ -35,6 +44,26 @@ class Trajectory(NamedTuple):
     singular: jnp.ndarray  # bool: |g(x)| < g_min, the controller saturated instead of dividing
 
 
+#: What `cost_rollout` (and so `total_cost`) returns for an unstable rollout: +inf, never the
+#: minimum of a grid that has a stable point; `jnp.isfinite` tells it from a cost.
+UNSTABLE_COST = float("inf")
+
+#: rad: how far beyond |xd| + |x1_0| the final angle may be before the rollout counts as
+#: unstable. A stable response of either preset stays within 1.2 rad; a diverging one ends past
+#: 1e40 rad (docs/limits.md), so the value hardly matters: this one is loose and physical.
+ESCAPE_ANGLE = 10.0
+
+
+def escape_radius(scenario: Scenario):
+    """rad: the region |x1| <= ESCAPE_ANGLE + |xd| + |x1_0| a stable rollout ends in."""
+    return ESCAPE_ANGLE + jnp.abs(scenario.xd) + jnp.abs(scenario.x1_0)
+
+
+def is_stable(final_angle, cost, scenario: Scenario):
+    """The final angle lies in `escape_radius` and the cost is finite (both jnp or numpy)."""
+    return (jnp.abs(final_angle) <= escape_radius(scenario)) & jnp.isfinite(cost)
+
+
 class _Carry(NamedTuple):
     state: State
     u_prev: jnp.ndarray
@@ -59,7 +88,8 @@ def _advance(carry: _Carry, k, scenario: Scenario) -> tuple[_Carry, Control]:
 
 
 def cost_rollout(k, scenario: Scenario):
-    """Eq 21's sum over i = 0 ... n_steps of eq 20 for spring constant `k` (> 0), as a scalar.
+    """Eq 21's sum over i = 0 ... n_steps of eq 20 for spring constant `k` (> 0), as a scalar;
+    `UNSTABLE_COST` (+inf) where the rollout is unstable (see the module docstring).
 
     Cost-only: the carry holds the state, the last pressure and the running sum.
     """
@@ -70,7 +100,11 @@ def cost_rollout(k, scenario: Scenario):
 
     carry, _ = jax.lax.scan(body, _initial(scenario, k), length=scenario.n_steps)
     s = scenario
-    return carry.cost + _smooth.step_error(carry.state.x1, s.xd, s.alpha, s.smoothing)
+    cost = carry.cost + _smooth.step_error(carry.state.x1, s.xd, s.alpha, s.smoothing)
+    # The derivative of the flag is 0; where the rollout overflowed to inf/NaN the backward pass
+    # still multiplies that 0 by them, so a gradient there is NaN: use it only where the cost is
+    # finite.
+    return jnp.where(is_stable(carry.state.x1, cost, s), cost, UNSTABLE_COST)
 
 
 def rollout(k, scenario: Scenario) -> Trajectory:

@@ -19,6 +19,7 @@ import jax
 import numpy as np
 
 from ._errors import InputError
+from ._limits import rollout_steps
 
 DAMPING_LAWS = ("inflation", "switching")
 UNIT_READINGS = ("paper", "si")
@@ -148,8 +149,9 @@ class Scenario:
 
     @property
     def n_steps(self) -> int:
-        """Number of Euler steps in the horizon (the paper's S)."""
-        return max(1, round(self.horizon / self.T))
+        """Number of Euler steps in the horizon (the paper's S): round(horizon / T), at least 1;
+        `InputError` beyond the rollout budget (`pamjax._limits.rollout_steps`)."""
+        return rollout_steps(self.horizon, self.T)
 
     def replace(self, **changes: Any) -> Scenario:
         """A new scenario with `changes` applied and validated (symbols as field names)."""
@@ -198,13 +200,10 @@ class Scenario:
         """
         traced = {n for n in NUMERIC_FIELDS if isinstance(getattr(self, n), jax.core.Tracer)}
         for name in NUMERIC_FIELDS:
-            value = getattr(self, name)
-            if name in traced:
-                continue
-            if isinstance(value, bool) or not _is_real(value):
-                raise InputError(f"{name} must be a real number, got {value!r}")
-            if not all(math.isfinite(v) for v in _flat(value)):
-                raise InputError(f"{name} must be finite, got {value!r}")
+            if name not in traced:
+                _check_real(name, getattr(self, name))
+        if self.model is not None:
+            _validate_model(self.model)
         for name in ("m", "r", "u_max"):
             if name not in traced and any(v <= 0 for v in _flat(getattr(self, name))):
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)!r}")
@@ -239,7 +238,7 @@ def _validate_static(scenario: Scenario) -> None:
         if kind is str and not isinstance(value, str):
             raise InputError(f"{name} must be a string, got {value!r}")
     for name in ("T", "horizon", "smoothing", "g_min"):
-        if not math.isfinite(getattr(scenario, name)):
+        if not all(math.isfinite(v) for v in _flat(getattr(scenario, name))):
             raise InputError(f"{name} must be finite, got {getattr(scenario, name)!r}")
     if scenario.T <= 0:
         raise InputError(f"T must be > 0, got {scenario.T!r}")
@@ -248,6 +247,7 @@ def _validate_static(scenario: Scenario) -> None:
             f"horizon must cover at least one step (>= T = {scenario.T} s), "
             f"got {scenario.horizon!r}"
         )
+    rollout_steps(scenario.horizon, scenario.T)  # finite, and within the rollout budget
     if scenario.smoothing < 0:
         raise InputError(f"smoothing must be >= 0, got {scenario.smoothing!r}")
     if scenario.g_min <= 0:
@@ -256,6 +256,25 @@ def _validate_static(scenario: Scenario) -> None:
         raise InputError(f"damping must be one of {DAMPING_LAWS}, got {scenario.damping!r}")
     if scenario.units not in UNIT_READINGS:
         raise InputError(f"units must be one of {UNIT_READINGS}, got {scenario.units!r}")
+
+
+def _check_real(name: str, value: Any) -> None:
+    """A numeric field's check: real (a number or a numeric array) and finite everywhere."""
+    if isinstance(value, jax.core.Tracer):
+        return
+    if isinstance(value, bool) or not _is_real(value):
+        raise InputError(f"{name} must be a real number, got {value!r}")
+    if not all(math.isfinite(v) for v in _flat(value)):
+        raise InputError(f"{name} must be finite, got {value!r}")
+
+
+def _validate_model(model: Any) -> None:
+    """The controller's model (`[model]` in TOML): exactly the muscle's fields, each checked as
+    the plant's own field is (named `model.F0`, ...)."""
+    if not isinstance(model, Muscle):
+        raise InputError(f"model must be a Muscle (or None), got {type(model).__name__}")
+    for name in MUSCLE_FIELDS:
+        _check_real(f"model.{name}", getattr(model, name))
 
 
 def _is_real(value: Any) -> bool:
@@ -267,6 +286,8 @@ def _is_real(value: Any) -> bool:
 
 
 def _flat(value: Any) -> list[float]:
+    if isinstance(value, int) and abs(value) >= 2**1024:  # a TOML integer past float64
+        return [math.copysign(math.inf, value)]
     if isinstance(value, int | float):
         return [float(value)]
     arr = np.asarray(value)

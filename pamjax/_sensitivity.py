@@ -27,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _limits as limits
 from ._errors import InputError
 from ._output import fields_of
 from ._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
@@ -142,7 +143,14 @@ def sensitivity_table(
         if relative and nominal == 0:
             raise InputError(f"{p} is 0: relative deltas would not move it")
         steps += [(p, nominal * d / 100.0 if relative else d) for d in deltas]
-    scenarios = [base] + [base.perturb(p, d) for p, d in steps]
+    scenarios = [base] + [_perturbed(base, p, d) for p, d in steps]
+    if method == "grid":
+        n_rollouts = len(scenarios) * (ks.shape[0] + n_fine)
+        limits.check(limits.grid_work(n_rollouts, base.n_steps, "the sensitivity table"))
+    else:
+        options = gdm_options or {}
+        n_runs = len(scenarios) * len(options.get("starts", TABLE_III_STARTS))
+        limits.check(limits.gdm_work(n_runs, options.get("max_iter", 3000), base.n_steps))
     shifts = [0.0] + [d if (p == "K0" and shift_k0) else 0.0 for p, d in steps]
     grids = jnp.stack([ks - s for s in shifts])
 
@@ -151,6 +159,10 @@ def sensitivity_table(
     else:
         k_opts, costs = _batched_gdm(_stack(scenarios), gdm_options or {})
     k_opts, costs = np.asarray(k_opts), np.asarray(costs)
+    for (p, d), c in zip([("nominal", 0.0), *steps], costs, strict=True):
+        if not np.isfinite(c):
+            what = "the nominal scenario" if p == "nominal" else f"{p} {d:+g}"
+            raise InputError(f"{what}: no K of the grid has a stable rollout (cost not finite)")
 
     k0 = float(k_opts[0])
     rows = []
@@ -161,6 +173,14 @@ def sensitivity_table(
         s = float(np.mean([abs(dk / d) for dk, d in zip(k_shift, absolute, strict=True)]))
         rows.append(SensitivityRow(p, deltas, tuple(k_shift), s))
     return SensitivityResult(mode, method, k0, float(costs[0]), relative, tuple(rows))
+
+
+def _perturbed(base: Scenario, name: str, delta: float) -> Scenario:
+    """`base.perturb(name, delta)`, validated: a delta that makes m <= 0 (say) is bad input."""
+    try:
+        return base.perturb(name, delta).validate()
+    except InputError as exc:
+        raise InputError(f"perturbing {name} by {delta:+g}: {exc}") from None
 
 
 def _batched_gdm(scenarios: Scenario, options: dict):

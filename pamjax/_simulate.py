@@ -7,9 +7,12 @@ import dataclasses
 import jax
 import numpy as np
 
+from . import _limits as limits
+from ._errors import InputError
 from ._metrics import step_metrics
-from ._rollout import Trajectory, rollout
+from ._rollout import Trajectory, is_stable, rollout
 from ._scenario import Scenario
+from ._stability import explain_unstable
 
 _rollout = jax.jit(rollout)
 
@@ -47,9 +50,23 @@ class Simulation:
 
 
 def simulate(k: float, scenario: Scenario) -> Simulation:
-    """Simulate the step response for spring constant `k` (N/m, > 0) and measure it (Table IV)."""
+    """Simulate the step response for spring constant `k` (N/m, > 0) and measure it (Table IV).
+
+    `InputError` (a ValueError) for K <= 0, a zero target (Table IV's levels are shares of it),
+    a trajectory beyond the memory budget (`pamjax._limits`), or an unstable rollout (the
+    message names the bound, `pamjax._stability.explain_unstable`).
+    """
     if not k > 0:
-        raise ValueError(f"k must be > 0 to simulate, got {k!r}")
+        raise InputError(f"k must be > 0 to simulate, got {k!r}")
+    if float(scenario.xd) == 0:
+        raise InputError("xd = 0: the step metrics (Table IV) are shares of a non-zero target")
+    n = scenario.n_steps
+    limits.check(limits.Work("simulate", n, (n + 1) * limits.STACKED_SAMPLE_BYTES, f"{n} steps"))
     traj = Trajectory(*(np.asarray(a) for a in _rollout(k, scenario)))
+    # total_cost's test (final angle in the region, finite eq 20 sum): NaN anywhere reaches the end
+    with np.errstate(over="ignore", invalid="ignore"):
+        cost = np.sum(np.abs(traj.angle - float(scenario.xd)))
+    if not is_stable(traj.angle[-1], cost, scenario):
+        raise InputError(explain_unstable(float(k), scenario))
     metrics = step_metrics(traj.t, traj.angle, float(scenario.xd), float(scenario.alpha))
     return Simulation(float(k), traj, metrics)

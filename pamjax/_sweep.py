@@ -16,8 +16,10 @@ import dataclasses
 from collections.abc import Sequence
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
+from . import _limits as limits
 from ._cost import total_cost
 from ._distributions import (
     DEFAULT_SPEC,
@@ -137,6 +139,8 @@ def _describe(label: str, stats: dict) -> str:
     if "quantiles" in stats:
         q = stats["quantiles"]
         text += f", 5/50/95 % {q['0.05']:.6g} / {q['0.5']:.6g} / {q['0.95']:.6g}"
+    if stats["nonfinite"]:
+        text += f" ({stats['nonfinite']} unstable sample(s) left out)"
     return text
 
 
@@ -146,7 +150,8 @@ def _one_sample(index, operands, *, spec, optimum, n_fine):
     s = sample_scenario(base, spec, jax.random.key(seed), index, width)
     out = {"cost": total_cost(k, s)}
     if optimum:
-        out["k_opt"] = refined_optimum(s, ks, n_fine)[0]
+        k_opt, c_opt = refined_optimum(s, ks, n_fine)
+        out["k_opt"] = jnp.where(jnp.isfinite(c_opt), k_opt, jnp.nan)  # no stable K on the grid
     return out
 
 
@@ -173,14 +178,21 @@ def sweep(
     (about 0.2 % of K*). `mode="mismatch"` (default) keeps the controller's model at the nominal
     muscle, as a controller tuned once on a data sheet would; `"matched"` redesigns it for each
     sample. Sharded over every device of `mesh` (default: all), `chunk` samples at a time.
+
+    A sample whose rollout is unstable (its cost `UNSTABLE_COST`, or no stable K on its grid) is
+    left out of the statistics and counted in their `nonfinite`; `InputError` if every sample is,
+    or if the spec can draw a value its field cannot take (`check_reach`), or beyond the budget.
     """
     base, spec = study_base(scenario, samples, seed, spec, mode)
     optimum = bool(k is None if optimum is None else optimum)
+    names = ("cost", "k_opt") if optimum else ("cost",)
+    per_sample = 1 + (grid_points + n_fine if optimum else 0)
+    per_host = len(names) if keep_samples else 0
+    limits.check(limits.sweep_work(samples, per_sample, base.n_steps, chunk, per_host))
     k = nominal_optimum(base)[0] if k is None else k
     if not float(k) > 0:
         raise InputError(f"k must be > 0, got {k!r}")
     k = float(k)
-    names = ("cost", "k_opt") if optimum else ("cost",)
     operands = (base, k, np.int64(seed), k_grid(grid_points), widths(spec))
     static = (("spec", structure(spec)), ("optimum", optimum), ("n_fine", n_fine))
     mesh = sample_mesh() if mesh is None else mesh
@@ -194,10 +206,18 @@ def sweep(
             stats[name].add(values)
             if kept is not None:
                 kept[name][start:stop] = values
+    for name, st in stats.items():
+        if st.n == 0:
+            what = f"at K = {k:g} N/m" if name == "cost" else "anywhere on the optimum's grid"
+            raise InputError(
+                f"every one of the {samples} samples has an unstable rollout {what} (its cost is"
+                " not finite): the spec reaches scenarios forward Euler cannot simulate"
+            )
     summaries = {name: st.summary() for name, st in stats.items()}
     if kept is not None:
         for name in names:
-            q = np.quantile(kept[name], QUANTILES)
+            values = kept[name][np.isfinite(kept[name])]
+            q = np.quantile(values, QUANTILES)
             pairs = zip(QUANTILES, q, strict=True)
             summaries[name]["quantiles"] = {str(p): float(v) for p, v in pairs}
     return SweepResult(

@@ -180,7 +180,7 @@ def test_cli_reproduce_json_and_bad_output_dir(tmp_path, capsys):
     blocker.write_text("x")
     assert cli_main(["reproduce", "--out", str(blocker / "sub"), "--quick"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "output directory" in err
+    assert err.count("\n") == 1 and "cannot write to --out" in err
 
 
 def test_table_iii_rows_are_honest_gdm_results(report_dir, paper):

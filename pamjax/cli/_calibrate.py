@@ -9,7 +9,14 @@ from pathlib import Path
 from .._calibrate import HORIZONS, CalibrationResult, calibrate
 from .._config import dumps_toml
 from .._scenario import Scenario
-from ._common import add_seed_option, add_values_option, positive_float, positive_int
+from ._common import (
+    add_seed_option,
+    add_values_option,
+    output_file,
+    positive_float,
+    positive_int,
+    write_output,
+)
 
 _HEADER = """\
 # The `{name}` preset: Table II read as printed (m = 15 g, r = 5 mm, L = 1 cm, u in kPa) -- see
@@ -34,7 +41,12 @@ def register(sub, common) -> None:
     p.add_argument("--refine", type=positive_int, default=64, help="candidates refined by Adam")
     p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per candidate")
     add_seed_option(p, "the global stage")
-    p.add_argument("--write", metavar="FILE.toml", help="save the calibrated scenario as a preset")
+    p.add_argument(
+        "--write",
+        type=output_file(formats=("toml",)),
+        metavar="FILE.toml",
+        help="save the calibrated scenario as a preset",
+    )
     p.set_defaults(handler=run)
 
 
@@ -71,7 +83,8 @@ def run(args, scenario: Scenario):
     if args.write:
         command = "pamjax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
         path = Path(args.write)
-        path.write_text(preset_text(fitted, result, command, path.stem))
+        text = preset_text(fitted, result, command, path.stem)
+        write_output(str(path), lambda: path.write_text(text))
         data["written"] = str(path)
         lines.append(f"preset written to {path}")
     return data, "\n".join(lines)

@@ -4,25 +4,40 @@
   usage and exiting;
 - `add_scenario_options` / `scenario_from_args`: the `--preset`, `--config FILE.toml` and repeatable
   `--set NAME=VALUE` group, and the scenario it names (preset, then the file, then each --set);
-- `add_json_option` and `to_json` (strict JSON, from `pamjax._output`);
-- argument types (`finite_float`, `positive_float`, `positive_int`, `non_negative_int`) that name
-  the bad value, and the options several commands share (`add_seed_option`, `add_values_option`);
+- `add_json_option` and `to_json` (strict JSON, from `pamjax._output`); `check_finite`, the last
+  guard that no NaN or inf reaches a result;
+- argument types that name the bad value and the limit: numbers (`finite_float`,
+  `positive_float`, `non_negative_float`: ASCII, finite), counts (`positive_int`,
+  `non_negative_int`: an integer in any notation, "1e6" included, up to 2^63 - 1), `seed`
+  ([0, 2^32 - 1]), `integer_in(low, high)`, and `output_file` (a file that can be written,
+  checked before any work; a directory gets a default name); the options several commands share
+  (`add_seed_option`, `add_values_option`);
 - `exit_code(prog, run)`: the exit-code rule, 0 done, 1 a run that failed or was interrupted
-  (`RunFailed`, Ctrl-C; or stdout closed by its reader, silently), 2 bad input (`InputError`),
-  each with one line on stderr, never a traceback.
+  (`RunFailed`, Ctrl-C, SIGTERM, SIGHUP; or stdout closed by its reader, silently), 2 bad input
+  (`InputError`), each with one line on stderr, never a traceback; `emit` prints text that may
+  hold undecodable file-name bytes.
 
 `pamjax SUBCOMMAND` (`pamjax.cli._main`) is built from these; so are the other entry points.
+The limits themselves (seed and count ranges, the work budget) are `pamjax._limits`', shared with
+the Python API.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
+import signal
 import sys
+import tempfile
+import threading
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
-from .._config import PRESETS, load_toml, parse_assignment, preset
+from .. import _limits as limits
+from .._config import PRESETS, load_toml, parse_assignment, parse_number, preset
 from .._errors import InputError, RunFailed
 from .._output import to_json as to_json
 from .._scenario import Scenario
@@ -57,10 +72,8 @@ def add_json_option(parser) -> None:
 
 
 def add_seed_option(parser, what: str) -> None:
-    """`--seed S` (an integer >= 0, default 0): the PRNG seed of `what`."""
-    parser.add_argument(
-        "--seed", type=non_negative_int, default=0, metavar="S", help=f"PRNG seed of {what}"
-    )
+    """`--seed S` (an integer in [0, 2^32 - 1], default 0): the PRNG seed of `what`."""
+    parser.add_argument("--seed", type=seed, default=0, metavar="S", help=f"PRNG seed of {what}")
 
 
 def add_values_option(parser, flag: str, kind, default, metavar: str, help: str) -> None:
@@ -81,19 +94,61 @@ def scenario_from_args(args: argparse.Namespace, overrides: dict | None = None) 
     return scenario.replace(**changes) if changes else scenario
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, SIGTERM or SIGHUP during a command (`interrupts`); str() names the signal."""
+
+
+_SIGNALS = {"SIGINT": "Ctrl-C", "SIGTERM": "SIGTERM", "SIGHUP": "SIGHUP"}
+
+
+@contextlib.contextmanager
+def interrupts():
+    """Within: the first SIGINT, SIGTERM or SIGHUP raises `Interrupted` (so `exit_code` ends the
+    command with exit 1 and one line, and what catches KeyboardInterrupt can keep its data, as
+    `pamjax reproduce` does); every later one is ignored, so that cleanup finishes. The previous
+    handlers come back on exit. Outside the main thread it does nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    seen: list[int] = []
+    names = {getattr(signal, n): label for n, label in _SIGNALS.items() if hasattr(signal, n)}
+
+    def handler(signum, _frame):
+        seen.append(signum)
+        if len(seen) == 1:
+            raise Interrupted(names[signum])
+
+    previous = {signum: signal.signal(signum, handler) for signum in names}
+    try:
+        yield
+    finally:
+        for signum, old in previous.items():
+            signal.signal(signum, old)
+
+
+def emit(text: str, stream=None) -> None:
+    """Print `text` and a newline on `stream` (default stdout), writing characters the stream
+    cannot encode (a file name's undecodable bytes, which Python keeps as lone surrogates) as
+    backslash escapes instead of raising UnicodeEncodeError."""
+    stream = sys.stdout if stream is None else stream
+    encoding = getattr(stream, "encoding", None) or "utf-8"
+    stream.write(text.encode(encoding, "backslashreplace").decode(encoding, "replace") + "\n")
+    stream.flush()
+
+
 def exit_code(prog: str, run: Callable[[], int]) -> int:
-    """`run()`'s exit code, or 2 for `InputError` and 1 for `RunFailed` or Ctrl-C, with one line
-    on stderr (`PROG: error: ...`, `PROG: run failed: ...`, `PROG: interrupted`)."""
+    """`run()`'s exit code, or 2 for `InputError` and 1 for `RunFailed` or an interrupt, with one
+    line on stderr (`PROG: error: ...`, `PROG: run failed: ...`, `PROG: interrupted (...)`)."""
     try:
         return run()
     except InputError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        emit(f"{prog}: error: {_one_line(exc)}", sys.stderr)
         return 2
     except RunFailed as exc:
-        print(f"{prog}: run failed: {exc}", file=sys.stderr)
+        emit(f"{prog}: run failed: {_one_line(exc)}", sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        emit(f"{prog}: interrupted" + (f" ({exc})" if str(exc) else ""), sys.stderr)
         return 1
     except BrokenPipeError:  # whoever read stdout went away (`pamjax ... | head -1`)
         # Point stdout at /dev/null so the interpreter's last flush does not fail a second time.
@@ -101,14 +156,41 @@ def exit_code(prog: str, run: Callable[[], int]) -> int:
         return 1
 
 
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def check_finite(data: Any, path: str = "") -> None:
+    """`InputError` naming the first NaN or inf in `data` (dicts, lists, numbers): the last
+    guard of the rule that no result is printed as a non-finite number. Results say "no value"
+    with None (never settles, a flagged grid point) before they get here."""
+    if isinstance(data, dict):
+        for key, value in data.items():
+            check_finite(value, f"{path}.{key}" if path else str(key))
+    elif isinstance(data, list | tuple):
+        for i, value in enumerate(data):
+            check_finite(value, f"{path}[{i}]")
+    elif hasattr(data, "tolist") and not isinstance(data, int | float):
+        check_finite(data.tolist(), path)
+    elif isinstance(data, float) and not math.isfinite(data):
+        raise InputError(
+            f"the result is not finite at {path} ({data}): the scenario's values overflow"
+            " float64 arithmetic"
+        )
+
+
+class ArgumentError(argparse.ArgumentTypeError, ValueError):
+    """A bad option value; argparse prints its message after the option's name."""
+
+
 def finite_float(text: str) -> float:
-    """A finite real number."""
+    """A finite real number (ASCII, as Python writes numbers)."""
     try:
-        value = float(text)
+        value = parse_number(text)
     except ValueError:
-        raise ValueError(f"not a number: {text!r}") from None
+        raise ArgumentError(f"not a number: {text!r}") from None
     if not math.isfinite(value):
-        raise ValueError(f"not finite: {text!r}")
+        raise ArgumentError(f"not finite: {text!r}")
     return value
 
 
@@ -116,43 +198,88 @@ def positive_float(text: str) -> float:
     """A finite number > 0."""
     value = finite_float(text)
     if value <= 0:
-        raise ValueError(f"must be > 0: {text!r}")
+        raise ArgumentError(f"must be > 0: {text!r}")
     return value
-
-
-def _integer(text: str, minimum: int) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise ValueError(f"not an integer: {text!r}") from None
-    if value < minimum:
-        raise ValueError(f"must be >= {minimum}: {text!r}")
-    return value
-
-
-def positive_int(text: str) -> int:
-    """An integer >= 1."""
-    return _integer(text, 1)
-
-
-def non_negative_int(text: str) -> int:
-    """An integer >= 0 (seeds)."""
-    return _integer(text, 0)
-
-
-# argparse shows the function name in "invalid <name> value" messages.
-finite_float.__name__ = "number"
-positive_float.__name__ = "positive number"
-positive_int.__name__ = "positive integer"
-non_negative_int.__name__ = "integer >= 0"
 
 
 def non_negative_float(text: str) -> float:
     """A finite number >= 0 (loads, non-idealities)."""
     value = finite_float(text)
     if value < 0:
-        raise ValueError(f"must be >= 0: {text!r}")
+        raise ArgumentError(f"must be >= 0: {text!r}")
     return value
 
 
-non_negative_float.__name__ = "number >= 0"
+def integer_in(low: int, high: int = limits.COUNT_MAX) -> Callable[[str], int]:
+    """An argument type: an integer in [low, high], in any notation ("1e6" is 1000000)."""
+
+    def parse(text: str) -> int:
+        try:
+            return limits.parse_integer(text, low, high)
+        except ValueError as exc:
+            raise ArgumentError(str(exc)) from None
+
+    return parse
+
+
+#: A count of at least 1 (samples, points, steps, iterations, ...).
+positive_int = integer_in(1)
+#: A count of at least 0.
+non_negative_int = integer_in(0)
+#: A PRNG seed: [0, 2^32 - 1].
+seed = integer_in(0, limits.SEED_MAX)
+
+#: What matplotlib writes without extra software (no LaTeX for pgf, no AVIF plug-in).
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
+
+
+def output_file(default_name: str | None = None, formats: tuple[str, ...] | None = PLOT_FORMATS):
+    """An argument type for a file the command writes (`--plot`, `--write`, `--toml`), checked
+    when the options are read, before any work: an existing directory or a path ending in "/"
+    gets `default_name` inside it (refused without one); the extension must be one of `formats`
+    (None: any); no existing part of the parent path may be a file, and its nearest existing
+    directory must accept a new file (a test file made and deleted there). Returns the path."""
+
+    def parse(text: str) -> str:
+        if not text.strip():
+            raise ArgumentError("empty path")
+        path = Path(text)
+        if text.endswith(("/", os.sep)) or path.is_dir():
+            if default_name is None:
+                raise ArgumentError(f"{text!r} is a directory; name a file")
+            path = path / default_name
+        if formats is not None and path.suffix.lower().lstrip(".") not in formats:
+            shown = ", ".join("." + f for f in formats[:4]) + (", ..." if len(formats) > 4 else "")
+            got = f"extension {path.suffix!r}" if path.suffix else "no extension"
+            raise ArgumentError(f"{str(path)!r} has {got}; the format is named by one of {shown}")
+        if path.is_dir():
+            raise ArgumentError(f"{str(path)!r} is a directory")
+        _check_writable(path)
+        return str(path)
+
+    return parse
+
+
+def _check_writable(path: Path) -> None:
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ArgumentError(f"cannot write {str(path)!r}: {str(parent)!r} is not a directory")
+    try:
+        with tempfile.TemporaryFile(dir=parent):
+            pass
+        if path.exists():
+            with open(path, "ab"):
+                pass
+    except OSError as exc:
+        raise ArgumentError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+
+
+def write_output(what: str, write: Callable[[], Any]) -> Any:
+    """`write()` (saving a plot or a file checked by `output_file`), its OSError a `RunFailed`
+    naming `what` (the disk filled up or the directory went away during the run)."""
+    try:
+        return write()
+    except OSError as exc:
+        raise RunFailed(f"could not write {what}: {exc.strerror or exc}") from None

@@ -5,6 +5,7 @@ from __future__ import annotations
 from .._grad_check import grad_check
 from .._gradients import FDM_REL_STEP
 from .._scenario import Scenario
+from .._stability import check_stable
 from ._common import positive_float, positive_int
 
 
@@ -22,8 +23,13 @@ def register(sub, common) -> None:
 
 def run_grad_check(args, scenario: Scenario):
     result = grad_check(scenario, ks=args.k, n=args.n, rel_step=args.rel_step)
+    if result.nonfinite.all():  # nothing to report: say why, with the bound
+        check_stable(result.k, result.cost, scenario, "every point is unstable: ")
     lines = [f"{'K (N/m)':>12} {'autodiff':>14} {'FDM':>14} {'rel diff':>10}  flag"]
     for p in result.points:
+        if p["nonfinite"]:
+            lines.append(f"{p['k']:12.4f} {'':>14} {'':>14} {'':>10}  unstable (not finite)")
+            continue
         flag = "plateau" if p["plateau"] else ",".join(p["events"])
         lines.append(
             f"{p['k']:12.4f} {p['autodiff']:14.6g} {p['fdm']:14.6g} {p['rel_diff']:10.2e}  {flag}"
@@ -32,8 +38,7 @@ def run_grad_check(args, scenario: Scenario):
     med = s["median_rel_diff_unflagged"]
     lines.append(
         f"{s['n_points']} points, {s['n_flagged']} flagged ({s['n_kink']} with an event inside the "
-        f"stencil, {s['n_plateau']} plateaus); median rel diff elsewhere "
-        + ("n/a" if med is None else f"{med:.2e}")
-        + f"; {s['fdm_step']}"
+        f"stencil, {s['n_plateau']} plateaus, {s['n_nonfinite']} not finite); median rel diff "
+        "elsewhere " + ("n/a" if med is None else f"{med:.2e}") + f"; {s['fdm_step']}"
     )
     return result.to_dict(), "\n".join(lines)

@@ -9,7 +9,7 @@ from .._config import dumps_toml
 from .._errors import InputError
 from .._identify import IDENTIFIABLE, identify
 from .._scenario import Scenario
-from ._common import positive_float, positive_int
+from ._common import output_file, positive_float, positive_int, write_output
 
 
 def register(sub, common) -> None:
@@ -31,7 +31,12 @@ def register(sub, common) -> None:
                    help=f"coefficients to fit (default {','.join(IDENTIFIABLE)})")  # fmt: skip
     p.add_argument("--iterations", type=positive_int, default=50, help="Levenberg-Marquardt steps")
     p.add_argument("--optimize", action="store_true", help="re-optimise K for the fitted muscle")
-    p.add_argument("--toml", metavar="FILE.toml", help="write the fitted scenario (for --config)")
+    p.add_argument(
+        "--toml",
+        type=output_file(formats=("toml",)),
+        metavar="FILE.toml",
+        help="write the fitted scenario (for --config)",
+    )
     p.set_defaults(handler=run_identify)
 
 
@@ -73,6 +78,7 @@ def run_identify(args, scenario: Scenario):
         data["k_opt"] = {"k_opt": float(grid.k_opt), "cost": float(grid.cost)}
         lines.append(f"  optimal K for the fitted muscle: {float(grid.k_opt):.6g} N/m")
     if args.toml:
-        Path(args.toml).write_text(dumps_toml(result.scenario))
+        text = dumps_toml(result.scenario)
+        write_output(args.toml, lambda: Path(args.toml).write_text(text))
         lines.append(f"  fitted scenario written to {args.toml}")
     return data, "\n".join(lines)

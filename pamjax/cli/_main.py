@@ -6,8 +6,9 @@ Each subcommand module has `register(subparsers, common)`, which adds its parser
 what a person reads. A subcommand whose parser does not take `common` gets `scenario=None`.
 To add a subcommand, write its module and add its name to `COMMAND_MODULES`.
 
-Exit codes (`_common.exit_code`): 0 done; 1 a run that failed or was aborted (`RunFailed`); 2 bad
-input or usage (`InputError`, argparse errors): one line on stderr naming the bad value.
+Exit codes (`_common.exit_code`): 0 done; 1 a run that failed or was aborted (`RunFailed`, an
+interrupt); 2 bad input or usage (`InputError`, argparse errors): one line on stderr naming the bad
+value. No result reaches stdout with a NaN or inf in it (`_common.check_finite`).
 """
 
 from __future__ import annotations
@@ -20,7 +21,10 @@ from ._common import (
     Parser,
     add_json_option,
     add_scenario_options,
+    check_finite,
+    emit,
     exit_code,
+    interrupts,
     scenario_from_args,
     to_json,
 )
@@ -61,13 +65,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run `pamjax` with `argv` (default: sys.argv[1:]); returns the exit code."""
-    return exit_code("pamjax", lambda: _run(argv))
+    """Run `pamjax` with `argv` (default: sys.argv[1:]); returns the exit code. Ctrl-C, SIGTERM
+    and SIGHUP end it with exit 1 and one line (`_common.interrupts`)."""
+    with interrupts():
+        return exit_code("pamjax", lambda: _run(argv))
 
 
 def _run(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     scenario = scenario_from_args(args) if hasattr(args, "preset") else None
     data, text = args.handler(args, scenario)
-    print(to_json(data) if args.json else text)
+    check_finite(data)
+    emit(to_json(data) if args.json else text)
     return 0

@@ -11,6 +11,10 @@ from __future__ import annotations
 import sys
 import time
 
+import jax.numpy as jnp
+
+from .. import _limits as limits
+from .._cost import costs_at
 from .._errors import InputError
 from .._paper_values import (
     TABLE_III_COST,
@@ -20,7 +24,15 @@ from .._paper_values import (
 )
 from .._robust import robust_optimum
 from .._scenario import Scenario
-from ._common import add_seed_option, add_values_option, finite_float, positive_int
+from .._stability import check_stable
+from ._common import (
+    add_seed_option,
+    add_values_option,
+    finite_float,
+    output_file,
+    positive_int,
+    write_output,
+)
 from ._sweep import add_dist_arguments, dist_options
 
 METHODS = ("gdm", "grid", "adam", "sgd")
@@ -49,7 +61,10 @@ def register(sub, common) -> None:
         help="optimise K with other fields, e.g. k,FL (adam/sgd only)",
     )
     p.add_argument(
-        "--plot", metavar="FILE.png", help="convergence + landscape with run paths (or J(K))"
+        "--plot",
+        type=output_file("optimize.png"),
+        metavar="FILE.png",
+        help="convergence + landscape with run paths (or J(K)); a directory: DIR/optimize.png",
     )
     add_robust_arguments(p)
     p.set_defaults(handler=run_optimize)
@@ -72,6 +87,7 @@ def run_optimize(args, scenario: Scenario):
         raise InputError(f"--design {args.design} needs --method adam or sgd")
     if args.method in ("adam", "sgd") and not all(k > 0 for k in args.starts):
         raise InputError(f"--method {args.method} needs every start K > 0 (it works on log K)")
+    _check_request(args, scenario, design)
     t0 = time.perf_counter()
     what = f"{len(args.starts)} start(s)" if args.method != "grid" else f"{args.grid_points} K"
     _progress(f"{args.method} over {what}: compiling and running (one jitted call)...")
@@ -96,8 +112,27 @@ def run_optimize(args, scenario: Scenario):
             g = grid_search(scenario, n=2001)
             landscape = (g.ks, g.costs)
         title = f"pamjax optimize --method {args.method}"
-        plot_optimization(paths, landscape, args.plot, title=title)
+
+        def plot():
+            return plot_optimization(paths, landscape, args.plot, title=title)
+
+        data["plot"] = str(write_output("the plot", plot))
     return data, _text(data, args)
+
+
+def _check_request(args, scenario: Scenario, design) -> None:
+    """Before the run: the work fits the budget, and every start has a stable rollout (a start
+    past the forward-Euler bound would be returned as K* with no cost)."""
+    n = scenario.n_steps
+    if args.method == "grid":
+        limits.check(limits.grid_work(args.grid_points, n))
+        return
+    if args.method == "gdm":
+        limits.check(limits.gdm_work(len(args.starts), args.max_iter, n))
+    else:
+        limits.check(limits.optax_work(len(args.starts), args.steps, n, len(design)))
+    starts = jnp.asarray(args.starts, float)
+    check_stable(starts, costs_at(starts, scenario), scenario, "--starts: ")
 
 
 def _run_grid(args, scenario):
@@ -207,7 +242,7 @@ def _text(data, args) -> str:
             f" {TABLE_III_COST:g} rad, within {TABLE_III_MAX_ITERATIONS} iterations"
         )
     if args.plot:
-        lines.append(f"plot written to {args.plot}")
+        lines.append(f"plot written to {data['plot']}")
     return "\n".join(lines)
 
 
@@ -260,6 +295,6 @@ def run_robust(args, scenario: Scenario):
     if args.plot:
         from ..plots import plot_robust
 
-        plot_robust(result, args.plot)
-        text += f"\nplot written to {args.plot}"
+        data["plot"] = str(write_output("the plot", lambda: plot_robust(result, args.plot)))
+        text += f"\nplot written to {data['plot']}"
     return data, text

@@ -3,8 +3,8 @@
 
 from __future__ import annotations
 
-from .._errors import RunFailed
-from ._common import add_json_option
+from .._errors import InputError, RunFailed
+from ._common import Interrupted, add_json_option
 
 
 def register(sub, common) -> None:
@@ -14,6 +14,11 @@ def register(sub, common) -> None:
         help="recompute the paper's tables and figures: REPORT.md, report.json, PNGs",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="output directory (created)")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="delete the report already in --out first (without it, a used --out is refused)",
+    )
     p.add_argument(
         "--quick", action="store_true", help="coarse grids (seconds faster; for tests and previews)"
     )
@@ -41,13 +46,19 @@ def run_reproduce(args, scenario):
         command += f" --preset {args.preset}"
     if custom:
         command += " (with --config/--set)"
-    report = reproduce(
-        args.out,
-        scenario,
-        preset_name=None if custom else args.preset,
-        quick=args.quick,
-        command=command,
-    )
+    try:
+        report = reproduce(
+            args.out,
+            scenario,
+            preset_name=None if custom else args.preset,
+            quick=args.quick,
+            command=command,
+            overwrite=args.overwrite,
+        )
+    except KeyboardInterrupt as exc:
+        raise Interrupted(f"{exc or 'Ctrl-C'}; the partial report is in {args.out}") from None
+    except OSError as exc:  # writing report.json or REPORT.md (a section's own is recorded)
+        raise RunFailed(f"could not write the report into {args.out}: {exc}") from None
     if report["failed"]:
         raise RunFailed(
             f"sections failed: {', '.join(report['failed'])} (partial report in {args.out})"
@@ -70,7 +81,13 @@ def run_reproduce(args, scenario):
 def run_readme_table(args, _scenario):
     from ..report import load_report, readme_table, update_readme
 
-    table = readme_table(load_report(args.report))
+    report = load_report(args.report)
+    try:
+        table = readme_table(report)
+    except (KeyError, TypeError, AttributeError, ValueError, IndexError) as exc:
+        raise InputError(
+            f"{args.report} is not a report.json that pamjax reproduce wrote (at {exc!r})"
+        ) from None
     if args.update:
         update_readme(args.update, table)
     text = f"updated {args.update}" if args.update else table

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from .. import _limits as limits
 from .._config import dumps_toml
 from .._cost import costs_at
 from .._scenario import NUMERIC_FIELDS, Scenario
 from .._simulate import simulate
-from ._common import finite_float, positive_float
+from .._stability import check_stable
+from ._common import finite_float, output_file, positive_float, write_output
 
 
 def register(sub, common) -> None:
@@ -22,7 +24,12 @@ def register(sub, common) -> None:
 
     p = sub.add_parser("simulate", parents=[common], help="step response and Table IV metrics")
     p.add_argument("--k", type=positive_float, required=True, metavar="K", help="N/m")
-    p.add_argument("--plot", metavar="FILE.png", help="draw angle and pressure against time")
+    p.add_argument(
+        "--plot",
+        type=output_file("simulate.png"),
+        metavar="FILE.png",
+        help="draw angle and pressure against time (a directory: DIR/simulate.png)",
+    )
     p.set_defaults(handler=run_simulate)
 
 
@@ -39,8 +46,10 @@ def run_params(args, scenario: Scenario):
 
 
 def run_cost(args, scenario: Scenario):
+    limits.check_rollouts("cost", len(args.k), scenario.n_steps)
     ks = jnp.asarray(args.k, dtype=float)
     costs = costs_at(ks, scenario)
+    check_stable(ks, costs, scenario)
     rows = [{"k": float(k), "cost": float(c)} for k, c in zip(args.k, costs, strict=True)]
     text = "\n".join(f"K = {r['k']:>10g} N/m   cost = {r['cost']:.6g} rad" for r in rows)
     return {"costs": rows}, text
@@ -48,10 +57,14 @@ def run_cost(args, scenario: Scenario):
 
 def run_simulate(args, scenario: Scenario):
     sim = simulate(args.k, scenario)
+    data = sim.to_dict()
     if args.plot:
         from ..plots import plot_step_responses
 
-        plot_step_responses([(f"K = {sim.k:g} N/m", sim.trajectory)], scenario, args.plot)
+        curves = [(f"K = {sim.k:g} N/m", sim.trajectory)]
+        data["plot"] = str(
+            write_output("the plot", lambda: plot_step_responses(curves, scenario, args.plot))
+        )
     lines = [f"K = {args.k:g} N/m, target {float(scenario.xd):g} rad"]
     for name, value in sim.metrics.items():
         lines.append(f"  {name:<24} {'never' if value is None else f'{value:.4g}'}")
@@ -60,5 +73,5 @@ def run_simulate(args, scenario: Scenario):
             f"  g(x) ~ 0 at {sim.singular_samples} samples: the controller saturated there"
         )
     if args.plot:
-        lines.append(f"plot written to {args.plot}")
-    return sim.to_dict(), "\n".join(lines)
+        lines.append(f"plot written to {data['plot']}")
+    return data, "\n".join(lines)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from .._distributions import parse_spec
 from .._scenario import MODES, Scenario
 from .._sweep import sweep
-from ._common import add_seed_option, positive_float, positive_int
+from ._common import add_seed_option, output_file, positive_float, positive_int, write_output
 
 
 def add_dist_arguments(p) -> None:
@@ -69,7 +69,12 @@ def register(sub, common) -> None:
         action="store_false",
         help="streaming statistics only (no quantiles; host memory independent of N)",
     )
-    p.add_argument("--plot", metavar="FILE.png", help="histograms of the cost and of K*")
+    p.add_argument(
+        "--plot",
+        type=output_file("sweep.png"),
+        metavar="FILE.png",
+        help="histograms of the cost and of K* (a directory: DIR/sweep.png)",
+    )
     p.set_defaults(handler=run_sweep)
 
 
@@ -84,10 +89,10 @@ def run_sweep(args, scenario: Scenario):
         keep_samples=args.keep_samples,
         **dist_options(args),
     )
-    text = result.text()
+    text, data = result.text(), result.to_dict()
     if args.plot:
         from ..plots import plot_sweep
 
-        plot_sweep(result, args.plot)
-        text += f"\nplot written to {args.plot}"
-    return result.to_dict(), text
+        data["plot"] = str(write_output("the plot", lambda: plot_sweep(result, args.plot)))
+        text += f"\nplot written to {data['plot']}"
+    return data, text

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _output
 from .._errors import InputError, RunFailed
 from . import _protocol as P
 
@@ -251,51 +252,17 @@ def timing_stats(values: list[np.ndarray]) -> dict[str, float | None]:
     }
 
 
-class RunDir:
-    """`--out`: created if missing; refused when it holds a run, unless `overwrite`.
-
-    `check()` runs before anything else; `claim()` (just before the rig is driven) deletes the
-    old run's files with `overwrite` and creates `rig.csv` exclusively, so that a second validate
-    writing to the same directory right now is refused too.
-    """
+class RunDir(_output.RunDir):
+    """`--out` of a validate run (`pamjax._output.RunDir` for `RUN_FILES`); `claim()`, just
+    before the rig is driven, deletes the old run's files with `overwrite` and creates `rig.csv`
+    exclusively, so that a second validate writing to the same directory right now is refused
+    too."""
 
     def __init__(self, path: str, overwrite: bool):
-        self.raw, self.path = path, Path(path)
-        self.overwrite = overwrite
-
-    def check(self) -> None:
-        out = self.path
-        if not str(self.raw).strip():
-            raise InputError("--out is empty: give the directory for this run's files")
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            probe = out / ".write-test"
-            probe.write_text("")
-            probe.unlink()
-        except OSError as exc:
-            raise InputError(f"cannot write to --out {out}: {exc.strerror or exc}") from None
-        used = []
-        for name in RUN_FILES:
-            path = out / name
-            if path.is_symlink() or path.is_file():
-                used.append(name)
-            elif os.path.lexists(path):
-                raise InputError(
-                    f"--out {out}: {name} there is a directory or other non-file, not a run's "
-                    "file; remove it or choose another --out"
-                )
-        if used and not self.overwrite:
-            raise InputError(
-                f"--out {out} already holds a run ({', '.join(used)}): choose another directory, "
-                "or pass --overwrite to delete that run first"
-            )
+        super().__init__(path, RUN_FILES, overwrite)
 
     def claim(self) -> LogWriter:
-        if self.overwrite:
-            for name in RUN_FILES:
-                path = self.path / name
-                if path.is_symlink() or path.is_file():
-                    path.unlink()
+        self.clear()
         try:
             return LogWriter(self.path / "rig.csv")
         except FileExistsError:
@@ -304,9 +271,3 @@ class RunDir:
             ) from None
         except OSError as exc:
             raise InputError(f"cannot write to --out {self.path}: {exc.strerror or exc}") from None
-
-    def write(self, name: str, text: str) -> None:
-        """Write a whole file or nothing: a kill mid-write leaves no truncated validate.json."""
-        tmp = self.path / f".{name}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, self.path / name)

@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _limits as limits
 from .._cost import total_cost
 from .._scenario import NUMERIC_FIELDS, Scenario
 from ._optax import LOG_K_BOUNDS, make_optimizer, optax_minimize, smoothed
@@ -107,6 +108,8 @@ def design_optimize(
     starts = np.atleast_1d(np.asarray(starts, float))
     if starts.ndim != 1 or starts.size == 0 or not np.all(starts > 0):
         raise ValueError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    steps = limits.check_count(steps, "steps")
+    limits.check(limits.optax_work(starts.size, steps, scenario.n_steps, len(names)))
     params0 = {}
     for name in names:
         if name == "k":

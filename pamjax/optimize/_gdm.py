@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _limits as limits
 from .._cost import total_cost
 from .._gradients import FDM_REL_STEP, fdm_step
 from .._scenario import Scenario
@@ -261,6 +262,9 @@ def gdm_multistart(
     starts = jnp.atleast_1d(jnp.asarray(starts, float))
     if starts.ndim != 1 or starts.size == 0:
         raise ValueError("starts must be a non-empty 1-D sequence of spring constants")
+    seed = limits.check_seed(seed)
+    max_iter = limits.check_count(max_iter, "max_iter")
+    limits.check(limits.gdm_work(starts.size, max_iter, scenario.n_steps))
     config = _config(grad, max_iter, random_walk, options)
     run = _multistart(scenario, starts, start_keys(seed, starts.size), config)
     return GdmResult(*(np.asarray(x) for x in (

@@ -16,7 +16,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _limits as limits
 from .._cost import costs_at
+from .._errors import InputError
 from .._output import fields_of
 from .._scenario import Scenario
 
@@ -78,10 +80,20 @@ def _refined_optimum(scenario: Scenario, ks: jnp.ndarray, n_fine: int):
 
 def nominal_optimum(scenario: Scenario, ks: jnp.ndarray | None = None, n_fine: int = 101):
     """The K* (N/m) of `scenario` and its cost (rad) as floats: `refined_optimum` on `ks`
-    (default `k_grid(4001)`), jitted. The nominal optimum of the sweeps and the robust design."""
+    (default `k_grid(4001)`), jitted. The nominal optimum of the sweeps and the robust design;
+    `InputError` when no K of the grid has a stable rollout."""
     ks = k_grid(4001) if ks is None else ks
     k, c = _refined_optimum(scenario, ks, n_fine)
+    _check_some_stable(c, ks)
     return float(k), float(c)
+
+
+def _check_some_stable(best_cost, ks) -> None:
+    if not np.isfinite(best_cost):
+        raise InputError(
+            f"no K in {float(ks[0]):g} ... {float(ks[-1]):g} N/m has a stable rollout (every cost"
+            " is UNSTABLE_COST): a smaller T, or other values"
+        )
 
 
 _landscape = jax.jit(costs_at)
@@ -93,7 +105,9 @@ def grid_search(
     """The minimum of eq 21 over `n` log-spaced K in [k_min, k_max], with the landscape."""
     if not 0 < k_min < k_max:
         raise ValueError(f"need 0 < k_min < k_max, got {k_min}, {k_max}")
+    limits.check(limits.grid_work(limits.check_count(n, "n"), scenario.n_steps))
     ks = k_grid(n, k_min, k_max)
     costs = np.asarray(_landscape(ks, scenario))
     i = int(np.argmin(costs))
+    _check_some_stable(costs[i], ks)
     return GridResult(float(ks[i]), float(costs[i]), np.asarray(ks), costs)

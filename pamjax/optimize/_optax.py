@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .. import _limits as limits
 from .._cost import total_cost
 from .._paper_values import GDM_SETTINGS
 from .._scenario import Scenario
@@ -153,6 +154,8 @@ def optax_optimize(
     if starts.ndim != 1 or starts.size == 0 or not bool(jnp.all(starts > 0)):
         raise ValueError("starts must be a non-empty 1-D sequence of spring constants > 0")
     make_optimizer(optimizer)  # validate the name before tracing
+    steps = limits.check_count(steps, "steps")
+    limits.check(limits.optax_work(starts.size, steps, scenario.n_steps))
     run = _optimize_k(scenario, starts, optimizer, learning_rate, int(steps), smoothing)
     return OptaxResult(
         np.asarray(starts),

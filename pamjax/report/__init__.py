@@ -23,7 +23,7 @@ from typing import Any
 
 from .._config import preset
 from .._errors import InputError
-from .._output import jsonable, to_json
+from .._output import RunDir, jsonable, to_json
 from .._scenario import Scenario
 from . import _markdown as markdown
 from . import _sections as sections_
@@ -41,6 +41,19 @@ SECTIONS = (
     "sensitivity",
     "additional",
     "units",
+)
+
+#: Every file a report writes (the sections' figures included): `--out` holds one report's.
+RUN_FILES = (
+    "REPORT.md",
+    "report.json",
+    "fig4_convergence.png",
+    "landscape.png",
+    "fig5_step_responses.png",
+    "grad_check.png",
+    "sensitivity.png",
+    "additional_experiments.png",
+    "units_landscape.png",
 )
 
 
@@ -80,6 +93,7 @@ def reproduce(
     quick: bool = False,
     log: Callable[[str], None] | None = _stderr,
     command: str | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run every section of the report and write REPORT.md, report.json and the PNGs to `out_dir`.
 
@@ -88,27 +102,39 @@ def reproduce(
     are then close to, not equal to, the full run's). `log` receives one progress line per section
     (default: stderr; None for silence). A section that raises is recorded with its error and the
     rest still runs; the returned report's `"failed"` lists such sections.
+
+    `out_dir` holds one report: one that already holds a report's files (`RUN_FILES`) is refused
+    (`InputError`) unless `overwrite`, which deletes them first. Ctrl-C (or a signal the CLI turns
+    into KeyboardInterrupt) stops after the current section's work: REPORT.md and report.json are
+    still written, `"interrupted"` naming the signal and the sections not run, and the
+    KeyboardInterrupt is raised again.
     """
     if scenario is None:
         if preset_name is None:
             raise InputError("reproduce needs a scenario or a preset name")
         scenario = preset(preset_name)
     out = Path(out_dir)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"cannot create output directory {out}: {exc}") from None
+    run_dir = RunDir(str(out_dir), RUN_FILES, overwrite).check()
+    run_dir.clear()
     opts = sections_.ReportOptions.make(quick)
     say = log or (lambda _msg: None)
     sections: dict[str, dict[str, Any]] = {}
     timings: dict[str, float] = {}
     failed = []
+    interrupted: KeyboardInterrupt | None = None
+    why = ""
     start = time.perf_counter()
     for i, name in enumerate(SECTIONS, start=1):
+        if interrupted is not None:
+            sections[name] = {"available": False, "reason": f"not run: interrupted ({why})"}
+            continue
         say(f"reproduce [{i}/{len(SECTIONS)}] {markdown.TITLES[name]} ...")
         t0 = time.perf_counter()
         try:
             data = _run_section(name, scenario, preset_name, opts, out, sections)
+        except KeyboardInterrupt as exc:  # keep what is done; the caller still sees it
+            interrupted, why = exc, str(exc) or "Ctrl-C"
+            data = {"available": False, "reason": f"interrupted ({why}) during this section"}
         except Exception as exc:  # recorded in the report, and reported as a failed run
             data = {
                 "available": False,
@@ -133,15 +159,18 @@ def reproduce(
             k: {n: v for n, v in d.items() if not n.startswith("_")} for k, d in sections.items()
         },
         "failed": failed,
+        "interrupted": None if interrupted is None else why,
         "timings_s": timings,
         "total_s": time.perf_counter() - start,
     }
     report["figures"] = figures(report)
     report = jsonable(report)
-    (out / "report.json").write_text(to_json(report, indent=2) + "\n")
+    run_dir.write("report.json", to_json(report, indent=2) + "\n")
     summary = readme_table(report, footer=False)
-    (out / "REPORT.md").write_text(markdown.render_report(report, summary))
+    run_dir.write("REPORT.md", markdown.render_report(report, summary))
     say(f"reproduce: wrote {out / 'REPORT.md'} in {report['total_s']:.1f} s")
+    if interrupted is not None:
+        raise interrupted
     return report
 
 
@@ -156,8 +185,11 @@ def figures(report: dict[str, Any]) -> list[str]:
 def load_report(path: str | Path) -> dict[str, Any]:
     """Read a `report.json` written by `reproduce`."""
     try:
-        return json.loads(Path(path).read_text())
+        report = json.loads(Path(path).read_text())
     except FileNotFoundError:
         raise InputError(f"report not found: {path}") from None
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # JSONDecodeError, UnicodeDecodeError
         raise InputError(f"cannot read report {path}: {exc}") from None
+    if not isinstance(report, dict) or not isinstance(report.get("sections"), dict):
+        raise InputError(f"{path} is not a report.json written by pamjax reproduce")
+    return report

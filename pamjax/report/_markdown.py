@@ -71,6 +71,8 @@ def _unavailable(data: dict[str, Any]) -> list[str]:
 
 
 def _calibration(d: dict[str, Any]) -> list[str]:
+    if "used" not in d:  # the section failed or was interrupted before it had the scenario
+        return _unavailable(d)
     used = d["used"]
     lines = [
         "Gains and horizon used (not in the paper; see docs/reproduce.md): "
@@ -308,6 +310,8 @@ def render_report(report: dict[str, Any], summary: str) -> str:
         ]
     if report["failed"]:
         lines += ["", f"**Sections that failed:** {', '.join(report['failed'])}."]
+    if report.get("interrupted"):
+        lines += ["", f"**Interrupted ({report['interrupted']}):** later sections were not run."]
     lines += ["", "## Summary", "", summary]
     for name, data in report["sections"].items():
         lines += ["", f"## {TITLES[name]}", ""]

@@ -78,10 +78,13 @@ def update_readme(path: str | Path, table: str) -> None:
     path = Path(path)
     try:
         text = path.read_text()
-    except OSError as exc:
-        raise InputError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read {path}: {getattr(exc, 'strerror', None) or exc}") from None
     head, sep, rest = text.partition(README_BEGIN)
     _, sep2, tail = rest.partition(README_END)
     if not sep or not sep2:
         raise InputError(f"{path} has no {README_BEGIN} ... {README_END} block")
-    path.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
+    try:
+        path.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
