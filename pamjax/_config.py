@@ -64,7 +64,7 @@ def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
             f"cannot read config file {path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}"
             f" at offset {exc.start})"
         ) from None
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # TOMLDecodeError, or an integer of > 4300 digits
         raise InputError(f"cannot read config file {path}: {exc}") from None
     data.pop("meta", None)  # provenance notes, not fields
     return from_dict(data, base)

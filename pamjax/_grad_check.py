@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _limits as limits
 from ._cost import total_cost
+from ._errors import InputError
 from ._gradients import FDM_REL_STEP, fdm_step
 from ._rollout import rollout
 from ._scenario import Scenario
@@ -136,7 +137,7 @@ def grad_check(
         ks = np.geomspace(*K_RANGE, n)
     ks = np.asarray(ks, dtype=float)
     if ks.ndim != 1 or ks.size == 0 or not np.all(ks > 0):
-        raise ValueError("grad_check needs a non-empty 1-D array of K > 0")
+        raise InputError("grad_check needs a non-empty 1-D array of K > 0")
     limits.check(limits.grad_check_work(ks.size, scenario.n_steps))
     auto, fdm, h, value, changed = (
         np.asarray(a)

@@ -214,9 +214,10 @@ def grad_check_work(n: int, n_steps: int) -> Work:
 
 def sweep_work(samples, per_sample, n_steps, chunk, kept, what="the sweep") -> Work:
     """A Monte Carlo study: `per_sample` rollouts per sample (the cost at K, plus the optimum's
-    grid), `chunk` samples on the device at once, `kept` floats per sample on the host."""
+    grid), `chunk` samples on the device at once, `kept` floats per sample on the host (three
+    times: the array, its finite part and the quantiles' partitioned copy)."""
     detail = f"{samples:.3g} samples x {per_sample} rollouts x {n_steps} steps"
-    memory = min(chunk, samples) * per_sample * COST_LANE_BYTES + float(samples) * kept * 8
+    memory = min(chunk, samples) * per_sample * COST_LANE_BYTES + float(samples) * kept * 24
     return Work(what, float(samples) * per_sample * n_steps, memory, detail)
 
 

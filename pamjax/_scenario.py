@@ -239,7 +239,7 @@ def _validate_static(scenario: Scenario) -> None:
             raise InputError(f"{name} must be a string, got {value!r}")
     for name in ("T", "horizon", "smoothing", "g_min"):
         if not all(math.isfinite(v) for v in _flat(getattr(scenario, name))):
-            raise InputError(f"{name} must be finite, got {getattr(scenario, name)!r}")
+            raise InputError(f"{name} must be finite, got {_shown(getattr(scenario, name))}")
     if scenario.T <= 0:
         raise InputError(f"T must be > 0, got {scenario.T!r}")
     if scenario.horizon < scenario.T:
@@ -265,7 +265,7 @@ def _check_real(name: str, value: Any) -> None:
     if isinstance(value, bool) or not _is_real(value):
         raise InputError(f"{name} must be a real number, got {value!r}")
     if not all(math.isfinite(v) for v in _flat(value)):
-        raise InputError(f"{name} must be finite, got {value!r}")
+        raise InputError(f"{name} must be finite, got {_shown(value)}")
 
 
 def _validate_model(model: Any) -> None:
@@ -275,6 +275,13 @@ def _validate_model(model: Any) -> None:
         raise InputError(f"model must be a Muscle (or None), got {type(model).__name__}")
     for name in MUSCLE_FIELDS:
         _check_real(f"model.{name}", getattr(model, name))
+
+
+def _shown(value: Any) -> str:
+    """repr(value), but a TOML integer past float64 by its size (its repr may be refused)."""
+    if isinstance(value, int) and abs(value) >= 2**1024:
+        return f"an integer of {int(value.bit_length() * 0.30103)} digits"
+    return repr(value)
 
 
 def _is_real(value: Any) -> bool:
@@ -287,7 +294,7 @@ def _is_real(value: Any) -> bool:
 
 def _flat(value: Any) -> list[float]:
     if isinstance(value, int) and abs(value) >= 2**1024:  # a TOML integer past float64
-        return [math.copysign(math.inf, value)]
+        return [math.inf if value > 0 else -math.inf]
     if isinstance(value, int | float):
         return [float(value)]
     arr = np.asarray(value)

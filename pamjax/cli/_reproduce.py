@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import os
+
 from .._errors import InputError, RunFailed
 from ._common import Interrupted, add_json_option
 
@@ -56,7 +58,9 @@ def run_reproduce(args, scenario):
             overwrite=args.overwrite,
         )
     except KeyboardInterrupt as exc:
-        raise Interrupted(f"{exc or 'Ctrl-C'}; the partial report is in {args.out}") from None
+        written = os.path.exists(os.path.join(args.out, "report.json"))  # --out held no report
+        where = f"the partial report is in {args.out}" if written else "no report was written"
+        raise Interrupted(f"{exc or 'Ctrl-C'}; {where}") from None
     except OSError as exc:  # writing report.json or REPORT.md (a section's own is recorded)
         raise RunFailed(f"could not write the report into {args.out}: {exc}") from None
     if report["failed"]:

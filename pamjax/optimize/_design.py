@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import _limits as limits
 from .._cost import total_cost
+from .._errors import InputError
 from .._scenario import NUMERIC_FIELDS, Scenario
 from ._optax import LOG_K_BOUNDS, make_optimizer, optax_minimize, smoothed
 
@@ -107,7 +108,7 @@ def design_optimize(
     make_optimizer(optimizer)
     starts = np.atleast_1d(np.asarray(starts, float))
     if starts.ndim != 1 or starts.size == 0 or not np.all(starts > 0):
-        raise ValueError("starts must be a non-empty 1-D sequence of spring constants > 0")
+        raise InputError("starts must be a non-empty 1-D sequence of spring constants > 0")
     steps = limits.check_count(steps, "steps")
     limits.check(limits.optax_work(starts.size, steps, scenario.n_steps, len(names)))
     params0 = {}
@@ -117,7 +118,7 @@ def design_optimize(
         else:
             value = float(getattr(scenario, name))
             if not value > 0:
-                raise ValueError(f"design variable {name} must start > 0 (log space), got {value}")
+                raise InputError(f"design variable {name} must start > 0 (log space), got {value}")
             values = np.full(starts.shape, value)
         params0[name] = jnp.log(jnp.asarray(values))
     run = _run(scenario, params0, optimizer, learning_rate, int(steps), smoothing)

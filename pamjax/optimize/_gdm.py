@@ -33,6 +33,7 @@ import numpy as np
 
 from .. import _limits as limits
 from .._cost import total_cost
+from .._errors import InputError
 from .._gradients import FDM_REL_STEP, fdm_step
 from .._scenario import Scenario
 from . import _random_walk as rw
@@ -261,7 +262,7 @@ def gdm_multistart(
     """
     starts = jnp.atleast_1d(jnp.asarray(starts, float))
     if starts.ndim != 1 or starts.size == 0:
-        raise ValueError("starts must be a non-empty 1-D sequence of spring constants")
+        raise InputError("starts must be a non-empty 1-D sequence of spring constants")
     seed = limits.check_seed(seed)
     max_iter = limits.check_count(max_iter, "max_iter")
     limits.check(limits.gdm_work(starts.size, max_iter, scenario.n_steps))

@@ -104,7 +104,7 @@ def grid_search(
 ) -> GridResult:
     """The minimum of eq 21 over `n` log-spaced K in [k_min, k_max], with the landscape."""
     if not 0 < k_min < k_max:
-        raise ValueError(f"need 0 < k_min < k_max, got {k_min}, {k_max}")
+        raise InputError(f"need 0 < k_min < k_max, got {k_min}, {k_max}")
     limits.check(limits.grid_work(limits.check_count(n, "n"), scenario.n_steps))
     ks = k_grid(n, k_min, k_max)
     costs = np.asarray(_landscape(ks, scenario))

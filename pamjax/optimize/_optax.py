@@ -25,6 +25,7 @@ import optax
 
 from .. import _limits as limits
 from .._cost import total_cost
+from .._errors import InputError
 from .._paper_values import GDM_SETTINGS
 from .._scenario import Scenario
 
@@ -150,9 +151,10 @@ def optax_optimize(
     `DEFAULT_SMOOTHING` if it is exact); the reported K is the iterate with the lowest *exact*
     cost of the scenario as given. One jitted call, vmapped over starts.
     """
-    starts = jnp.atleast_1d(jnp.asarray(starts, float))
-    if starts.ndim != 1 or starts.size == 0 or not bool(jnp.all(starts > 0)):
-        raise ValueError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    host = np.atleast_1d(np.asarray(starts, float))  # on the host: XLA flushes 1e-320 to 0
+    if host.ndim != 1 or host.size == 0 or not np.all(host > 0):
+        raise InputError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    starts = jnp.asarray(host)
     make_optimizer(optimizer)  # validate the name before tracing
     steps = limits.check_count(steps, "steps")
     limits.check(limits.optax_work(starts.size, steps, scenario.n_steps))

@@ -124,29 +124,34 @@ def reproduce(
     interrupted: KeyboardInterrupt | None = None
     why = ""
     start = time.perf_counter()
-    for i, name in enumerate(SECTIONS, start=1):
-        if interrupted is not None:
-            sections[name] = {"available": False, "reason": f"not run: interrupted ({why})"}
-            continue
-        say(f"reproduce [{i}/{len(SECTIONS)}] {markdown.TITLES[name]} ...")
-        t0 = time.perf_counter()
-        try:
-            data = _run_section(name, scenario, preset_name, opts, out, sections)
-        except KeyboardInterrupt as exc:  # keep what is done; the caller still sees it
-            interrupted, why = exc, str(exc) or "Ctrl-C"
-            data = {"available": False, "reason": f"interrupted ({why}) during this section"}
-        except Exception as exc:  # recorded in the report, and reported as a failed run
-            data = {
-                "available": False,
-                "error": f"{type(exc).__name__}: {exc}",
-                "traceback": traceback.format_exc(),
-            }
-            failed.append(name)
-        data.setdefault("available", True)
-        sections[name] = data
-        timings[name] = time.perf_counter() - t0
-        status = "done" if data["available"] else ("FAILED" if name in failed else "not available")
-        say(f"reproduce [{i}/{len(SECTIONS)}] {status} in {timings[name]:.1f} s")
+    try:
+        for i, name in enumerate(SECTIONS, start=1):
+            say(f"reproduce [{i}/{len(SECTIONS)}] {markdown.TITLES[name]} ...")
+            t0 = time.perf_counter()
+            try:
+                data = _run_section(name, scenario, preset_name, opts, out, sections)
+            except KeyboardInterrupt as exc:  # keep what is done; the caller still sees it
+                interrupted, why = exc, str(exc) or "Ctrl-C"
+                data = {"available": False, "reason": f"interrupted ({why}) during this section"}
+            except Exception as exc:  # recorded in the report, and reported as a failed run
+                data = {
+                    "available": False,
+                    "error": f"{type(exc).__name__}: {exc}",
+                    "traceback": traceback.format_exc(),
+                }
+                failed.append(name)
+            data.setdefault("available", True)
+            sections[name] = data
+            timings[name] = time.perf_counter() - t0
+            if interrupted is not None:
+                break
+            status = "FAILED" if name in failed else "not available"
+            status = "done" if data["available"] else status
+            say(f"reproduce [{i}/{len(SECTIONS)}] {status} in {timings[name]:.1f} s")
+    except KeyboardInterrupt as exc:  # between two sections (while printing progress)
+        interrupted, why = exc, str(exc) or "Ctrl-C"
+    for name in SECTIONS:
+        sections.setdefault(name, {"available": False, "reason": f"not run: interrupted ({why})"})
     from .. import __version__
 
     report = {
