@@ -152,7 +152,8 @@ def identify(
             f"params must be distinct names from {', '.join(IDENTIFIABLE)}, got {names}"
         )
     iterations = limits.check_count(iterations, "iterations")
-    limits.check(limits.identify_work(iterations, len(names), int(np.sum(runs.mask))))
+    samples, per_run = int(np.sum(runs.mask)), int(runs.angle.shape[-1])
+    limits.check(limits.identify_work(iterations, len(names), samples, per_run))
     weight = scenario.T if velocity_weight is None else velocity_weight
     k = float(k)
     initial = np.array([float(getattr(scenario, n)) for n in names])

@@ -7,14 +7,15 @@ C++ abort, an out-of-memory kill or a run of days (docs/limits.md says what each
 and how to raise it):
 
 - a seed is an integer in [0, `SEED_MAX`]; a count an integer in [minimum, `COUNT_MAX`];
-- one rollout may take at most `PAMJAX_MAX_ROLLOUT_STEPS` Euler steps (default 1e7): a rollout
-  is sequential, so its length is time nothing can parallelise;
-- one request may take at most `PAMJAX_MAX_STEPS` Euler step evaluations in all (default 1e12,
-  about 40 minutes of a 2-core CPU) and `PAMJAX_MAX_MEMORY` bytes (default half the physical
-  memory).
+- at most `PAMJAX_MAX_SERIAL_STEPS` Euler steps one after another (default 1e7): a rollout's
+  length, times an optimiser's iterations; nothing parallelises them, so they are wall time
+  (2e7 steps/s for a cost-only rollout, about 1e6 for an optimiser's value-and-gradient);
+- at most `PAMJAX_MAX_STEPS` Euler step evaluations in all (default 1e12, about 40 minutes of a
+  2-core CPU batched) and `PAMJAX_MAX_MEMORY` bytes (default half the physical memory).
 
-`Work` is an estimate (steps and bytes, with how they were counted); the `*_work` functions give
-it for each analysis from its request alone, and `check` refuses it beyond the budget.
+`Work` is an estimate (steps in all, steps in sequence, bytes, with how they were counted); the
+`*_work` functions give it for each analysis from its request alone, and `check` refuses it
+beyond the budget.
 """
 
 from __future__ import annotations
@@ -31,10 +32,10 @@ from ._errors import InputError
 SEED_MAX = 2**32 - 1  # the emulator's, numpy's legacy seeds', and what JAX's keys take in x32
 COUNT_MAX = 2**63 - 1  # a count is a 64-bit integer everywhere it goes
 
-ENV_ROLLOUT = "PAMJAX_MAX_ROLLOUT_STEPS"
+ENV_SERIAL = "PAMJAX_MAX_SERIAL_STEPS"
 ENV_STEPS = "PAMJAX_MAX_STEPS"
 ENV_MEMORY = "PAMJAX_MAX_MEMORY"
-DEFAULT_ROLLOUT = 1e7
+DEFAULT_SERIAL = 1e7
 DEFAULT_STEPS = 1e12
 
 #: Bytes per unit of work, from `jax.jit(...).lower(...).compile().memory_analysis()` on the
@@ -69,10 +70,10 @@ def _physical_memory() -> float:
 
 
 def budget() -> dict[str, float]:
-    """The limits in force: {"rollout_steps", "steps", "memory"}, each from its environment
+    """The limits in force: {"serial_steps", "steps", "memory"}, each from its environment
     variable or its default (read at every call, so a test or a session can change them)."""
     return {
-        "rollout_steps": _env_number(ENV_ROLLOUT, DEFAULT_ROLLOUT),
+        "serial_steps": _env_number(ENV_SERIAL, DEFAULT_SERIAL),
         "steps": _env_number(ENV_STEPS, DEFAULT_STEPS),
         "memory": _env_number(ENV_MEMORY, 0.5 * _physical_memory()),
     }
@@ -87,26 +88,29 @@ def _bytes(n: float) -> str:
 
 def rollout_steps(horizon: float, T: float) -> int:
     """round(horizon / T) (at least 1): the Euler steps of one rollout, refused (`InputError`)
-    when it is not finite or beyond `PAMJAX_MAX_ROLLOUT_STEPS`."""
+    when it is not finite or beyond `PAMJAX_MAX_SERIAL_STEPS` (one rollout is serial)."""
     ratio = horizon / T
-    limit = budget()["rollout_steps"]
+    limit = budget()["serial_steps"]
     if not ratio <= limit:  # also inf and NaN
         raise InputError(
             f"horizon {horizon:g} s / T {T:g} s is {ratio:.3g} Euler steps per rollout; the limit "
-            f"is {limit:.3g} (a rollout is sequential: {ENV_ROLLOUT} raises it)"
+            f"is {limit:.3g} steps in sequence ({ENV_SERIAL} raises it)"
         )
     return max(1, round(ratio))
 
 
 @dataclasses.dataclass(frozen=True)
 class Work:
-    """An estimate of one request: Euler step evaluations and peak bytes, and how it was
-    counted (`detail`, e.g. "1e+06 samples x 222 rollouts x 143 steps")."""
+    """An estimate of one request: Euler step evaluations in all (`steps`), in sequence
+    (`serial`: what no batch can shorten), peak bytes, and how they were counted (`detail`,
+    e.g. "1e+06 samples x 223 rollouts x 143 steps"; `serial_detail`)."""
 
     what: str
     steps: float
     bytes: float
     detail: str
+    serial: float = 0.0
+    serial_detail: str = ""
 
 
 def check(work: Work) -> Work:
@@ -117,6 +121,11 @@ def check(work: Work) -> Work:
         raise InputError(
             f"{work.what} asks for {work.steps:.3g} Euler steps ({work.detail}); the limit is "
             f"{b['steps']:.3g} ({ENV_STEPS} raises it)"
+        )
+    if not work.serial <= b["serial_steps"]:
+        raise InputError(
+            f"{work.what} asks for {work.serial:.3g} Euler steps one after another "
+            f"({work.serial_detail}); the limit is {b['serial_steps']:.3g} ({ENV_SERIAL} raises it)"
         )
     if not work.bytes <= b["memory"]:
         raise InputError(
@@ -129,7 +138,8 @@ def check(work: Work) -> Work:
 def rollouts(what: str, n: float, n_steps: int, bytes_per: float = COST_LANE_BYTES, extra=0.0):
     """`n` cost-only rollouts of `n_steps` each, batched (`bytes_per` each, plus `extra` bytes)."""
     n = float(n)
-    return Work(what, n * n_steps, n * bytes_per + extra, f"{n:.3g} rollouts x {n_steps} steps")
+    detail = f"{n:.3g} rollouts x {n_steps} steps"
+    return Work(what, n * n_steps, n * bytes_per + extra, detail, n_steps, "one rollout")
 
 
 def check_rollouts(what: str, n: float, n_steps: int, bytes_per=COST_LANE_BYTES, extra=0.0):
@@ -188,42 +198,52 @@ def grid_work(n: int, n_steps: int, what: str = "the grid search") -> Work:
     return rollouts(what, n, n_steps, COST_LANE_BYTES + 2 * FLOAT_BYTES)
 
 
+def _iterated(what, runs, iterations, passes, serial_passes, n_steps, memory, unit) -> Work:
+    """`runs` batched runs of `iterations` iterations, each `passes` rollouts in all and
+    `serial_passes` of them in sequence (a value-and-gradient is a forward and a backward)."""
+    steps = float(runs) * iterations * passes * n_steps
+    detail = f"{runs} {unit} x {iterations} iterations x {passes} rollouts x {n_steps} steps"
+    serial = float(iterations) * serial_passes * n_steps
+    serial_detail = f"{iterations} iterations x {serial_passes} passes x {n_steps} steps"
+    return Work(what, steps, memory, detail, serial, serial_detail)
+
+
 def gdm_work(starts: int, max_iter: int, n_steps: int) -> Work:
     """GDM from each start: up to `max_iter` iterations of three rollouts (eq 22's stencil and K
-    itself; autodiff's jvp costs about as much), both histories kept."""
-    steps = float(starts) * max_iter * 3 * n_steps
-    detail = f"{starts} start(s) x {max_iter} iterations x 3 rollouts x {n_steps} steps"
-    return Work("the GDM", steps, float(starts) * (2 * max_iter * FLOAT_BYTES + 3 * 64), detail)
+    itself, batched; autodiff's jvp costs about two in sequence), both histories kept."""
+    memory = float(starts) * (2 * max_iter * FLOAT_BYTES + 3 * COST_LANE_BYTES)
+    return _iterated("the GDM", starts, max_iter, 3, 2, n_steps, memory, "start(s)")
 
 
 def optax_work(starts: int, steps: int, n_steps: int, n_params: int = 1) -> Work:
     """An optax run per start: `steps` iterations of a value-and-gradient of the smoothed cost
-    (about three rollouts, its residuals kept) and the exact cost (one)."""
-    detail = f"{starts} start(s) x {steps} iterations x 4 rollouts x {n_steps} steps"
+    (a forward and a backward pass, its residuals kept) and the exact cost (one more)."""
     memory = float(starts) * (steps * (n_params + 1) * FLOAT_BYTES + n_steps * GRAD_STEP_BYTES)
-    return Work("the optimiser", float(starts) * steps * 4 * n_steps, memory, detail)
+    return _iterated("the optimiser", starts, steps, 4, 3, n_steps, memory, "start(s)")
 
 
 def grad_check_work(n: int, n_steps: int) -> Work:
     """Per K: a reverse-mode value-and-gradient (about three rollouts), eq 22's two rollouts and
     the two stacked event rollouts; all K at once (vmapped), so the residuals of every K."""
-    detail = f"{n} K x 7 rollouts x {n_steps} steps"
-    memory = float(n) * n_steps * (GRAD_STEP_BYTES + 2 * 64)
-    return Work("grad-check", float(n) * 7 * n_steps, memory, detail)
+    memory = float(n) * n_steps * (GRAD_STEP_BYTES + 2 * COST_LANE_BYTES)
+    return _iterated("grad-check", n, 1, 7, 7, n_steps, memory, "K")
 
 
-def sweep_work(samples, per_sample, n_steps, chunk, kept, what="the sweep") -> Work:
+def sweep_work(samples, per_sample, n_steps, chunk, kept, what="the sweep", passes=3) -> Work:
     """A Monte Carlo study: `per_sample` rollouts per sample (the cost at K, plus the optimum's
-    grid), `chunk` samples on the device at once, `kept` floats per sample on the host (three
-    times: the array, its finite part and the quantiles' partitioned copy)."""
+    grid; `passes` of them in sequence), `chunk` samples on the device at once, `kept` floats
+    per sample on the host (three times: the array, its finite part and the quantiles'
+    partitioned copy). The chunks are a batch cut in pieces: their time is in `steps`."""
     detail = f"{samples:.3g} samples x {per_sample} rollouts x {n_steps} steps"
     memory = min(chunk, samples) * per_sample * COST_LANE_BYTES + float(samples) * kept * 24
-    return Work(what, float(samples) * per_sample * n_steps, memory, detail)
+    serial, serial_detail = passes * n_steps, f"{passes} passes x {n_steps} steps"
+    return Work(what, float(samples) * per_sample * n_steps, memory, detail, serial, serial_detail)
 
 
 def calibrate_work(samples, refine, steps, n_k, horizon_steps, chunk) -> Work:
-    """Per candidate horizon (its rollouts `horizon_steps` long): `samples` gain draws at `n_k` K,
-    then `refine` Adam runs of `steps` value-and-gradient steps (about three rollouts each)."""
+    """Per candidate horizon (its rollouts `horizon_steps` long): `samples` gain draws at `n_k` K
+    (`chunk` at a time: a batch cut in pieces), then `refine` Adam runs of `steps`
+    value-and-gradient steps (about three rollouts each, two in sequence), all at once."""
     per = sum(float(n) * (samples * n_k + refine * (steps + 1) * 3 * n_k) for n in horizon_steps)
     longest = max(horizon_steps)
     memory = (
@@ -235,12 +255,18 @@ def calibrate_work(samples, refine, steps, n_k, horizon_steps, chunk) -> Work:
         f"{len(horizon_steps)} horizon(s) x ({samples:.3g} draws + {refine} x {steps} Adam steps)"
         f" x {n_k} K x up to {longest} steps"
     )
-    return Work("the calibration", per, memory, detail)
+    serial = sum(float(n) * (1 + 2 * (steps + 1)) for n in horizon_steps)
+    serial_detail = f"{len(horizon_steps)} horizon(s) x (1 + 2 x {steps} Adam steps) x rollouts"
+    return Work("the calibration", per, memory, detail, serial, serial_detail)
 
 
-def identify_work(iterations: int, n_params: int, samples: int) -> Work:
-    """Levenberg-Marquardt: per iteration a forward-mode Jacobian (one replay per parameter) and
-    up to 12 trial replays of every logged sample; the Jacobian kept."""
+def identify_work(iterations: int, n_params: int, samples: int, per_run: int) -> Work:
+    """Levenberg-Marquardt: per iteration a forward-mode Jacobian (one replay per parameter,
+    batched) and up to 12 trial replays in sequence, of every logged sample (the runs batched,
+    `per_run` samples each in sequence); the Jacobian kept."""
     detail = f"{iterations} iterations x {n_params + 12} replays x {samples} samples"
     memory = 2.0 * samples * (n_params + 2) * FLOAT_BYTES
-    return Work("identify", float(iterations) * (n_params + 12) * samples, memory, detail)
+    serial = float(iterations) * 13 * per_run
+    serial_detail = f"{iterations} iterations x 13 replays x {per_run} samples"
+    steps = float(iterations) * (n_params + 12) * samples
+    return Work("identify", steps, memory, detail, serial, serial_detail)

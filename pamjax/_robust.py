@@ -132,8 +132,8 @@ def robust_optimum(
         raise InputError(f"quantile must be in (0, 1), got {quantile!r}")
     base, spec = dist.study_base(scenario, samples, seed, spec, mode)
     per_sample = grid_points + 1 + n_fine
-    work = limits.sweep_work(samples, per_sample, base.n_steps, chunk, per_sample, "robust design")
-    limits.check(work)
+    n = base.n_steps
+    limits.check(limits.sweep_work(samples, per_sample, n, chunk, per_sample, "robust design", 2))
     mesh = sample_mesh() if mesh is None else mesh
     k_nom, c_nom = nominal_optimum(base)
 

@@ -61,7 +61,8 @@ def simulate(k: float, scenario: Scenario) -> Simulation:
     if float(scenario.xd) == 0:
         raise InputError("xd = 0: the step metrics (Table IV) are shares of a non-zero target")
     n = scenario.n_steps
-    limits.check(limits.Work("simulate", n, (n + 1) * limits.STACKED_SAMPLE_BYTES, f"{n} steps"))
+    memory = (n + 1) * limits.STACKED_SAMPLE_BYTES
+    limits.check(limits.Work("simulate", n, memory, f"{n} steps", n, "one rollout"))
     traj = Trajectory(*(np.asarray(a) for a in _rollout(k, scenario)))
     # total_cost's test (final angle in the region, finite eq 20 sum): NaN anywhere reaches the end
     with np.errstate(over="ignore", invalid="ignore"):

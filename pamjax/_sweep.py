@@ -188,7 +188,10 @@ def sweep(
     names = ("cost", "k_opt") if optimum else ("cost",)
     per_sample = 1 + (grid_points + n_fine if optimum else 0)
     per_host = len(names) if keep_samples else 0
-    limits.check(limits.sweep_work(samples, per_sample, base.n_steps, chunk, per_host))
+    passes = 3 if optimum else 1  # the cost at K, then the optimum's grid and its refinement
+    limits.check(
+        limits.sweep_work(samples, per_sample, base.n_steps, chunk, per_host, passes=passes)
+    )
     k = nominal_optimum(base)[0] if k is None else k
     if not float(k) > 0:
         raise InputError(f"k must be > 0, got {k!r}")

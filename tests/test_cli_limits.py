@@ -51,6 +51,7 @@ def refused(capsys, *argv) -> str:
         (["grad-check", "--n", "1e12"], ["grad-check asks for 1e+15 Euler steps"]),
         (["cost", "--set", "horizon=1e12", "--k", "300"], ["2.86e+13 Euler steps per rollout"]),
         (["cost", "--set", "T=1e-9", "--k", "300"], ["5e+09 Euler steps per rollout"]),
+        (["optimize", "--method", "adam", "--steps", "110210"], ["4.73e+07 Euler steps one after"]),
         (["grad-check", "--k", "1e300", "--json"], ["every point is unstable", "K = 1e+300"]),
         (["optimize", "--starts", "10", "1e300"], ["--starts: K = 1e+300 N/m", "unstable"]),
         (["sweep", "--samples", "10", "--dist", "m=uniform:150%"], ["can draw m = -7.5"]),

@@ -48,8 +48,8 @@ def test_seeds_are_32_bit_everywhere():
 def test_budget_comes_from_the_environment(monkeypatch):
     monkeypatch.setenv(limits.ENV_STEPS, "5e3")
     monkeypatch.setenv(limits.ENV_MEMORY, "1000")
-    monkeypatch.delenv(limits.ENV_ROLLOUT, raising=False)
-    assert limits.budget() == {"rollout_steps": 1e7, "steps": 5e3, "memory": 1000.0}
+    monkeypatch.delenv(limits.ENV_SERIAL, raising=False)
+    assert limits.budget() == {"serial_steps": 1e7, "steps": 5e3, "memory": 1000.0}
     with pytest.raises(
         pamjax.InputError, match=r"asks for 1e\+04 Euler steps .*\(PAMJAX_MAX_STEPS"
     ):
@@ -70,12 +70,12 @@ def test_the_default_memory_budget_is_half_the_machine(monkeypatch):
 def test_rollout_length_is_checked_by_validate(paper, monkeypatch):
     assert paper.n_steps == round(paper.horizon / paper.T)
     for changes in ({"horizon": 1e29}, {"T": 5e-324}, {"T": 1e-9}, {"horizon": 1e12}):
-        with pytest.raises(pamjax.InputError, match=r"Euler steps per rollout.*ROLLOUT_STEPS"):
+        with pytest.raises(pamjax.InputError, match=r"Euler steps per rollout.*SERIAL_STEPS"):
             paper.replace(**changes)
-    monkeypatch.setenv(limits.ENV_ROLLOUT, "1e10")
+    monkeypatch.setenv(limits.ENV_SERIAL, "1e10")
     assert paper.replace(T=1e-9).n_steps == 5_000_000_000  # raised: allowed (not run here)
     # An unvalidated scenario (dataclasses.replace) is refused where its length is asked for.
-    monkeypatch.delenv(limits.ENV_ROLLOUT)
+    monkeypatch.delenv(limits.ENV_SERIAL)
     with pytest.raises(pamjax.InputError, match="inf Euler steps"):
         _ = dataclasses.replace(paper, T=5e-324).n_steps
 
