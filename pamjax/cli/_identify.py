@@ -1,14 +1,26 @@
-"""`pamjax identify LOG.csv`: fit PAM coefficients to a recorded step response (autodiff)."""
+"""`pamjax identify LOG.csv`: fit PAM coefficients to recorded step responses (autodiff).
+
+The scenario (`--preset/--config/--set`) must be the one the log was recorded with: its joint is
+known to the fit, its muscle gives the priors, its controller is checked against the logged
+pressures and kept as the controller's model of the fitted scenario (`--controller recorded`).
+"""
 
 from __future__ import annotations
 
-import json
+import sys
 from pathlib import Path
 
+import numpy as np
+
 from .._errors import InputError
-from .._identify import IDENTIFIABLE, identify, runs_from_log
-from .._scenario import Scenario, dumps_toml
+from .._identify import IDENTIFIABLE, SUGGESTION, Identified, NotIdentifiable, identify
+from .._identify_log import controller_spring, read_log, recorded_k, runs_from_log
+from .._ranges import RANGES
+from .._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario, dumps_toml
 from ._args import positive_float, positive_int
+
+#: Scenario fields the fit takes as known: a log recorded with other values cannot be fitted.
+KNOWN_FIELDS = ("m", "r", "FL", "M", "L", "g0", "T", "damping", "u_max", "C1", "C2", "C3")
 
 
 def register(sub, common) -> None:
@@ -26,52 +38,177 @@ def register(sub, common) -> None:
         metavar="K",
         help="spring constant of the log (N/m); default: from validate.json beside the log",
     )
-    p.add_argument("--params", default=",".join(IDENTIFIABLE), metavar="P1,P2,...",
-                   help=f"coefficients to fit (default {','.join(IDENTIFIABLE)})")  # fmt: skip
-    p.add_argument("--iterations", type=positive_int, default=50, help="Levenberg-Marquardt steps")
+    p.add_argument(
+        "--params",
+        metavar="P1,P2,...",
+        help=f"fit exactly these (from {','.join(IDENTIFIABLE)}) and refuse if the data cannot "
+        "determine one; default: all six, fixing those the data cannot determine at their "
+        "prior (the scenario's) values",
+    )
+    p.add_argument(
+        "--controller",
+        choices=("recorded", "fitted"),
+        default="recorded",
+        help="controller's model in the fitted scenario: the recorded scenario's muscle "
+        "(default: simulates what the rig ran) or the fitted muscle",
+    )
+    p.add_argument("--iterations", type=positive_int, default=100, help="Levenberg-Marquardt steps")
     p.add_argument("--optimize", action="store_true", help="re-optimise K for the fitted muscle")
     p.add_argument("--toml", metavar="FILE.toml", help="write the fitted scenario (for --config)")
     p.set_defaults(handler=run_identify)
 
 
-def _spring_k(args) -> float:
+def _spring_k(args, log_k: float | None) -> float:
     if args.k is not None:
+        if log_k is not None and abs(log_k - args.k) > 1e-9 * log_k:
+            raise InputError(
+                f"--k {args.k:g} but validate.json beside the log says it was recorded with "
+                f"K = {log_k:g} N/m: a log from another spring (give the K it was recorded with)"
+            )
         return args.k
-    meta = Path(args.log).with_name("validate.json")
-    try:
-        return float(json.loads(meta.read_text())["k"])
-    except (OSError, ValueError, KeyError, TypeError):
-        raise InputError(f"give --k: no readable validate.json with k beside {args.log}") from None
+    if log_k is None:
+        raise InputError(f"give --k: no readable validate.json with k beside {args.log}")
+    return log_k
+
+
+def _check_recorded_scenario(scenario: Scenario, recorded: dict | None) -> None:
+    if not recorded:
+        return
+    ours = scenario.to_dict()
+    controller = scenario.controller_muscle()
+    ours.update({f"model.{n}": float(getattr(controller, n)) for n in MUSCLE_FIELDS})
+    theirs_model = recorded.get("model") if isinstance(recorded.get("model"), dict) else recorded
+    recorded = {**recorded, **{f"model.{n}": theirs_model.get(n) for n in MUSCLE_FIELDS}}
+    for name in (*KNOWN_FIELDS, *(f"model.{n}" for n in MUSCLE_FIELDS)):
+        theirs = recorded.get(name)
+        if theirs is None or theirs == ours[name]:
+            continue
+        if isinstance(theirs, float | int) and np.isclose(theirs, ours[name], rtol=1e-9):
+            continue
+        raise InputError(
+            f"the log was recorded with {name} = {theirs!r} (validate.json) but this scenario has "
+            f"{name} = {ours[name]!r}: pass the same --preset/--config/--set as validate did"
+        )
+
+
+def _params(args) -> tuple[tuple[str, ...], bool]:
+    if args.params is None:
+        return IDENTIFIABLE, True
+    return tuple(n.strip() for n in args.params.split(",") if n.strip()), False
 
 
 def run_identify(args, scenario: Scenario):
-    from ..hardware._experiment import read_csv
-
-    try:
-        columns = read_csv(args.log)
-    except FileNotFoundError:
-        raise InputError(f"log not found: {args.log}") from None
-    except (OSError, ValueError) as exc:
-        raise InputError(f"cannot read log {args.log}: {exc}") from None
-    names = tuple(n.strip() for n in args.params.split(",") if n.strip())
-    k = _spring_k(args)
+    columns = read_log(args.log)
+    log_k, recorded = recorded_k(args.log)
+    k = _spring_k(args, log_k)
+    _check_recorded_scenario(scenario, recorded)
     runs = runs_from_log(columns)
-    result = identify(runs, scenario, k, names, iterations=args.iterations)
-    data = {"log": str(args.log), "k": k, "runs": int(runs.angle.shape[0]),
-            "samples": int(runs.mask.sum()), **result.to_dict()}  # fmt: skip
-    lines = [f"identified from {data['runs']} run(s), {data['samples']} samples, K = {k:g} N/m"]
-    for n in names:
-        std = result.std[n]
-        pm = "" if std is None else f" ± {std:.3g}"
-        lines.append(f"  {n:>3} = {result.fitted[n]:.6g}{pm}   (was {result.initial[n]:.6g})")
-    lines.append(f"  angle rms {result.rms_initial:.4g} -> {result.rms_fitted:.4g} rad")
+    verdict, k_log = controller_spring(runs, scenario, k)
+    if verdict == "other spring":
+        raise InputError(
+            f"the logged pressures are this controller's commands for K = {k_log:.4g} N/m, not "
+            f"--k {k:g}: a log from another spring (give the K it was recorded with)"
+        )
+    warnings = []
+    if verdict == "unknown":
+        warnings.append(
+            "the logged pressures are not this scenario's controller commands for any K: was the "
+            "log recorded with another --preset/--config? (the fit itself does not need them)"
+        )
+    names, auto = _params(args)
+    try:
+        result = identify(runs, scenario, k, names, args.iterations, auto, args.controller)
+    except NotIdentifiable as exc:
+        raise InputError(f"cannot identify what was asked: {exc}") from None
+    fixed = result.names("not identifiable")
+    if fixed:
+        warnings.append(
+            f"{', '.join(fixed)} not identifiable from this log, fixed at the prior value(s); "
+            + SUGGESTION.split("; or")[0]
+        )
+    warnings += [c.note for c in result.coefficients.values() if c.status != "not identifiable"]
+    warnings = [w for w in warnings if w]
+    data = {
+        "log": str(args.log),
+        "k": k,
+        "runs": int(runs.angle.shape[0]),
+        "samples": runs.n_samples,
+        "targets": sorted({float(x) for x in runs.xd}),
+        "controller": args.controller,
+        **result.to_dict(),
+        "warnings": warnings,
+    }
+    lines = _text(result, data, scenario)
     if args.optimize:
         from ..optimize._grid import grid_search
 
         grid = grid_search(result.scenario)
         data["k_opt"] = {"k_opt": float(grid.k_opt), "cost": float(grid.cost)}
-        lines.append(f"  optimal K for the fitted muscle: {float(grid.k_opt):.6g} N/m")
+        lines.append(f"optimal K for the fitted muscle: {float(grid.k_opt):.6g} N/m")
     if args.toml:
-        Path(args.toml).write_text(dumps_toml(result.scenario))
-        lines.append(f"  fitted scenario written to {args.toml}")
+        try:
+            Path(args.toml).write_text(dumps_toml(result.scenario) + _meta_toml(data))
+        except OSError as exc:
+            raise InputError(f"cannot write --toml {args.toml}: {exc.strerror or exc}") from None
+        data["toml"] = str(args.toml)
+        lines.append(f"fitted scenario written to {args.toml}")
+    if warnings:
+        print("pamjax: warning: " + "; ".join(warnings), file=sys.stderr)
     return data, "\n".join(lines)
+
+
+def _unit(name: str, scenario: Scenario) -> str:
+    return NUMERIC_FIELDS[name][UNIT_READINGS.index(scenario.units)]
+
+
+def _text(result: Identified, data: dict, scenario: Scenario) -> list[str]:
+    targets = ", ".join(f"{x:g}" for x in data["targets"])
+    lines = [
+        f"identified from {data['runs']} run(s) at xd = {targets} rad, {data['samples']} "
+        f"samples, K = {data['k']:g} N/m"
+    ]
+    for name, c in result.coefficients.items():
+        unit = _unit(name, scenario)
+        if c.status == "identified":
+            head = f"{name} = {c.value:.5g} ± {c.std:.2g} {unit}"
+        elif c.status == "at bound":
+            head = f"{name} = {c.value:.5g} {unit}, on its bound ({RANGES[name].why})"
+        elif c.status == "not identifiable":
+            head = f"{name} not identifiable: fixed at its prior {c.value:.5g} {unit}"
+        else:
+            head = f"{name} = {c.value:.5g} {unit} (not fitted)"
+        lines.append(f"  {head}   [prior {c.prior:.5g}]")
+        if c.correlations and c.status == "identified":
+            pairs = ", ".join(f"{n} ({v:+.3f})" for n, v in c.correlations.items())
+            lines.append(f"      strongly correlated with {pairs}: their combination is surer")
+        if c.note:
+            lines.append(f"      {c.note}")
+    n_id = len(result.names("identified"))
+    lines += [
+        f"the data determine {n_id} of the 6 coefficients (Jacobian rank {result.rank} with the "
+        f"runs' start states, condition number {result.condition_number:.3g})",
+        f"noise: angle {result.noise[0]:.3g} rad, velocity {result.noise[1]:.3g} rad/s rms; "
+        f"residual autocorrelation {result.autocorrelation:.2f}, standard errors "
+        f"x{result.inflation:.2f} for it",
+        f"angle rms {result.rms_initial:.4g} -> {result.rms_fitted:.4g} rad",
+        "controller's model: "
+        + (
+            "the recorded scenario's muscle (what the rig ran)"
+            if data["controller"] == "recorded"
+            else "the fitted muscle"
+        ),
+    ]
+    return lines
+
+
+def _meta_toml(data: dict) -> str:
+    names = lambda key: "[" + ", ".join(f'"{n}"' for n in data["identifiability"][key]) + "]"  # noqa: E731
+    log = str(data["log"]).replace("\\", "\\\\").replace('"', '\\"')
+    return (
+        "\n[meta]\n"
+        f'identified_from = "{log}"\n'
+        f"k = {float(data['k'])!r}\n"
+        f"not_identifiable = {names('not_identifiable')}\n"
+        f"at_bound = {names('at_bound')}\n"
+        f"rms_angle_rad = {float(data['rms_angle_rad']['fitted'])!r}\n"
+    )

@@ -1,0 +1,151 @@
+"""Physical ranges of the PAM coefficients: hard limits a muscle cannot cross, nominal ones it
+should keep, and what an effective value outside the nominal range stands for.
+
+The three-element model (eqs 1-4) has coefficients with a hard physical sign: the force must grow
+with pressure (F1 > 0), damping cannot feed energy in (B0, B1 >= 0 while inflating; B2, B3 <= 0,
+the magnitude -(B2 + B3 P) of eq 3, while deflating) and the joint must have a restoring stiffness
+at zero pressure (K0 + K > 0 for the spring K in use). A scenario outside these is not a muscle:
+`check_ranges` rejects it.
+
+Other values are possible but outside what a PAM does on its own (F0 < 0, K0 < 0, K1 < 0). An
+identified scenario gets them when the model absorbs what real rigs add and the three-element model
+cannot represent: on a rising step a valve dead zone d takes F1 d off the force, and Coulomb
+friction c (rad/s^2) takes c m r / 2 off it, so both show up as a negative F0. `check_ranges`
+returns one warning per such value, saying what it stands for.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import NamedTuple
+
+from ._errors import InputError
+from ._scenario import NUMERIC_FIELDS, UNIT_READINGS
+
+
+class Range(NamedTuple):
+    """Limits of one coefficient: `hard` is (lo, hi, strict) or None, `nominal` (lo, hi)."""
+
+    hard: tuple[float, float, bool] | None
+    nominal: tuple[float, float]
+    why: str
+
+
+INF = math.inf
+
+#: The range table. K0's hard limit is K0 > -K, checked where the spring K is known.
+RANGES: dict[str, Range] = {
+    "F0": Range(None, (0.0, INF), "force of the muscle at zero pressure"),
+    "F1": Range((0.0, INF, True), (0.0, INF), "the force must grow with pressure"),
+    "K0": Range(None, (0.0, INF), "stiffness of the unpressurised muscle"),
+    "K1": Range(None, (0.0, INF), "stiffness gained per unit pressure"),
+    "B0": Range((0.0, INF, False), (0.0, INF), "damping cannot feed energy in"),
+    "B1": Range((0.0, INF, False), (0.0, INF), "damping cannot feed energy in"),
+    "B2": Range((-INF, 0.0, False), (-INF, 0.0), "deflation damping is -(B2 + B3 P) >= 0"),
+    "B3": Range((-INF, 0.0, False), (-INF, 0.0), "deflation damping is -(B2 + B3 P) >= 0"),
+}
+
+
+def hard_lower_bound(name: str, k: float | None = None) -> tuple[float, bool]:
+    """The hard lower limit of coefficient `name` as (value, strict); -inf if it has none.
+
+    K0's is -K (K0 + K > 0) when the spring constant `k` is given.
+    """
+    if name == "K0":
+        return (-float(k), True) if k is not None else (-INF, False)
+    hard = RANGES[name].hard
+    return (hard[0], hard[2]) if hard is not None else (-INF, False)
+
+
+def _outside(value: float, lo: float, hi: float, strict: bool) -> bool:
+    return value <= lo or value >= hi if strict else value < lo or value > hi
+
+
+def hard_violations(values: Mapping[str, float], k: float | None = None) -> list[str]:
+    """Messages for the coefficients in `values` outside their hard physical range."""
+    out = []
+    for name, value in values.items():
+        if name not in RANGES:
+            continue
+        if name == "K0":
+            if k is not None and not value + k > 0:
+                out.append(
+                    f"K0 + K must be > 0 (a restoring stiffness at zero pressure), got "
+                    f"K0 = {value:g} with K = {k:g} N/m"
+                )
+            continue
+        hard = RANGES[name].hard
+        if hard is not None and _outside(value, *hard):
+            lo, hi, strict = hard
+            bound = f"> {lo:g}" if hi == INF else f"< {hi:g}" if strict else f"<= {hi:g}"
+            if hi == INF and not strict:
+                bound = f">= {lo:g}"
+            out.append(f"{name} must be {bound} ({RANGES[name].why}), got {value:g}")
+    return out
+
+
+def meaning(name: str, value: float, scenario) -> str:
+    """What an effective value outside the nominal range stands for (empty if inside)."""
+    lo, hi = RANGES[name].nominal
+    if lo <= value <= hi:
+        return ""
+    m, r, f1 = float(scenario.m), float(scenario.r), float(scenario.F1)
+    if name == "F0":
+        parts = [f"Coulomb friction of {-value * 2.0 / (m * r):.3g} rad/s^2"]
+        if f1 > 0:
+            unit = NUMERIC_FIELDS["u_max"][UNIT_READINGS.index(scenario.units)]
+            parts.insert(0, f"an effective valve dead zone of {-value / f1:.3g} {unit}")
+        return (
+            f"F0 = {value:.4g} < 0 stands for " + " or ".join(parts) + " (or both: on a rising "
+            "step they act alike)"
+        )
+    if name == "K0":
+        return (
+            f"K0 = {value:.4g} < 0: the joint is {-value:.3g} N/m softer than its spring alone "
+            "(friction or a dead zone that grows with the angle, or a spring softer than K), and "
+            f"K0 + K > 0 needs a spring K > {-value:.3g} N/m"
+        )
+    if name == "K1":
+        return (
+            f"K1 = {value:.4g} < 0: the stiffness falls with pressure (not a PAM's own behaviour, "
+            "it trades off against F0 and K0 in a fit)"
+        )
+    return f"{name} = {value:.4g} is outside its nominal range [{lo:g}, {hi:g}]"
+
+
+def check_ranges(scenario, k: float | None = None) -> list[str]:
+    """Validate the scenario's PAM coefficients (plant and controller model) against `RANGES`.
+
+    Raises `InputError` naming the first coefficient outside its hard physical range (K0 + K > 0
+    only when `k` is given); returns one warning per effective value outside its nominal range.
+    Values that are traced or batched (inside jit/vmap) are skipped.
+    """
+    warnings = []
+    for prefix, muscle in (("", scenario), ("model.", scenario.model)):
+        if muscle is None:
+            continue
+        values = {}
+        for name in RANGES:
+            try:
+                values[name] = float(getattr(muscle, name))
+            except (TypeError, ValueError):  # traced or batched
+                continue
+        hard = hard_violations(values, k)
+        if hard:
+            raise InputError(prefix + hard[0])
+        if prefix:
+            continue  # the controller's model is the user's choice; only the plant is interpreted
+        # B2, B3 only act with the switching damping law; F0 / K0 / K1 have meanings.
+        for name in ("F0", "K0", "K1"):
+            text = meaning(name, values[name], scenario) if name in values else ""
+            if text:
+                warnings.append(text)
+    return warnings
+
+
+def warning_line(warnings: list[str]) -> str:
+    """The warnings of `check_ranges` as the one stderr line the CLI prints (empty if none)."""
+    if not warnings:
+        return ""
+    return "warning: effective values outside their nominal range: " + "; ".join(warnings)

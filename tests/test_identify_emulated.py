@@ -1,0 +1,84 @@
+"""Identification judged on emulated rig data it was not fitted to, and its standard errors
+checked against the truth over many noise seeds.
+
+Run as a script (`python tests/test_identify_emulated.py`) it prints the held-out numbers of the
+closing note.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from _identify_emulated import emulate, to_runs, total_error_gap
+
+import pamjax
+from pamjax._identify import IDENTIFIABLE, identify
+from pamjax._ranges import hard_violations
+from pamjax.hardware._rigmodel import RigParams
+from pamjax.hardware._rigpresets import PAPER_RIG, SENSOR
+
+K = 300.0
+FIT_TARGETS = (0.698, 1.047)
+HELD_OUT = 0.877
+TRUE = dict(K0=52.0, K1=2.3, B0=17.0, B1=7.6, F0=16.0, F1=186.0)
+
+
+def heldout(seed: int):
+    """Fit the paper-rig emulator's steps to FIT_TARGETS (K = 300); return the fit and the
+    held-out |rig - simulation| of the total error, for the paper preset and for the fit."""
+    paper = pamjax.paper_scenario()
+    logs = emulate(K, paper, paper, PAPER_RIG, FIT_TARGETS, seed=seed)
+    result = identify(to_runs(logs), paper, K)
+    gaps = {}
+    for name, host in (("paper", paper), ("identified", result.scenario)):
+        rig, sim = total_error_gap(K, host, paper, PAPER_RIG, HELD_OUT, seed=100 + seed)
+        gaps[name] = (rig, sim, abs(rig - sim))
+    return result, gaps
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_identified_scenario_predicts_the_held_out_step(seed):
+    result, gaps = heldout(seed)
+    # The paper-rig's friction and dead zone make a three-element fit leave F0's (and often K0's)
+    # nominal range; the hard physical ranges hold.
+    assert not hard_violations(result.fitted, K)
+    assert result.coefficients["F0"].value < 0 and "dead zone" in result.coefficients["F0"].note
+    # |rig - simulation| of the held-out total error: at most half of the paper preset's.
+    assert gaps["identified"][2] <= 0.5 * gaps["paper"][2], gaps
+    # ... and the identified plant is a three-element muscle within the hard ranges, not a
+    # number reported "to nine digits": every identified coefficient has a standard error.
+    for c in result.coefficients.values():
+        assert c.status != "identified" or (c.std is not None and c.std > 0)
+
+
+def test_standard_errors_cover_the_truth():
+    """Coverage over 100 noise seeds: emulated rig with the true muscle TRUE (unlike the
+    controller's model), MPU6050-like sensor noise and quantisation, no other non-ideality (the
+    model is right). Nominal coverage: 68.3 % of the estimates within 1 standard error, 95.4 %
+    within 2. The counts must lie in their two-sided 99.9 % binomial intervals (n = 100):
+    53 ... 83 at 1 sigma, >= 89 at 2 sigma. Standard errors 1.5 times too small or too large
+    would fail (about 50 and 87 at 1 sigma)."""
+    host = pamjax.paper_scenario()
+    plant = dataclasses.replace(host, **TRUE)
+    sensor = RigParams(**SENSOR)
+    z = {n: [] for n in IDENTIFIABLE}
+    for seed in range(100):
+        result = identify(to_runs(emulate(K, host, plant, sensor, FIT_TARGETS, seed=seed)), host, K)
+        for n, c in result.coefficients.items():
+            assert c.status == "identified", (seed, n, c.note)
+            z[n].append((c.value - TRUE[n]) / c.std)
+    for n, values in z.items():
+        a = np.abs(np.array(values))
+        assert 53 <= np.sum(a <= 1) <= 83, (n, np.sum(a <= 1))
+        assert np.sum(a <= 2) >= 89, (n, np.sum(a <= 2))
+
+
+if __name__ == "__main__":
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    for seed in (0, 1):
+        result, gaps = heldout(seed)
+        print(f"seed {seed}: fitted", {n: round(v, 2) for n, v in result.fitted.items()})
+        for name, (rig, sim, gap) in gaps.items():
+            print(f"  {name:>10}: rig {rig:.3f}  simulation {sim:.3f}  |rig - sim| {gap:.3f}")
