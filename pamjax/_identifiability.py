@@ -41,12 +41,14 @@ class Analysis:
     std: np.ndarray  # (p,), in the columns' own units; from the regularised inverse if singular
     correlation: np.ndarray  # (p, p)
     inflation: float  # factor applied to `std` for the residuals' autocorrelation
-    rho: float  # the residuals' lag-1 autocorrelation (pooled over runs and channels)
+    rho: float  # the residuals' lag-1 autocorrelation (pooled over runs)
     singular: bool  # condition number above CONDITION_MAX: `std` is not a standard error
 
 
 def lag1_autocorrelation(residuals: np.ndarray, mask: np.ndarray) -> float:
-    """Pooled lag-1 autocorrelation of residual series, shape (m, n) with a (m, n) 0/1 mask."""
+    """Lag-1 autocorrelation of m residual series pooled, shape (m, n) with a 0/1 mask.
+
+    The fit takes the larger of the angle's and the velocity's (the conservative choice)."""
     r = residuals * mask
     pairs = mask[:, 1:] * mask[:, :-1]
     num = float(np.sum(r[:, 1:] * r[:, :-1] * pairs))

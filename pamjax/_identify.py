@@ -392,7 +392,8 @@ def identify(
         cols = np.concatenate([est, np.ones(x0.size, bool)])
         dof = 2 * runs.n_samples - int(cols.sum())
         n_runs, n = runs.angle.shape
-        rho = ida.lag1_autocorrelation(r.reshape(n_runs * 2, n), np.repeat(runs.mask, 2, axis=0))
+        per_channel = r.reshape(n_runs, 2, n)
+        rho = max(ida.lag1_autocorrelation(per_channel[:, c], runs.mask) for c in (0, 1))
         analysis = ida.analyse(J[:, cols], r, dof, rho)
         std = np.full(6, np.nan)
         std[est] = analysis.std[: est.sum()] * scale[est]
