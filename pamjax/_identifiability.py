@@ -90,7 +90,5 @@ def high_correlations(
     """Correlations of estimate `index` with the others in `among` (indices) above the level."""
     row = analysis.correlation[index]
     return {
-        names[j]: float(row[j])
-        for j in among
-        if j != index and abs(row[j]) >= CORRELATION_REPORT
+        names[j]: float(row[j]) for j in among if j != index and abs(row[j]) >= CORRELATION_REPORT
     }

@@ -35,8 +35,11 @@ MIN_SAMPLES = 20
 FLAT_SHARE = 0.05
 #: Plausible readings: beyond these a value is corruption, not a joint (the rig's own limits are
 #: -0.2 ... 4.012 rad and 40 rad/s; the pressure is checked against the scenario's u_max).
-LIMITS = (("angle_rad", -10.0, 10.0, "rad"), ("velocity_rad_s", -100.0, 100.0, "rad/s"),
-          ("pressure_kpa", 0.0, 1e4, "pressure units"))  # fmt: skip
+LIMITS = (
+    ("angle_rad", -10.0, 10.0, "rad"),
+    ("velocity_rad_s", -100.0, 100.0, "rad/s"),
+    ("pressure_kpa", 0.0, 1e4, "pressure units"),
+)
 
 
 def read_log(path) -> dict[str, np.ndarray]:
@@ -57,9 +60,7 @@ def read_log(path) -> dict[str, np.ndarray]:
     header = [h.strip() for h in rows[0]]
     missing = [c for c in COLUMNS if c not in header]
     if missing:
-        raise InputError(
-            f"{path} is not a pamjax validate log: no column(s) {', '.join(missing)}"
-        )
+        raise InputError(f"{path} is not a pamjax validate log: no column(s) {', '.join(missing)}")
     body = rows[1:]
     while body and not any(cell.strip() for cell in body[-1]):
         body.pop()
@@ -171,37 +172,44 @@ def controller_spring(runs: Runs, scenario: Scenario, k: float) -> tuple[str, fl
     Returns ("match", k), ("other spring", the k it follows) or ("unknown", None) when the
     pressures follow no spring of this controller (another controller, other gains, or too few
     unsaturated samples to tell). Pressures are matched at the sample (rig mode) and one sample
-    later (host mode, where each command is applied when it arrives).
+    later (host mode, where each command is applied when it arrives). The command is linear in K
+    where it is not saturated: u = u0 + K (u1 - u0), u0 and u1 the commands for K = 0 and 1.
     """
-    u_max = float(scenario.u_max)
     for lag in (0, 1):
-        k_i, hits = [], []
-        for a, v, u, w, xd in zip(runs.angle, runs.velocity, runs.pressure, runs.mask, runs.xd,
-                                  strict=True):  # fmt: skip
-            n = int(w.sum()) - lag
-            if not np.isfinite(xd) or n < 2:
-                continue
-            a, v, u = jnp.asarray(a[:n]), jnp.asarray(v[:n]), np.asarray(u[lag : lag + n])
-            u0 = np.asarray(_commands_jit(a, v, xd, 0.0, scenario))
-            u1 = np.asarray(_commands_jit(a, v, xd, 1.0, scenario))
-            inside = (u > 0) & (u < u_max) & (np.abs(u1 - u0) > 1e-9)
-            k_i.append(((u - u0) / np.where(inside, u1 - u0, 1.0))[inside])
-            hits.append((u, u0, u1, inside))
-        if not k_i or sum(x.size for x in k_i) < 10:
+        samples = _unsaturated(runs, scenario, lag)
+        if sum(int(s[3].sum()) for s in samples) < 10:
             return "unknown", None
-
-        def share(kk):
-            ok = tot = 0
-            for u, u0, u1, inside in hits:
-                pred = u0 + kk * (u1 - u0)
-                close = np.abs(pred - u) <= 1e-3 * (1.0 + np.abs(u))
-                ok += int(np.sum(close & inside))
-                tot += int(np.sum(inside))
-            return ok / max(tot, 1)
-
-        if share(k) >= 0.9:
+        if _share(samples, k) >= 0.9:
             return "match", k
+        k_i = [((u - u0) / np.where(ok, u1 - u0, 1.0))[ok] for u, u0, u1, ok in samples]
         k_est = float(np.median(np.concatenate(k_i)))
-        if share(k_est) >= 0.9:
+        if _share(samples, k_est) >= 0.9:
             return "other spring", k_est
     return "unknown", None
+
+
+def _unsaturated(runs: Runs, scenario: Scenario, lag: int):
+    """Per run with a known target: (logged u, u0, u1, unsaturated mask), u paired with the state
+    `lag` samples before it."""
+    out = []
+    columns = (runs.angle, runs.velocity, runs.pressure, runs.mask, runs.xd)
+    for a, v, u, w, xd in zip(*columns, strict=True):
+        n = int(w.sum()) - lag
+        if not np.isfinite(xd) or n < 2:
+            continue
+        a, v, u = jnp.asarray(a[:n]), jnp.asarray(v[:n]), np.asarray(u[lag : lag + n])
+        u0 = np.asarray(_commands_jit(a, v, xd, 0.0, scenario))
+        u1 = np.asarray(_commands_jit(a, v, xd, 1.0, scenario))
+        ok = (u > 0) & (u < float(scenario.u_max)) & (np.abs(u1 - u0) > 1e-9)
+        out.append((u, u0, u1, ok))
+    return out
+
+
+def _share(samples, k: float) -> float:
+    """Share of the unsaturated samples whose logged command is the controller's for `k`."""
+    hits = total = 0
+    for u, u0, u1, ok in samples:
+        close = np.abs(u0 + k * (u1 - u0) - u) <= 1e-3 * (1.0 + np.abs(u))
+        hits += int(np.sum(close & ok))
+        total += int(np.sum(ok))
+    return hits / max(total, 1)

@@ -52,7 +52,7 @@ def emulate(k, host, plant, rig, xds, seed=0, rest=100):
     logs = []
     for xd in xds:
         key, sub = jax.random.split(key)
-        # What CONFIG carries: the controller's muscle model, gains and target; the rest is the rig's.
+        # What CONFIG carries: the controller's muscle, gains and target; the rest is the rig's.
         control = dataclasses.replace(
             plant,
             **{n: getattr(muscle, n) for n in MUSCLE_FIELDS},
@@ -84,7 +84,9 @@ def write_log(path, logs, T=0.035) -> None:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
         for step, g in enumerate(logs):
-            for i, (a, v, u) in enumerate(zip(g["angle"], g["velocity"], g["pressure"], strict=True)):
+            for i, (a, v, u) in enumerate(
+                zip(g["angle"], g["velocity"], g["pressure"], strict=True)
+            ):
                 w.writerow([step, g["xd"], 0, i, i * T, i * round(T * 1e6), a, v, u, 0, 0, 0.0])
 
 

@@ -87,7 +87,7 @@ def test_hard_sign_kept_and_reported_at_bound(nominal):
 
 def test_one_target_refused_or_asked_subset(nominal, plant):
     one = _runs(plant, targets=(0.698,), noise=(0.002, 0.02))
-    with pytest.raises(NotIdentifiable, match="one target only.*record at least two targets"):
+    with pytest.raises(NotIdentifiable, match=r"one target only.*record at least two targets"):
         identify(one, nominal, 300.0)
     sub = identify(one, nominal, 300.0, names=("F1", "B0", "B1"))
     assert sub.names("identified") == ["F1", "B0", "B1"]

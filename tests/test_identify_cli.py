@@ -228,12 +228,18 @@ def test_strict_params_refused_with_a_suggestion(good, capsys):
 CELLS = st.sampled_from(["", "nan", "inf", "-inf", "-1", "1e308", "0", "x", "1e-300", "3.5"])
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(row=st.integers(0, 287), col=st.sampled_from(CSV_COLUMNS), value=CELLS)
 def test_fuzzed_cells_exit_0_or_2(good, logs, capsys, row, col, value):
     write_log(good, logs["two"])
-    _edit(good, lambda h, b: [[*r[: _col(h, col)], value, *r[_col(h, col) + 1 :]] if i == row
-                              else r for i, r in enumerate(b)])  # fmt: skip
+
+    def put(header, body):
+        body[row][_col(header, col)] = value
+        return body
+
+    _edit(good, put)
     code, out, err = _identify(capsys, good, "--k", K, "--json")
     assert code in (0, 2), err
     if code == 2:
@@ -243,7 +249,9 @@ def test_fuzzed_cells_exit_0_or_2(good, logs, capsys, row, col, value):
         assert all(np.isfinite(p["fitted"]) for p in data["params"].values())
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
 @given(data=st.binary(max_size=400))
 def test_fuzzed_bytes_exit_2(tmp_path, capsys, data):
     path = tmp_path / "rig.csv"

@@ -7,14 +7,17 @@ closing note.
 
 import dataclasses
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 from _identify_emulated import emulate, to_runs, total_error_gap
 
 import pamjax
+from pamjax import _identifiability as ida
 from pamjax._identify import IDENTIFIABLE, identify
 from pamjax._ranges import hard_violations
-from pamjax.hardware._rigmodel import RigParams
+from pamjax.hardware._rigmodel import RigParams, initial_state, rig_step
 from pamjax.hardware._rigpresets import PAPER_RIG, SENSOR
 
 K = 300.0
@@ -73,9 +76,42 @@ def test_standard_errors_cover_the_truth():
         assert np.sum(a <= 2) >= 89, (n, np.sum(a <= 2))
 
 
-if __name__ == "__main__":
-    import jax
+def test_step_responses_cannot_separate_friction_from_f0():
+    """Why `identify` fits no rig terms: with the paper-rig's own physics as the model, the
+    Jacobian of the replay at the true values (paper muscle, paper-rig non-idealities) has
+    friction and F0 correlated +-1 (on steps that never reverse, Coulomb friction acts exactly as
+    a lower F0), while the dead zone and dead time would be separable."""
+    paper = pamjax.paper_scenario()
+    logs = emulate(K, paper, paper, PAPER_RIG, FIT_TARGETS, seed=0)
+    names = ("F0", "F1", "friction", "dead_zone", "dead_time")
 
+    def residuals(theta):
+        s = dataclasses.replace(paper, F0=theta[0], F1=theta[1])
+        rig = PAPER_RIG._replace(friction=theta[2], dead_zone=theta[3], dead_time=theta[4])
+        out = []
+        for g in logs:
+            rs = initial_state(dataclasses.replace(s, x1_0=g["angle"][0]))
+
+            def body(rs, u, s=s, rig=rig):
+                return rig_step(rs, u, K, s, rig), rs.plant.x1
+
+            _, angle = jax.lax.scan(body, rs, jnp.asarray(g["pressure"]))
+            out.append(angle - g["angle"])
+        return jnp.concatenate(out)
+
+    rig = PAPER_RIG
+    truth = jnp.array([paper.F0, paper.F1, rig.friction, rig.dead_zone, rig.dead_time])
+    jac = np.asarray(jax.jacfwd(residuals)(truth)) * np.asarray(truth)
+    analysis = ida.analyse(jac, np.asarray(residuals(truth)), jac.shape[0] - 5, 0.0)
+    corr = analysis.correlation
+    i, j = names.index("F0"), names.index("friction")
+    assert analysis.singular and abs(corr[i, j]) == pytest.approx(1.0, abs=1e-6)
+    free = [names.index(n) for n in ("F1", "dead_zone", "dead_time")]
+    separable = ida.analyse(jac[:, free], np.asarray(residuals(truth)), jac.shape[0] - 3, 0.0)
+    assert not separable.singular and np.max(np.abs(np.triu(separable.correlation, 1))) < 0.99
+
+
+if __name__ == "__main__":
     jax.config.update("jax_enable_x64", True)
     for seed in (0, 1):
         result, gaps = heldout(seed)

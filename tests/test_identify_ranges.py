@@ -39,9 +39,9 @@ def test_hard_range_rejected(paper, changes, words):
 
 
 def test_controller_model_checked_too(paper):
-    bad = dataclasses.replace(paper.with_mismatched_model())
+    bad = paper.with_mismatched_model()
     bad = dataclasses.replace(bad, model=dataclasses.replace(bad.model, F1=-1.0))
-    with pytest.raises(pamjax.InputError, match="model.F1 must be > 0"):
+    with pytest.raises(pamjax.InputError, match=r"model\.F1 must be > 0"):
         check_ranges(bad)
 
 
