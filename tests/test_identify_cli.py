@@ -196,6 +196,23 @@ def test_log_recorded_with_another_scenario(good, capsys):
 
 
 @pytest.mark.parametrize(
+    "meta",
+    [
+        [1, 2],
+        {"k": "x"},
+        {"k": -3},
+        {"k": 300, "scenario": {"damping": 3, "m": None}},
+        {"k": 300, "scenario": {"m": "15", "model": [1]}},
+        {"k": 300, "scenario": {"M": float("nan")}},
+    ],
+)
+def test_garbage_validate_json(good, capsys, meta):
+    (good.parent / "validate.json").write_text(json.dumps(meta))
+    code, _, err = _identify(capsys, good)
+    assert code in (0, 2) and (code == 0 or err.count("\n") == 1), err
+
+
+@pytest.mark.parametrize(
     "argv, words",
     [
         (["missing.csv", "--k", "300"], "log not found"),

@@ -7,10 +7,9 @@ pressures and kept as the controller's model of the fitted scenario (`--controll
 
 from __future__ import annotations
 
+import math
 import sys
 from pathlib import Path
-
-import numpy as np
 
 from .._errors import InputError
 from .._identify import IDENTIFIABLE, SUGGESTION, Identified, NotIdentifiable, identify
@@ -81,14 +80,17 @@ def _check_recorded_scenario(scenario: Scenario, recorded: dict | None) -> None:
     recorded = {**recorded, **{f"model.{n}": theirs_model.get(n) for n in MUSCLE_FIELDS}}
     for name in (*KNOWN_FIELDS, *(f"model.{n}" for n in MUSCLE_FIELDS)):
         theirs = recorded.get(name)
-        if theirs is None or theirs == ours[name]:
-            continue
-        if isinstance(theirs, float | int) and np.isclose(theirs, ours[name], rtol=1e-9):
+        if theirs is None or _same(theirs, ours[name]):
             continue
         raise InputError(
             f"the log was recorded with {name} = {theirs!r} (validate.json) but this scenario has "
             f"{name} = {ours[name]!r}: pass the same --preset/--config/--set as validate did"
         )
+
+
+def _same(a, b) -> bool:
+    numbers = all(isinstance(x, int | float) and not isinstance(x, bool) for x in (a, b))
+    return math.isclose(a, b, rel_tol=1e-9) if numbers else a == b
 
 
 def _params(args) -> tuple[tuple[str, ...], bool]:
