@@ -1,0 +1,135 @@
+"""What a validate log (`rig.csv`, read by `pamjax.hardware._log`) must hold to identify from.
+
+`hardware._log` reads the log and splits it into whole runs (`Runs`); this module judges them as
+data for a fit: long enough, readings a PAM joint can give, the joint moving and the pressure
+changing in every run (`check_runs`); the spring it was recorded with, from validate.json
+(`recorded_k`) and from the logged pressures themselves (`controller_spring`: on the pamjax
+firmware each logged pressure is the sliding-mode command for the logged state, eq 14, which
+depends on K, so a log recorded with another spring shows it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._controller import smc
+from ._errors import InputError
+from ._plant import State
+from ._scenario import Scenario
+from .hardware._log import Runs
+
+#: Fewest samples a run may have (0.7 s at the paper's 35 ms).
+MIN_SAMPLES = 20
+#: A run whose angle spans less than this share of its target (and 0.01 rad) did not move.
+FLAT_SHARE = 0.05
+#: Plausible readings: beyond these a value is corruption, not a joint (the rig's own limits are
+#: -0.2 ... 4.012 rad and 40 rad/s; the pressure is checked against the scenario's u_max).
+LIMITS = (
+    ("angle", -10.0, 10.0, "rad"),
+    ("velocity", -100.0, 100.0, "rad/s"),
+    ("pressure", 0.0, 1e4, "pressure units"),
+)
+
+
+def check_runs(runs: Runs) -> None:
+    """`InputError` saying what a run lacks as data to identify from."""
+    for i, label in enumerate(runs.labels):
+        n = int(runs.mask[i].sum())
+        run = {name: getattr(runs, name)[i, :n] for name in ("angle", "velocity", "pressure")}
+        for name, lo, hi, unit in LIMITS:
+            out = np.flatnonzero((run[name] < lo) | (run[name] > hi))
+            if out.size:
+                raise InputError(
+                    f"{label}: {name} = {run[name][out[0]]:g} at sample {out[0]} is outside "
+                    f"[{lo:g}, {hi:g}] {unit}: not a reading of a PAM joint"
+                )
+        if n < MIN_SAMPLES:
+            raise InputError(
+                f"{label} has {n} samples: at least {MIN_SAMPLES} are needed to identify from "
+                "(a run cut short? record longer steps)"
+            )
+        span, xd = float(np.ptp(run["angle"])), float(runs.xd[i])
+        if span < max(FLAT_SHARE * abs(xd if np.isfinite(xd) else 0.0), 0.01):
+            raise InputError(
+                f"{label} is flat: the angle spans only {span:.3g} rad towards xd = {xd:g} rad, "
+                "so it holds no response to identify (air supply off, valve or joint blocked?)"
+            )
+        if float(np.ptp(run["pressure"])) == 0.0:
+            raise InputError(
+                f"{label} has a constant pressure: nothing excites the muscle to identify it from"
+            )
+
+
+def recorded_k(log_path) -> tuple[float | None, dict | None]:
+    """(k, scenario dict) from the validate.json beside the log, (None, None) if unreadable."""
+    meta = Path(log_path).with_name("validate.json")
+    try:
+        data = json.loads(meta.read_text(encoding="utf-8"))
+        k = float(data["k"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None, None
+    scenario = data.get("scenario") if isinstance(data.get("scenario"), dict) else None
+    return (k if np.isfinite(k) and k > 0 else None), scenario
+
+
+def _commands(angle, velocity, xd, k, scenario):
+    s = dataclasses.replace(scenario, xd=xd)
+    return jax.vmap(lambda a, v: smc(State(a, v), k, s).u_raw)(angle, velocity)
+
+
+_commands_jit = jax.jit(_commands)
+
+
+def controller_spring(runs: Runs, scenario: Scenario, k: float) -> tuple[str, float | None]:
+    """Does the log's pressure follow this scenario's controller for spring `k`?
+
+    Returns ("match", k), ("other spring", the k it follows) or ("unknown", None) when the
+    pressures follow no spring of this controller (another controller, other gains, or too few
+    unsaturated samples to tell). Pressures are matched at the sample (rig mode) and one sample
+    later (host mode, where each command is applied when it arrives). The command is linear in K
+    where it is not saturated: u = u0 + K (u1 - u0), u0 and u1 the commands for K = 0 and 1.
+    """
+    for lag in (0, 1):
+        samples = _unsaturated(runs, scenario, lag)
+        if sum(int(s[3].sum()) for s in samples) < 10:
+            return "unknown", None
+        if _share(samples, k) >= 0.9:
+            return "match", k
+        k_i = [((u - u0) / np.where(ok, u1 - u0, 1.0))[ok] for u, u0, u1, ok in samples]
+        k_est = float(np.median(np.concatenate(k_i)))
+        if _share(samples, k_est) >= 0.9:
+            return "other spring", k_est
+    return "unknown", None
+
+
+def _unsaturated(runs: Runs, scenario: Scenario, lag: int):
+    """Per run with a known target: (logged u, u0, u1, unsaturated mask), u paired with the state
+    `lag` samples before it."""
+    out = []
+    columns = (runs.angle, runs.velocity, runs.pressure, runs.mask, runs.xd)
+    for a, v, u, w, xd in zip(*columns, strict=True):
+        n = int(w.sum()) - lag
+        if not np.isfinite(xd) or n < 2:
+            continue
+        a, v, u = jnp.asarray(a[:n]), jnp.asarray(v[:n]), np.asarray(u[lag : lag + n])
+        u0 = np.asarray(_commands_jit(a, v, xd, 0.0, scenario))
+        u1 = np.asarray(_commands_jit(a, v, xd, 1.0, scenario))
+        ok = (u > 0) & (u < float(scenario.u_max)) & (np.abs(u1 - u0) > 1e-9)
+        out.append((u, u0, u1, ok))
+    return out
+
+
+def _share(samples, k: float) -> float:
+    """Share of the unsaturated samples whose logged command is the controller's for `k`."""
+    hits = total = 0
+    for u, u0, u1, ok in samples:
+        close = np.abs(u0 + k * (u1 - u0) - u) <= 1e-3 * (1.0 + np.abs(u))
+        hits += int(np.sum(close & ok))
+        total += int(np.sum(ok))
+    return hits / max(total, 1)
