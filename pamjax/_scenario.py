@@ -209,6 +209,9 @@ class Scenario:
             if name not in traced and any(v <= 0 for v in _flat(getattr(self, name))):
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)!r}")
         _validate_static(self)
+        from ._ranges import check_ranges  # deferred: _ranges reads this module's field tables
+
+        check_ranges(self)  # the muscle's hard physical signs, plant and model (F1 > 0, B0 >= 0...)
         return self
 
     def to_dict(self) -> dict[str, Any]:

@@ -144,8 +144,9 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     signal before the run started.
     """
     signals = signals or Signals()
-    scenario = scenario_from_args(args, None if args.load_kg is None else {"M": args.load_kg})
     k = float(args.spring_k)
+    load = None if args.load_kg is None else {"M": args.load_kg}
+    scenario = scenario_from_args(args, load, spring_k=k)
     xds = args.xd if args.xd else [float(scenario.xd)]
     _check_work(scenario, xds, args.repeats, args.max_samples)
     out = RunDir(args.out, args.overwrite)

@@ -25,6 +25,7 @@ from collections.abc import Callable
 from .._config import PRESETS, load_toml, parse_assignment, preset
 from .._errors import InputError, RunFailed
 from .._output import to_json as to_json
+from .._ranges import check_ranges, warning_line
 from .._scenario import Scenario
 
 
@@ -71,14 +72,24 @@ def add_values_option(parser, flag: str, kind, default, metavar: str, help: str)
     )
 
 
-def scenario_from_args(args: argparse.Namespace, overrides: dict | None = None) -> Scenario:
-    """The preset, then --config, then each --set, then `overrides` (field -> value), validated."""
+def scenario_from_args(
+    args: argparse.Namespace, overrides: dict | None = None, spring_k: float | None = None
+) -> Scenario:
+    """The preset, then --config, then each --set, then `overrides` (field -> value), validated.
+
+    Effective muscle values outside their nominal range (an identified F0 < 0, ...) are said in
+    one stderr line; with `spring_k`, the spring the joint will run with, K0 + K <= 0 is refused.
+    """
     scenario = preset(args.preset)
     if args.config:
         scenario = load_toml(args.config, base=scenario)
     changes = dict(parse_assignment(text) for text in args.assignments)
     changes.update(overrides or {})
-    return scenario.replace(**changes) if changes else scenario
+    scenario = scenario.replace(**changes) if changes else scenario
+    line = warning_line(check_ranges(scenario, k=spring_k))
+    if line:
+        print(f"pamjax: {line}", file=sys.stderr)
+    return scenario
 
 
 def exit_code(prog: str, run: Callable[[], int]) -> int:
