@@ -49,25 +49,33 @@ def _save(fig: Figure, path: str | Path) -> Path:
     return path
 
 
-def _draw_response(ax_angle, ax_u, curves, scenario: Scenario) -> None:
-    for label, tr in curves:
-        ax_angle.plot(tr.t, tr.angle, label=label)
-        ax_u.step(tr.t, tr.pressure, where="post", lw=1, alpha=0.8)
-    ax_angle.axhline(float(scenario.xd), color="k", ls="--", lw=1, label="target")
+def _draw_response(ax_angle, ax_u, curves, scenario: Scenario, targets=None) -> None:
+    for label, tr, *style in curves:
+        kw = style[0] if style else {}
+        ax_angle.plot(tr.t, tr.angle, label=label, **kw)
+        ax_u.step(tr.t, tr.pressure, where="post", lw=1, alpha=0.8, **kw)
+    for i, xd in enumerate([float(scenario.xd)] if targets is None else targets):
+        ax_angle.axhline(xd, color="k", ls="--", lw=1, label=None if i else "target")
     ax_angle.set_ylabel("angle (rad)")
     ax_angle.grid(alpha=0.3)
     ax_u.axhline(float(scenario.u_max), color="grey", ls=":", lw=1)
     ax_u.set_ylabel(f"pressure ({pressure_unit(scenario)})")
     ax_u.set_xlabel("time (s)")
-    ax_u.set_xlim(0, float(np.max(curves[0][1].t)))
+    ax_u.set_xlim(0, max(float(np.max(c[1].t, initial=0.0)) for c in curves) or 1.0)
     ax_u.grid(alpha=0.3)
 
 
-def plot_step_responses(curves, scenario: Scenario, path, title: str = "") -> Path:
+def plot_step_responses(curves, scenario: Scenario, path, title: str = "", targets=None) -> Path:
     """Angle and pressure against time; `curves` is [(label, Trajectory)] (Fig 5 style), e.g.
-    `[(f"K = {sim.k:g} N/m", sim.trajectory) for sim in sims]` from `pamjax.simulate`."""
+    `[(f"K = {sim.k:g} N/m", sim.trajectory) for sim in sims]` from `pamjax.simulate`.
+
+    A curve may carry a third item, line style keywords (`{"color": "C1", "ls": "--"}`), and
+    anything with `t`, `angle` and `pressure` arrays draws as a trajectory (a rig run's log, for
+    a rig-vs-simulation overlay); a label of None keeps a curve out of the legend. `targets`
+    draws several targets (default: the scenario's xd).
+    """
     fig, (ax_angle, ax_u) = _subplots(2, 1, (7, 6), sharex=True)
-    _draw_response(ax_angle, ax_u, curves, scenario)
+    _draw_response(ax_angle, ax_u, curves, scenario, targets)
     ax_angle.legend(loc="lower right", fontsize=8)
     if title:
         ax_angle.set_title(title)
