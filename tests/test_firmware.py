@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import pamjax
+from pamjax.hardware import qemu
 from pamjax.hardware.emulator._physics import IDEAL, RIG_PRESETS, RigParams, rig_rollout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,10 +98,13 @@ def test_rig_state_machine_watchdog_and_limits(build):
 MODEL = ("F0", "F1", "K0", "K1", "B0", "B1", "m", "r", "FL", "M", "L", "g0", "C1", "C2", "C3")
 
 
-def _plant_trace(build, k, scenario, rig=IDEAL):
-    """The QEMU board's plant under the C SMC (test/plant_trace.c): (angle, velocity, pressure)."""
+def _plant_trace(build, k, scenario, rig=IDEAL, joint=None):
+    """The QEMU board's plant under the C SMC (test/plant_trace.c): (angle, velocity, pressure);
+    the controller's model is `scenario`, the simulated joint `joint` (default: the model)."""
     values = [float(getattr(scenario, n)) for n in MODEL]
     values += [k, float(scenario.xd), float(scenario.u_max), *map(float, rig)]
+    if joint is not None:
+        values += [float(getattr(joint, n)) for n in qemu.JOINT_FIELDS]
     proc = subprocess.run(
         [build / "plant_trace", str(scenario.n_steps + 1), *map(repr, values)],
         capture_output=True,
@@ -121,6 +125,16 @@ def test_qemu_plant_and_c_smc_are_the_simulation(build, paper, k, load_kg):
     sim = pamjax.simulate(k, scenario).trajectory
     np.testing.assert_allclose(trace[:, 0], sim.angle, rtol=0, atol=1e-12)
     np.testing.assert_allclose(trace[:, 1], sim.velocity, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(trace[:, 2], sim.pressure, rtol=1e-9, atol=1e-9)
+
+
+def test_qemu_plant_with_its_own_joint_is_the_mismatched_simulation(build, paper):
+    # The launcher's --preset/--config/--set: the joint differs from the controller's model.
+    joint = paper.replace(F0=-150.0, F1=170.0, K0=-20.0, K1=2.6, B0=5.0, B1=8.5)
+    trace = _plant_trace(build, 300.0, paper, joint=joint)
+    sim = pamjax.simulate(300.0, joint.replace(model=paper.plant_muscle())).trajectory
+    assert np.max(np.abs(sim.angle - pamjax.simulate(300.0, paper).trajectory.angle)) > 1e-2
+    np.testing.assert_allclose(trace[:, 0], sim.angle, rtol=0, atol=1e-12)
     np.testing.assert_allclose(trace[:, 2], sim.pressure, rtol=1e-9, atol=1e-9)
 
 

@@ -46,6 +46,7 @@ LAUNCHERS = {
     "ideal": WATCHDOG,
     "fast": ["--time", "fast", *WATCHDOG],
     "paper": ["--rig", "paper-rig", "--seed", "7", *WATCHDOG],
+    "other-muscle": ["--set", "F1=170", "--set", "K0=30", "--set", "B1=12", *WATCHDOG],
     "stopped-SIGTERM": WATCHDOG,
     "stopped-SIGINT": WATCHDOG,
     "killed": WATCHDOG,
@@ -265,6 +266,19 @@ def test_paper_rig_on_the_mcu_shows_the_gap(launchers, tmp_path):
     assert rig["delay_time_s"] > sim["delay_time_s"]  # dead time: the rise starts later
 
 
+def test_the_launchers_scenario_is_the_simulated_joint(launchers, tmp_path):
+    # `--set` on the launcher changes the joint the MCU simulates, not the controller's model the
+    # host sends: the rig is the simulation of that plant under the paper preset's controller.
+    assert _validate(launchers["other-muscle"].port, tmp_path) == 0
+    paper = pamjax.paper_scenario().replace(horizon=1.0)
+    plant = paper.replace(F1=170.0, K0=30.0, B1=12.0, model=paper.plant_muscle())
+    expected = pamjax.simulate(300.0, plant).trajectory
+    angle = _column(_rows(tmp_path), "angle_rad")
+    assert np.max(np.abs(angle - _sim().trajectory.angle)) > 1e-2  # not the paper's joint
+    _within_float32(angle, expected.angle)
+    _within_float32(_column(_rows(tmp_path), "pressure_kpa"), expected.pressure)
+
+
 def test_garbage_on_the_line_then_a_clean_run(launchers, tmp_path):
     port = launchers["ideal"].port
     rng = np.random.default_rng(12)
@@ -408,6 +422,9 @@ def _fake_arm_elf(path):
         (["--watchdog-periods", "1001"], "invalid watchdog"),
         (["--watchdog-periods", "nan"], "invalid watchdog"),
         (["--elf"], "expected one argument"),
+        (["--set", "T=0.01"], "the firmware's period is 35 ms"),
+        (["--set", "damping=switching"], "inflation damping law only"),
+        (["--set", "F1=-3"], "F1 must be > 0"),
         (["--frobnicate"], "unrecognized"),
         # (any executable as --qemu: the image checks must not depend on QEMU being installed)
         (["--qemu", sys.executable, "--elf", "/nonexistent/fw.elf"], "BOARD=qemu"),
@@ -436,8 +453,10 @@ def test_qemu_that_fails_to_start_is_exit_1(tmp_path):
 
 
 def test_params_block_layout():
-    block = qemu.params_block(qemu.RIG_PRESETS["paper-rig"], 5, 40, 7)
-    assert len(block) == 24 + 8 * 9 and block[:4] == b"PJQM"
-    assert np.frombuffer(block[4:24], "<u4").tolist() == [1, 5, 40, 7, 0]
+    joint = pamjax.paper_scenario().replace(F1=170.0, L=0.5)
+    block = qemu.params_block(qemu.RIG_PRESETS["paper-rig"], joint, 5, 40, 7)
+    assert len(block) == 24 + 8 * (9 + 12) and block[:4] == b"PJQM"
+    assert np.frombuffer(block[4:24], "<u4").tolist() == [2, 5, 40, 7, 0]
     fields = np.frombuffer(block[24:], "<f8")
-    assert fields.tolist() == [float(v) for v in qemu.RIG_PRESETS["paper-rig"]]
+    assert fields[:9].tolist() == [float(v) for v in qemu.RIG_PRESETS["paper-rig"]]
+    assert fields[9:].tolist() == [float(getattr(joint, n)) for n in qemu.JOINT_FIELDS]

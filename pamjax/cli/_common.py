@@ -5,8 +5,9 @@
 - `add_scenario_options` / `scenario_from_args`: the `--preset`, `--config FILE.toml` and repeatable
   `--set NAME=VALUE` group, and the scenario it names (preset, then the file, then each --set);
 - `add_json_option` and `to_json` (strict JSON, from `pamjax._output`);
-- argument types (`finite_float`, `positive_float`, `positive_int`, `non_negative_int`) that name
-  the bad value, and the options several commands share (`add_seed_option`, `add_values_option`);
+- argument types (`finite_float`, `positive_float`, `positive_int`, `non_negative_int`,
+  `non_negative_float`, `int_in`, `seed`) that name the bad value, and the options several
+  commands share (`add_seed_option`, `add_values_option`);
 - `exit_code(prog, run)`: the exit-code rule, 0 done, 1 a run that failed or was interrupted
   (`RunFailed`, Ctrl-C; or stdout closed by its reader, silently), 2 bad input (`InputError`),
   each with one line on stderr, never a traceback.
@@ -58,10 +59,8 @@ def add_json_option(parser) -> None:
 
 
 def add_seed_option(parser, what: str) -> None:
-    """`--seed S` (an integer >= 0, default 0): the PRNG seed of `what`."""
-    parser.add_argument(
-        "--seed", type=non_negative_int, default=0, metavar="S", help=f"PRNG seed of {what}"
-    )
+    """`--seed S` (an integer in [0, 2^32), default 0): the PRNG seed of `what`."""
+    parser.add_argument("--seed", type=seed, default=0, metavar="S", help=f"PRNG seed of {what}")
 
 
 def add_values_option(parser, flag: str, kind, default, metavar: str, help: str) -> None:
@@ -167,3 +166,20 @@ def non_negative_float(text: str) -> float:
 
 
 non_negative_float.__name__ = "number >= 0"
+
+
+def int_in(low: int, high: int, name: str) -> Callable[[str], int]:
+    """An argument type: an integer in [low, high]; argparse calls it `name`."""
+
+    def parse(text: str) -> int:
+        value = _integer(text, low)
+        if value > high:
+            raise ValueError(f"must be <= {high}: {text!r}")
+        return value
+
+    parse.__name__ = name
+    return parse
+
+
+#: A PRNG seed, as every entry point takes it: a u32 (what the firmware, numpy and JAX all take).
+seed = int_in(0, 2**32 - 1, "seed (0 to 2^32 - 1)")

@@ -1,15 +1,19 @@
 """`python -m pamjax.hardware.qemu`: the rig firmware itself, on QEMU's STM32F405, as a serial port.
 
     python -m pamjax.hardware.qemu [--elf PATH] [--rig ideal|paper-rig] [--time real|fast]
-        [--seed N] [--watchdog-periods N] [--qemu PATH]
+        [--seed N] [--watchdog-periods N] [--qemu PATH] [--preset P] [--config F.toml]
+        [--set NAME=VALUE]
 
 Starts `qemu-system-arm -M netduinoplus2` (an STM32F405) with the `BOARD=qemu` firmware build of
 `hardware/firmware` (the default `--elf`; build it with `make -C hardware/firmware BOARD=qemu`),
 USART1 on a pseudo-terminal, prints `PORT <path>` as its first line (flushed, like the emulator)
 and serves until stopped. The joint is simulated on the MCU in double precision (the same
 equations as pamjax); `--rig` loads the emulator's non-idealities into it (`ideal`: the simulation
-itself). QEMU stops when this launcher gets SIGTERM or SIGINT, when it exits or dies (the kernel
-sends QEMU SIGKILL when its parent goes), and the launcher exits when QEMU does.
+itself). `--preset/--config/--set` give the simulated joint, as they give the emulator's: its
+muscle (F0 F1 K0 K1 B0 B1, inflation damping) and build (m r FL L g0, u_max), which may differ from
+the controller's model the host sends; the spring and the load are each CONFIG's. QEMU stops when
+this launcher gets SIGTERM or SIGINT, when it exits or dies (the kernel sends QEMU SIGKILL when
+its parent goes), and the launcher exits when QEMU does.
 
 `--time real` (default): 35 ms periods in real time (QEMU's SysTick follows the host clock).
 `--time fast`: FAST_SCALE periods per 35 ms of wall time. The rig's timestamps and INFO still
@@ -40,7 +44,8 @@ import threading
 from pathlib import Path
 
 from .._errors import InputError
-from ..cli._common import positive_int
+from .._scenario import Scenario
+from ..cli._common import Parser, add_scenario_options, int_in, scenario_from_args, seed
 from .emulator._physics import RIG_PRESETS, RigParams
 
 QEMU = "qemu-system-arm"
@@ -48,9 +53,13 @@ MACHINE = "netduinoplus2"
 #: Where the firmware's QEMU board reads its launch parameters (port/qemu/board.c).
 PARAMS_ADDR = 0x20020000
 PARAMS_MAGIC = b"PJQM"
-PARAMS_VERSION = 1
+PARAMS_VERSION = 2
+#: The simulated joint's fields in the parameter block (`plant_joint` in port/qemu/plant.h).
+JOINT_FIELDS = ("F0", "F1", "K0", "K1", "B0", "B1", "m", "r", "FL", "L", "g0", "u_max")
 FAST_SCALE = 5
+PERIOD_S = 0.035  # PJ_PERIOD_US in the firmware
 MAX_WATCHDOG = 1000  # QEMU_MAX_WATCHDOG in port/qemu/board.c
+watchdog_periods = int_in(1, MAX_WATCHDOG, f"watchdog period count (1 to {MAX_WATCHDOG})")
 TIME_SCALES = {"real": 1, "fast": FAST_SCALE}
 PTY_LINE = re.compile(r"char device redirected to (\S+) \(label serial0\)")
 START_TIMEOUT_S = 10.0
@@ -63,45 +72,18 @@ BUILD_HINT = (
 )
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):
-        raise InputError(f"{self.prog}: {message}")
-
-
-def _seed(text: str) -> int:
-    """An integer in [0, 2^32) (the firmware's u32)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise ValueError(f"not an integer: {text!r}") from None
-    if not 0 <= value < 2**32:
-        raise ValueError(f"must be in [0, 2^32): {text!r}")
-    return value
-
-
-def _watchdog(text: str) -> int:
-    """An integer in [1, 1000] (the firmware's bound)."""
-    value = positive_int(text)
-    if value > MAX_WATCHDOG:
-        raise ValueError(f"must be <= {MAX_WATCHDOG}: {text!r}")
-    return value
-
-
-_seed.__name__ = "seed"
-_watchdog.__name__ = "watchdog period count"
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m pamjax.hardware.qemu", description=__doc__.split("\n")[0])
+    p = Parser(prog="python -m pamjax.hardware.qemu", description=__doc__.split("\n")[0])
+    add_scenario_options(p)  # the simulated joint's scenario
     p.add_argument("--elf", metavar="PATH", help=f"firmware image (default: {DEFAULT_ELF})")
     p.add_argument(
         "--rig", default="ideal", choices=sorted(RIG_PRESETS), help="non-ideality preset"
     )
     p.add_argument("--time", default="real", choices=sorted(TIME_SCALES), help="time mode")
-    p.add_argument("--seed", type=_seed, default=0, metavar="N", help="sensor-noise seed")
+    p.add_argument("--seed", type=seed, default=0, metavar="N", help="sensor-noise seed")
     p.add_argument(
         "--watchdog-periods",
-        type=_watchdog,
+        type=watchdog_periods,
         default=3,
         metavar="N",
         help="silent 35 ms periods before the watchdog trips (3; more for a loaded host)",
@@ -110,11 +92,28 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def params_block(rig: RigParams, time_scale: int, watchdog_periods: int, seed: int) -> bytes:
+def params_block(
+    rig: RigParams, joint: Scenario, time_scale: int, watchdog: int, noise_seed: int
+) -> bytes:
     """The QEMU board's launch parameters (`qemu_params` in port/qemu/board.c), little-endian."""
     fields = [float(getattr(rig, name)) for name in RigParams._fields]
-    head = (PARAMS_VERSION, time_scale, watchdog_periods, seed, 0)
+    fields += [float(getattr(joint, name)) for name in JOINT_FIELDS]
+    head = (PARAMS_VERSION, time_scale, watchdog, noise_seed, 0)
     return struct.pack(f"<4s5I{len(fields)}d", PARAMS_MAGIC, *head, *fields)
+
+
+def joint_from_args(args) -> Scenario:
+    """The simulated joint's scenario, checked against what the QEMU board simulates."""
+    joint = scenario_from_args(args)
+    if abs(joint.T - PERIOD_S) > 1e-12:
+        raise InputError(
+            f"the firmware's period is {PERIOD_S * 1e3:g} ms; the scenario has T = {joint.T:g} s"
+        )
+    if joint.damping != "inflation":
+        raise InputError(
+            f"the QEMU board simulates the inflation damping law only, not {joint.damping!r}"
+        )
+    return joint
 
 
 def qemu_command(qemu: str, elf: Path, params: Path) -> list[str]:
@@ -268,14 +267,13 @@ def main(argv=None) -> int:
     """Entry point; returns the exit code (module docstring)."""
     try:
         args = build_parser().parse_args(argv)
+        joint = joint_from_args(args)
         qemu, elf = _resolve(args)
     except InputError as exc:
         print(f"qemu: error: {exc}", file=sys.stderr)
         return 2
-    scale = TIME_SCALES[args.time]
-    return serve(
-        qemu, elf, params_block(RIG_PRESETS[args.rig], scale, args.watchdog_periods, args.seed)
-    )
+    rig, scale = RIG_PRESETS[args.rig], TIME_SCALES[args.time]
+    return serve(qemu, elf, params_block(rig, joint, scale, args.watchdog_periods, args.seed))
 
 
 if __name__ == "__main__":

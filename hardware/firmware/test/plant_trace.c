@@ -2,8 +2,10 @@
  * SMC step (double readings and pressure, as pj_rig), one line per sample:
  * "angle velocity pressure" (%.17g). tests/test_firmware.py compares it with pamjax.
  *
- * Usage: plant_trace N F0 F1 K0 K1 B0 B1 m r FL M L g0 C1 C2 C3 k xd u_max [9 rig parameters]
- * (the rig parameters in pamjax.hardware.emulator._physics.RigParams order; default all 0, the ideal rig). */
+ * Usage: plant_trace N F0 F1 K0 K1 B0 B1 m r FL M L g0 C1 C2 C3 k xd u_max [9 rig parameters
+ *        [12 joint parameters]]
+ * (the rig parameters in pamjax.hardware.emulator._physics.RigParams order, default all 0, the
+ * ideal rig; the joint's F0 F1 K0 K1 B0 B1 m r FL L g0 u_max, default the model's). */
 #include <stdio.h>
 #include <stdlib.h>
 
@@ -13,8 +15,10 @@
 #define N_MODEL 18
 
 int main(int argc, char **argv) {
-    if (argc != 2 + N_MODEL && argc != 2 + N_MODEL + PLANT_RIG_FIELDS) {
-        fprintf(stderr, "usage: plant_trace N F0 F1 K0 K1 B0 B1 m r FL M L g0 C1 C2 C3 k xd u_max [rig x9]\n");
+    int with_rig = 2 + N_MODEL + PLANT_RIG_FIELDS, with_joint = with_rig + PLANT_JOINT_FIELDS;
+    if (argc != 2 + N_MODEL && argc != with_rig && argc != with_joint) {
+        fprintf(stderr, "usage: plant_trace N F0 F1 K0 K1 B0 B1 m r FL M L g0 C1 C2 C3 k xd u_max "
+                        "[rig x9 [joint x12]]\n");
         return 2;
     }
     long n = strtol(argv[1], NULL, 10);
@@ -23,12 +27,16 @@ int main(int argc, char **argv) {
     for (int i = 0; i < N_MODEL; i++) v[i] = strtod(argv[2 + i], NULL);
     plant_rig rig = {0};
     double *r = &rig.dead_time;
-    if (argc > 2 + N_MODEL)
+    if (argc >= with_rig)
         for (int i = 0; i < PLANT_RIG_FIELDS; i++) r[i] = strtod(argv[2 + N_MODEL + i], NULL);
+    plant_joint joint;
+    double *j = &joint.F0;
+    if (argc == with_joint)
+        for (int i = 0; i < PLANT_JOINT_FIELDS; i++) j[i] = strtod(argv[with_rig + i], NULL);
     pj_smc_params s = {c.F0, c.F1, c.K0, c.K1, c.B0, c.B1, c.m, c.r, c.FL, c.M, c.L, c.g0,
                        c.C1, c.C2, c.C3, c.k, c.xd, c.u_max, 1e-6};
     plant p;
-    plant_init(&p, &rig, 0, 0.035);
+    plant_init(&p, &rig, argc == with_joint ? &joint : NULL, 0, 0.035);
     double u = 0.0;
     for (long i = 0; i < n; i++) {
         double angle, velocity;

@@ -38,11 +38,13 @@ from ..._errors import InputError
 from ...cli._common import (
     Parser,
     add_scenario_options,
+    int_in,
     non_negative_float,
     non_negative_int,
     positive_float,
     positive_int,
     scenario_from_args,
+    seed,
 )
 from .. import _protocol as P
 from ._firmware import EmulatedRig, Faults
@@ -52,20 +54,6 @@ from ._physics import DELAY_SLOTS, RIG_FITS, RIG_PRESETS, RigParams
 #: (0.35 ms periods) it falls behind; below 0.01x a period is minutes long.
 TIME_SCALE_RANGE = (0.01, 100.0)
 FAULT_FLAGS = ("drop-at", "corrupt-at", "stall-at", "disconnect-at", "sensor-fail-at", "nan-at")
-
-
-def _int_in(low: int, high: int, what: str):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise ValueError(text) from None
-        if not low <= value <= high:
-            raise ValueError(text)
-        return value
-
-    parse.__name__ = what
-    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -90,13 +78,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--seed",
-        type=_int_in(0, 2**32 - 1, "seed (0 to 2^32 - 1)"),
+        type=seed,
         default=0,
         help="sensor-noise and garbage PRNG seed",
     )
     p.add_argument(
         "--protocol-version",
-        type=_int_in(0, 255, "protocol version (0 to 255)"),
+        type=int_in(0, 255, "protocol version (0 to 255)"),
         default=P.PROTOCOL_VERSION,
     )
     p.add_argument(
@@ -109,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--" + name, type=non_negative_int, metavar="N")
     p.add_argument(
         "--garbage",
-        type=_int_in(0, 10**6, "byte count (0 to 1e6)"),
+        type=int_in(0, 10**6, "byte count (0 to 1e6)"),
         default=0,
         metavar="N",
         help="random bytes before answering",

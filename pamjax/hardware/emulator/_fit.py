@@ -2,6 +2,7 @@
 
     python -m pamjax.hardware.fit_rig            # fit and print the report (JSON with --json)
     python -m pamjax.hardware.fit_rig --write    # also update emulator/rig_presets.json
+    (--preset/--config/--set: the scenario whose controller and horizon the rig runs; `paper`)
 
 The paper's prototype total errors (Table V: 19.321, 16.566, 17.818, 19.247, 48.890 rad at
 K = 60, 300, 600, 2000, 8000 N/m) differ from its simulation; the paper blames the valve's delay
@@ -37,7 +38,7 @@ from ..._errors import InputError
 from ..._paper_values import TABLE_KS as KS
 from ..._paper_values import TABLE_V_PROTOTYPE as PROTOTYPE
 from ..._scenario import Scenario
-from ...cli._common import Parser, positive_int
+from ...cli._common import Parser, add_scenario_options, positive_int, scenario_from_args
 from ._physics import FITTED, PRESETS_FILE, RigParams, rig_cost
 
 GRID = {
@@ -168,12 +169,14 @@ def main(argv=None) -> int:
     )
     p.add_argument("--write", action="store_true", help="rewrite the paper-rig preset")
     p.add_argument("--json", action="store_true")
+    add_scenario_options(p)  # the controller and horizon the rig runs (default: the paper preset)
     try:
         args = p.parse_args(argv)
+        scenario = scenario_from_args(args)
     except InputError as exc:
         print(f"fit_rig: error: {exc}", file=sys.stderr)
         return 2
-    report = fit(steps=args.steps)
+    report = fit(scenario, steps=args.steps)
     if args.write:
         write_preset(report)
     if args.json:

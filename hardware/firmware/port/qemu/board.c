@@ -7,9 +7,10 @@
  * Launch parameters: `python -m pamjax.hardware.qemu` loads a qemu_params block at 0x2002 0000
  * (above the 128 KiB the linker script gives the firmware; QEMU's SRAM is 192 KiB) with QEMU's
  * `-device loader`: the time scale, the watchdog (in 35 ms periods of wall time, 3 as on the real
- * board unless a loaded test host asks for more), the noise seed and the emulated rig's
- * non-idealities. Without it (QEMU started by hand) the rig is ideal and runs in real time with
- * the 3-period watchdog. */
+ * board unless a loaded test host asks for more), the noise seed, the emulated rig's
+ * non-idealities and the simulated joint (the launcher's scenario). Without it (QEMU started by
+ * hand) the rig is ideal, its joint the CONFIG's model, and it runs in real time with the
+ * 3-period watchdog. */
 #include <math.h>
 #include <stdint.h>
 
@@ -26,6 +27,7 @@
 typedef struct {
     uint32_t magic, version, time_scale, watchdog_periods, seed, reserved;
     double rig[PLANT_RIG_FIELDS];
+    double joint[PLANT_JOINT_FIELDS];
 } qemu_params;
 
 extern pj_rig g_rig;
@@ -36,17 +38,22 @@ void board_safe_state(void) {}
 void board_period_done(void) {}
 
 static int params_ok(const volatile qemu_params *q) {
-    if (q->magic != QEMU_PARAMS_MAGIC || q->version != 1u) return 0;
+    if (q->magic != QEMU_PARAMS_MAGIC || q->version != 2u) return 0;
     if (q->time_scale < 1u || q->time_scale > QEMU_MAX_SCALE) return 0;
     if (q->watchdog_periods < 1u || q->watchdog_periods > QEMU_MAX_WATCHDOG) return 0;
     for (int i = 0; i < PLANT_RIG_FIELDS; i++)
         if (!(q->rig[i] >= 0.0 && isfinite(q->rig[i]))) return 0;
-    return 1;
+    for (int i = 0; i < PLANT_JOINT_FIELDS; i++)
+        if (!isfinite(q->joint[i])) return 0;
+    const volatile plant_joint *j = (const volatile plant_joint *)q->joint;
+    return j->m > 0.0 && j->r > 0.0 && j->u_max > 0.0 && j->F1 > 0.0;
 }
 
 void board_init(board_config *cfg) {
     const volatile qemu_params *q = (const volatile qemu_params *)QEMU_PARAMS_ADDR;
     plant_rig rig = {0};
+    plant_joint joint;
+    const plant_joint *own = 0;
     uint32_t seed = 0;
     cfg->hclk_hz = 168000000u;
     cfg->pclk2_hz = 84000000u; /* QEMU ignores the baud register */
@@ -55,11 +62,14 @@ void board_init(board_config *cfg) {
     if (params_ok(q)) {
         double *r = &rig.dead_time;
         for (int i = 0; i < PLANT_RIG_FIELDS; i++) r[i] = q->rig[i];
+        double *jv = &joint.F0;
+        for (int i = 0; i < PLANT_JOINT_FIELDS; i++) jv[i] = q->joint[i];
+        own = &joint;
         seed = q->seed;
         cfg->time_scale = q->time_scale;
         cfg->watchdog_periods = q->watchdog_periods;
     }
-    plant_init(&g_plant, &rig, seed, PJ_PERIOD_US / 1e6);
+    plant_init(&g_plant, &rig, own, seed, PJ_PERIOD_US / 1e6);
 }
 
 /* The plant takes the rig's applied pressure (g_rig.pressure, double) instead of the PWM integer,

@@ -9,10 +9,14 @@ static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > h
 static double max2(double a, double b) { return a > b ? a : b; }
 static double min2(double a, double b) { return a < b ? a : b; }
 
-void plant_init(plant *p, const plant_rig *rig, uint64_t seed, double T) {
+void plant_init(plant *p, const plant_rig *rig, const plant_joint *joint, uint64_t seed, double T) {
     memset(p, 0, sizeof *p);
     p->T = T;
     p->rig = *rig;
+    if (joint) {
+        p->joint = *joint;
+        p->own_joint = 1;
+    }
     p->rng = seed * 0x9E3779B97F4A7C15ull + 1u; /* never 0 */
 }
 
@@ -33,7 +37,21 @@ static double valve(plant *p, double u_cmd, double u_max) {
     return (1.0 - a) * p->pressure + a * p_in;
 }
 
-void plant_step(plant *p, double u, const pj_config *c) {
+/* The CONFIG with the plant's own joint in place of the controller's model. */
+static pj_config with_joint(const pj_config *cfg, const plant_joint *j) {
+    pj_config c = *cfg;
+    c.F0 = j->F0, c.F1 = j->F1, c.K0 = j->K0, c.K1 = j->K1, c.B0 = j->B0, c.B1 = j->B1;
+    c.m = j->m, c.r = j->r, c.FL = j->FL, c.L = j->L, c.g0 = j->g0, c.u_max = j->u_max;
+    return c;
+}
+
+void plant_step(plant *p, double u, const pj_config *cfg) {
+    pj_config own;
+    const pj_config *c = cfg;
+    if (p->own_joint) {
+        own = with_joint(cfg, &p->joint);
+        c = &own;
+    }
     double P = valve(p, u, c->u_max);
     /* eqs 8-9 (inflation damping B0 + B1 P), as pamjax's drift_and_gain */
     double two_m = 2.0 / c->m;

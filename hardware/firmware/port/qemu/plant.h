@@ -6,9 +6,11 @@
  * non-ideality 0 it is pamjax's simulation; the sensor noise comes from its own generator
  * (xorshift64* and Box-Muller), so noisy runs agree with the emulator's in distribution only.
  *
- * The plant's muscle, joint, spring and load are the CONFIG's (the controller's model): the ideal
- * rig has no model mismatch. The switching damping law (eq 3, B2 and B3) is not in CONFIG and is
- * not modelled. */
+ * The plant's muscle and joint are the launcher's (`plant_joint`, from `python -m
+ * pamjax.hardware.qemu --preset/--config/--set`: the true joint, which may differ from the
+ * controller's model, as on the emulator), or, without launch parameters, the CONFIG's (the
+ * controller's model: no mismatch). The spring and the load are always the CONFIG's (what the
+ * host says is installed). The switching damping law (eq 3, B2 and B3) is not modelled. */
 #ifndef PLANT_H
 #define PLANT_H
 
@@ -25,6 +27,13 @@ typedef struct {
 } plant_rig;
 #define PLANT_RIG_FIELDS 9
 
+/* The simulated joint: muscle (eqs 1-4, inflation damping), build and valve range, named as in
+ * pj_config (and pamjax's Scenario), in this order. */
+typedef struct {
+    double F0, F1, K0, K1, B0, B1, m, r, FL, L, g0, u_max;
+} plant_joint;
+#define PLANT_JOINT_FIELDS 12
+
 typedef struct {
     double T;                           /* period (s) */
     double x1, x2;                      /* joint angle (rad), velocity (rad/s) */
@@ -32,10 +41,14 @@ typedef struct {
     double delay[PLANT_DELAY_SLOTS];    /* commands, newest first */
     uint64_t rng;
     plant_rig rig;
+    plant_joint joint;
+    int own_joint; /* 1: the joint is `joint`; 0: the CONFIG's model */
 } plant;
 
-void plant_init(plant *p, const plant_rig *rig, uint64_t seed, double T);
-/* One period under command u (kPa) with the CONFIG's model c: valve, Euler step, friction, stop. */
+/* `joint` NULL: the plant follows each CONFIG's model. */
+void plant_init(plant *p, const plant_rig *rig, const plant_joint *joint, uint64_t seed, double T);
+/* One period under command u (kPa), spring and load from CONFIG c: valve, Euler step, friction,
+ * stop. */
 void plant_step(plant *p, double u, const pj_config *c);
 /* What the IMU reports: the state plus noise, quantised. */
 void plant_measure(plant *p, double *angle, double *velocity);
