@@ -137,7 +137,7 @@ def _check(runs: Runs, scenario: Scenario, names: tuple[str, ...], controller: s
     if np.any(high):
         run, i = np.argwhere(high)[0]
         raise InputError(
-            f"run {run} has pressure {runs.pressure[run, i]:g} at sample {i}, above the "
+            f"{runs.labels[run]} has pressure {runs.pressure[run, i]:g} at sample {i}, above the "
             f"scenario's u_max = {u_max:g}: recorded with another valve range or unit?"
         )
     targets = np.unique(np.round(runs.xd[np.isfinite(runs.xd)], 6))
