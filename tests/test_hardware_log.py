@@ -46,8 +46,8 @@ def test_the_writer_never_overwrites(tmp_path):
     [
         ("0,0.877,0,0,0,0,nan,0,10,700,0,0\n", "line 2: angle_rad is not finite"),
         ("0,0.877,0,0,0,0,0.1,inf,10,700,0,0\n", "line 2: velocity_rad_s is not finite"),
-        ("0,0.877,0,0,0,0,zero,0,10,700,0,0\n", "line 2: a field is not a number"),
-        ("0,0.877,0,0,0,0,0.1\n", "line 2: 7 fields, expected 12"),
+        ("0,0.877,0,0,0,0,zero,0,10,700,0,0\n", "line 2: angle_rad = 'zero' is not a number"),
+        ("0,0.877,0,0,0,0,0.1\n", "line 2: 7 fields, expected 12: the log is truncated"),
     ],
 )
 def test_a_bad_row_is_refused_naming_its_line(tmp_path, body, needle):
