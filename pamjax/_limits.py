@@ -261,12 +261,14 @@ def calibrate_work(samples, refine, steps, n_k, horizon_steps, chunk) -> Work:
 
 
 def identify_work(iterations: int, n_params: int, samples: int, per_run: int) -> Work:
-    """Levenberg-Marquardt: per iteration a forward-mode Jacobian (one replay per parameter,
-    batched) and up to 12 trial replays in sequence, of every logged sample (the runs batched,
-    `per_run` samples each in sequence); the Jacobian kept."""
-    detail = f"{iterations} iterations x {n_params + 12} replays x {samples} samples"
+    """Levenberg-Marquardt, up to once per coefficient it may drop (n_params + 1 fits): per
+    iteration a forward-mode Jacobian (one replay per parameter, batched) and up to 15 trial
+    replays in sequence, of every logged sample (the runs batched, `per_run` samples each in
+    sequence); the Jacobian kept."""
+    fits = n_params + 1
+    detail = f"{fits} fits x {iterations} iterations x {n_params + 15} replays x {samples} samples"
     memory = 2.0 * samples * (n_params + 2) * FLOAT_BYTES
-    serial = float(iterations) * 13 * per_run
-    serial_detail = f"{iterations} iterations x 13 replays x {per_run} samples"
-    steps = float(iterations) * (n_params + 12) * samples
+    serial = float(fits) * iterations * 16 * per_run
+    serial_detail = f"{fits} fits x {iterations} iterations x 16 replays x {per_run} samples"
+    steps = float(fits) * iterations * (n_params + 15) * samples
     return Work("identify", steps, memory, detail, serial, serial_detail)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from collections.abc import Sequence
 
 import jax
@@ -176,11 +177,13 @@ def sensitivity_table(
 
 
 def _perturbed(base: Scenario, name: str, delta: float) -> Scenario:
-    """`base.perturb(name, delta)`, validated: a delta that makes m <= 0 (say) is bad input."""
-    try:
-        return base.perturb(name, delta).validate()
-    except InputError as exc:
-        raise InputError(f"perturbing {name} by {delta:+g}: {exc}") from None
+    """`base.perturb(name, delta)`, refused where no rollout can use it (not finite; m or r <= 0).
+    The physical ranges are not applied: eq 23 is a derivative, and the paper's own Table VI
+    takes B1 = 9 down by 20."""
+    value = float(getattr(base, name)) + delta
+    if not math.isfinite(value) or (name in ("m", "r") and value <= 0):
+        raise InputError(f"perturbing {name} by {delta:+g} gives {name} = {value:g}")
+    return base.perturb(name, delta)
 
 
 def _batched_gdm(scenarios: Scenario, options: dict):

@@ -9,7 +9,7 @@
 - argument types that name the bad value and the limit: numbers (`finite_float`,
   `positive_float`, `non_negative_float`: ASCII, finite), counts (`positive_int`,
   `non_negative_int`: an integer in any notation, "1e6" included, up to 2^63 - 1), `seed`
-  ([0, 2^32 - 1]), `integer_in(low, high)`, and `output_file` (a file that can be written,
+  ([0, 2^32 - 1]), `int_in(low, high)`, and `output_file` (a file that can be written,
   checked before any work; a directory gets a default name); the options several commands share
   (`add_seed_option`, `add_values_option`);
 - `exit_code(prog, run)`: the exit-code rule, 0 done, 1 a run that failed or was interrupted
@@ -40,6 +40,7 @@ from .. import _limits as limits
 from .._config import PRESETS, load_toml, parse_assignment, parse_number, preset
 from .._errors import InputError, RunFailed
 from .._output import to_json as to_json
+from .._ranges import check_ranges, warning_line
 from .._scenario import Scenario
 
 
@@ -84,14 +85,24 @@ def add_values_option(parser, flag: str, kind, default, metavar: str, help: str)
     )
 
 
-def scenario_from_args(args: argparse.Namespace, overrides: dict | None = None) -> Scenario:
-    """The preset, then --config, then each --set, then `overrides` (field -> value), validated."""
+def scenario_from_args(
+    args: argparse.Namespace, overrides: dict | None = None, spring_k: float | None = None
+) -> Scenario:
+    """The preset, then --config, then each --set, then `overrides` (field -> value), validated.
+
+    Effective muscle values outside their nominal range (an identified F0 < 0, ...) are said in
+    one stderr line; with `spring_k`, the spring the joint will run with, K0 + K <= 0 is refused.
+    """
     scenario = preset(args.preset)
     if args.config:
         scenario = load_toml(args.config, base=scenario)
     changes = dict(parse_assignment(text) for text in args.assignments)
     changes.update(overrides or {})
-    return scenario.replace(**changes) if changes else scenario
+    scenario = scenario.replace(**changes) if changes else scenario
+    line = warning_line(check_ranges(scenario, k=spring_k))
+    if line:
+        emit(f"pamjax: {line}", sys.stderr)
+    return scenario
 
 
 class Interrupted(KeyboardInterrupt):
@@ -210,24 +221,27 @@ def non_negative_float(text: str) -> float:
     return value
 
 
-def integer_in(low: int, high: int = limits.COUNT_MAX) -> Callable[[str], int]:
-    """An argument type: an integer in [low, high], in any notation ("1e6" is 1000000)."""
+def int_in(low: int, high: int = limits.COUNT_MAX, name: str = "") -> Callable[[str], int]:
+    """An argument type: an integer in [low, high] in any notation ("1e6" is 1000000), the same
+    parser as every count and seed (`pamjax._limits.parse_integer`); `name` (e.g. "protocol
+    version") is said after the reason."""
 
     def parse(text: str) -> int:
         try:
             return limits.parse_integer(text, low, high)
         except ValueError as exc:
-            raise ArgumentError(str(exc)) from None
+            raise ArgumentError(f"{exc}" + (f" (a {name})" if name else "")) from None
 
+    parse.__name__ = name or "integer"
     return parse
 
 
 #: A count of at least 1 (samples, points, steps, iterations, ...).
-positive_int = integer_in(1)
+positive_int = int_in(1)
 #: A count of at least 0.
-non_negative_int = integer_in(0)
-#: A PRNG seed: [0, 2^32 - 1].
-seed = integer_in(0, limits.SEED_MAX)
+non_negative_int = int_in(0)
+#: A PRNG seed, as every entry point takes it: a u32 (what the firmware, numpy and JAX all take).
+seed = int_in(0, limits.SEED_MAX, "seed, 0 to 2^32 - 1")
 
 #: What matplotlib writes without extra software (no LaTeX for pgf, no AVIF plug-in).
 PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff", "webp")
