@@ -3,8 +3,10 @@
 What a careful NumPy user writes: the Euler loop stays a Python loop over the S steps, and each
 step is a handful of whole-array operations over the batch. The batch is the spring constants `ks`
 and, for sweeps, any coefficient given as an array (broadcast against `ks`), so the same function
-is the baseline for batched cost rollouts and for Monte Carlo sweeps. Loop-invariant constants are
-hoisted out of the step loop, as a NumPy user would.
+is the baseline for batched cost rollouts and for Monte Carlo sweeps. Written as a careful NumPy
+user would: loop-invariant constants hoisted out of the step loop, the work arrays allocated once
+and updated by in-place ufuncs (`out=`), and the load's sine skipped when there is no load (as
+pamjax skips it).
 
 It reads coefficients from a pamjax `Scenario` (or `overrides`) but uses none of pamjax's model
 code. Same options as `python_loop`: both damping laws, `scenario.model`, `smoothing > 0`.
@@ -54,49 +56,85 @@ def cost_rollout(ks, scenario, overrides=None, dtype=np.float64):
     k = np.asarray(ks, dtype)
     eps, T, g_min = scenario.smoothing, dtype(scenario.T), scenario.g_min
     switching = scenario.damping == "switching"
-    m, r, C1, C2, C3, xd, alpha = (p[n] for n in ("m", "r", "C1", "C2", "C3", "xd", "alpha"))
+    C1, C2, C3, xd, u_max = (p[n] for n in ("C1", "C2", "C3", "xd", "u_max"))
+    w = 1.0 + p["alpha"]
     shape = np.broadcast_shapes(
         k.shape, *(v.shape for v in p.values()), *(v.shape for v in c.values())
     )
-    # Hoisted loop invariants of eqs 8-9 (controller model c_*, plant p_*).
-    two_m, two_mr = 2.0 / m, 2.0 / (m * r)
-    gravity = 2.0 * p["M"] * p["g0"] * p["L"] / (m * r * r)
-    c_f0, c_kx = (c["F0"] - p["FL"]) * two_mr, (c["K0"] + k) * two_m
-    c_bx, c_g0, c_gx, c_gv = (
-        c["B0"] * two_m,
-        c["F1"] * two_mr,
-        c["K1"] * r * two_mr,
-        c["B1"] * r * two_mr,
-    )
+    # Hoisted loop invariants of eqs 8-9 (controller model c_*, plant p_*), grouped as pamjax's
+    # plant groups them (reciprocals of m and m r), so the two agree to round-off.
+    two_m = 2.0 / p["m"]
+    two_mr = two_m / p["r"]
+    gravity = p["M"] * p["g0"] * p["L"] * (two_mr / p["r"])
+    has_load = bool(np.any(gravity != 0))  # pamjax skips the sine without a load; so do we
+    c_f0, c_kx, c_bx = (c["F0"] - p["FL"]) * two_mr, (c["K0"] + k) * two_m, c["B0"] * two_m
+    c_g0, c_gx, c_gv = c["F1"] * two_mr, c["K1"] * two_m, c["B1"] * two_m
     p_f0, p_kx = (p["F0"] - p["FL"]) * two_mr, (p["K0"] + k) * two_m
-    p_g0, p_gx = p["F1"] * two_mr, p["K1"] * r * two_mr
+    p_g0, p_gx = p["F1"] * two_mr, p["K1"] * two_m
+    p_bx, p_bv = p["B0"] * two_m, p["B1"] * two_m
+    p_bx_down, p_bv_down = -p["B2"] * two_m, -p["B3"] * two_m
     x1 = np.broadcast_to(np.asarray(scenario.x1_0, dtype), shape).copy()
     x2 = np.broadcast_to(np.asarray(scenario.x2_0, dtype), shape).copy()
-    u_prev = np.zeros(shape, dtype)
-    cost = np.zeros(shape, dtype)
+    u_prev, cost = np.zeros(shape, dtype), np.zeros(shape, dtype)
+    # Work arrays, reused every step (in-place ufuncs: no temporaries of the batch's size).
+    e, f, g, t, delta, num, u, load = (np.empty(shape, dtype) for _ in range(8))
+    singular = np.empty(shape, bool)
     for _ in range(scenario.n_steps):
-        cost += _step_error(x1, xd, alpha, eps)
-        sin_x1 = np.sin(x1) * gravity
-        f = c_f0 - c_kx * x1 - c_bx * x2 - sin_x1
-        g = c_g0 - c_gx * x1 - c_gv * x2
-        e = xd - x1
-        delta = C1 * e - x2
-        numerator = e - C1 * x2 - f + C2 * _sign(delta, eps) + C3 * delta
-        singular = np.abs(g) < g_min
+        np.subtract(xd, x1, out=e)
+        cost += _step_error(x1, xd, p["alpha"], eps) if eps else _exact_error(e, w, t)
+        if has_load:
+            np.sin(x1, out=load)
+            load *= gravity
+        _drift(c_f0, c_kx, c_bx, x1, x2, load if has_load else None, f, t)
+        _drift(c_g0, c_gx, c_gv, x1, x2, None, g, t)
+        # eq 14: (e + C1 e' - f + C2 sgn(delta) + C3 delta) / g, e' = -x2, delta = C1 e - x2
+        np.multiply(C1, e, out=delta)
+        delta -= x2
+        np.multiply(C1, x2, out=num)
+        np.subtract(e, num, out=num)
+        num -= f
+        num += _sign(delta, eps) * C2 if eps else np.multiply(np.sign(delta, out=t), C2, out=t)
+        num += np.multiply(C3, delta, out=t)
+        np.less(np.abs(g, out=t), g_min, out=singular)
         with np.errstate(divide="ignore", invalid="ignore"):
-            u_raw = np.where(singular, np.where(numerator * g >= 0, p["u_max"], 0.0), numerator / g)
-        u = _clip(u_raw, p["u_max"], eps)
+            np.divide(num, g, out=u)
+        if singular.any():  # saturate toward the side that reduces delta
+            u[singular] = np.where(num * g >= 0, u_max, 0.0)[singular]
+        u = _clip(u, u_max, eps) if eps else np.clip(u, 0.0, u_max, out=u)
         if switching:
             deflating = u < u_prev
-            b_a = np.where(deflating, -p["B2"], p["B0"])
-            b_b = np.where(deflating, -p["B3"], p["B1"])
+            b_x, b_v = np.where(deflating, p_bx_down, p_bx), np.where(deflating, p_bv_down, p_bv)
         else:
-            b_a, b_b = p["B0"], p["B1"]
-        f = p_f0 - p_kx * x1 - b_a * two_m * x2 - sin_x1
-        g = p_g0 - p_gx * x1 - b_b * r * two_mr * x2
-        x1, x2 = x1 + T * x2, x2 + T * (f + g * u)  # eq 19
-        u_prev = u
-    return cost + _step_error(x1, xd, alpha, eps)
+            b_x, b_v = p_bx, p_bv
+        _drift(p_f0, p_kx, b_x, x1, x2, load if has_load else None, f, t)
+        _drift(p_g0, p_gx, b_v, x1, x2, None, g, t)
+        # eq 19: x1 += T x2, x2 += T (f + g u)
+        np.multiply(g, u, out=g)
+        g += f
+        g *= T
+        x1 += np.multiply(x2, T, out=t)
+        x2 += g
+        u_prev, u = u, u_prev
+    return cost + _step_error(x1, xd, p["alpha"], eps)
+
+
+def _exact_error(e, w, out):
+    """Eq 20 from e = xd - x: e + (1 + alpha) max(-e, 0), into `out`."""
+    np.negative(e, out=out)
+    np.maximum(out, 0.0, out=out)
+    out *= w
+    out += e
+    return out
+
+
+def _drift(a, b, c, x1, x2, load, out, tmp):
+    """a - b x1 - c x2 (- load), the affine forms of eqs 8-9, into `out` (`tmp` is scratch)."""
+    np.multiply(b, x1, out=out)
+    np.subtract(a, out, out=out)
+    out -= np.multiply(c, x2, out=tmp)
+    if load is not None:
+        out -= load
+    return out
 
 
 def total_cost(ks, scenario, overrides=None, dtype=np.float64):

@@ -2,10 +2,11 @@
 
 A line-by-line port of `pamjax.optimize._gdm` and `_random_walk` (same algorithm, same reading of
 the random walk, same defaults; see docs/optimisers.md), one start after another, with the cost
-of `python_loop.total_cost` (eq 21 in plain Python). Its walk signs come from `random.Random`
-seeded per start, or from `sign_source(start_index, iteration)` to replay pamjax's own PRNG
-draws (`pamjax.optimize.walk_signs_at`): with those the two give the same K*
-(tests/test_optimize_port.py).
+of `python_loop.cost_function` (eq 21 in plain Python, the scenario's constants hoisted once per
+run, not once per rollout) and the options read into locals once per start. Its walk signs come
+from `random.Random` seeded per start, or from `sign_source(start_index, iteration)` to replay
+pamjax's own PRNG draws (`pamjax.optimize.walk_signs_at`): with those the two give the same K*,
+cost, iterations and walks (tests/test_optimize_port.py).
 """
 
 from __future__ import annotations
@@ -14,11 +15,15 @@ import math
 import random
 from collections.abc import Callable, Sequence
 
-from .python_loop import total_cost
+from pamjax._paper_values import TABLE_I as _PAPER_TABLE_I
 
-# Table I: (lower bound of the K interval, v1, v2); K <= 10 (and K <= 0) use (30, 1).
-TABLE_I = ((5000.0, 1000.0, 100.0), (200.0, 200.0, 50.0), (50.0, 100.0, 30.0), (10.0, 60.0, 1.0))
-TABLE_I_LAST = (30.0, 1.0)
+from .python_loop import cost_function
+
+# Table I as (lower bound of the K interval, v1, v2), highest interval first; the last interval
+# (0 < K <= 10) is also used for K <= 0. The numbers are the paper's (pamjax._paper_values), the
+# lookup is this port's own.
+TABLE_I = tuple((low, v1, v2) for (low, _high), v1, v2 in _PAPER_TABLE_I[:-1])
+TABLE_I_LAST = _PAPER_TABLE_I[-1][1:]
 
 DEFAULTS = {
     "beta": 0.9,
@@ -86,13 +91,15 @@ def gdm_minimize(
     (max_walk_length, 2) signs. Returns k_opt, cost, iterations, walks and the K/cost history."""
     o = {**DEFAULTS, **options}
     beta, eps, L = o["beta"], o["epsilon"], o["max_walk_length"]
+    rel_step, max_iter, rtol, tries = o["rel_step"], o["max_iter"], o["rtol"], o["tries"]
+    max_sideways, refine, delta = o["max_sideways"], o["refine"], o["delta"]
     k, v = float(k_start), 0.0
     anchor_k, anchor_cost = k, math.inf
     best_k, best_cost = k, math.inf
     stage = failures = sideways = walks = it = 0
     k_hist, c_hist = [], []
     while True:
-        f, g = _value_and_gradient(fun, k, o["rel_step"])
+        f, g = _value_and_gradient(fun, k, rel_step)
         finite = math.isfinite(f) and math.isfinite(g)
         f = f if math.isfinite(f) else math.inf
         if f < best_cost:
@@ -105,11 +112,11 @@ def gdm_minimize(
         k_gd = k - eps * v
         moved = abs(k_gd - k)
         it += 1
-        out_of_budget = it >= o["max_iter"]
+        out_of_budget = it >= max_iter
         if not random_walk:
             if finite:
                 k = k_gd
-            if moved <= o["delta"] or not finite or out_of_budget:
+            if moved <= delta or not finite or out_of_budget:
                 break
             continue
         stuck = moved < eps or not finite
@@ -118,12 +125,12 @@ def gdm_minimize(
             if out_of_budget:
                 break
             continue
-        tol = o["rtol"] * abs(anchor_cost) if math.isfinite(anchor_cost) else 0.0
+        tol = rtol * abs(anchor_cost) if math.isfinite(anchor_cost) else 0.0
         improved = f < anchor_cost - tol
         tie = not improved and f <= anchor_cost + tol
         if improved or tie:
             anchor_k, anchor_cost = k, f
-        free = tie and sideways < o["max_sideways"]
+        free = tie and sideways < max_sideways
         if improved:
             sideways = 0
         elif free:
@@ -132,9 +139,9 @@ def gdm_minimize(
             failures, stage = 0, 0
         else:
             failures += 1
-            if failures >= o["tries"]:
+            if failures >= tries:
                 stage, failures = stage + 1, 0
-        if _exhausted(stage, anchor_k, eps, L, o["refine"]):
+        if _exhausted(stage, anchor_k, eps, L, refine):
             k = anchor_k
             break
         pairs, scale = _stage_walk(stage, L)
@@ -167,6 +174,7 @@ def gdm_multistart(
     """
     length = options.get("max_walk_length", DEFAULTS["max_walk_length"])
     runs = []
+    fun = cost_function(scenario)
     for i, k0 in enumerate(starts):
         if sign_source is None:
             rng = random.Random(seed * 1_000_003 + i)
@@ -178,6 +186,6 @@ def gdm_multistart(
             def signs(it, i=i):
                 return sign_source(i, it)
 
-        runs.append(gdm_minimize(lambda k: total_cost(k, scenario), k0, signs, **options))
+        runs.append(gdm_minimize(fun, k0, signs, **options))
     keys = ("k_start", "k_opt", "cost", "iterations", "walks")
     return {key: [run[key] for run in runs] for key in keys}
