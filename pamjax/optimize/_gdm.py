@@ -16,9 +16,15 @@ stops when the walk schedule is exhausted (its halved steps are below epsilon) o
 `max_iter` iterations. The result is the lowest-cost K evaluated. One iteration = one gradient
 evaluation (+ a walk when stuck). Without the random walk it is the GDM box alone, stopped by delta.
 
+The iteration itself is an optax-style pair: `init(k_start)` and `update(state, f, g, signs)`.
+How it is driven for speed (`_lookahead`): each step evaluates, in one batched rollout, the point
+the run is at and the points the next `lookahead - 1` iterations would evaluate if every walk
+failed, or if every walk succeeded; the updates are then applied in order for as long as the run
+really took that path. The result is the same as one evaluation per iteration, bit for bit.
+
 `gdm_minimize` works for any scalar cost of K (tests use a quadratic); `gdm_optimum` is the pure
 per-start core on eq 21 (vmap- and jit-able, also over a traced scenario); `gdm_multistart` is
-one jitted, vmapped call over all starts.
+one jitted call over all starts.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ import numpy as np
 from .._cost import total_cost
 from .._gradients import FDM_REL_STEP, fdm_step
 from .._scenario import Scenario
+from . import _lookahead
 from . import _random_walk as rw
 
 GRADS = ("fdm", "autodiff")
@@ -54,6 +61,7 @@ class GdmConfig(NamedTuple):
     refine: bool = True  # after the longest walks, halve Table I's steps down to epsilon
     rel_step: float = FDM_REL_STEP  # FDM step dK = rel_step * max(|K|, 1)
     rtol: float = 1e-9  # relative cost difference below which two costs are equal (plateaus)
+    lookahead: int = 4  # iterations evaluated per batched rollout (speed only, see the module)
 
 
 DEFAULT_CONFIG = GdmConfig()
@@ -83,44 +91,42 @@ class GdmResult(NamedTuple):
     cost_history: np.ndarray  # (n_starts, max_iter)
 
 
-class _State(NamedTuple):
-    k: jnp.ndarray
-    v: jnp.ndarray
-    anchor_k: jnp.ndarray
+class GdmState(NamedTuple):
+    """Where one start's run is: the point to evaluate next and the walk schedule's bookkeeping."""
+
+    k: jnp.ndarray  # the K the next iteration evaluates
+    v: jnp.ndarray  # momentum
+    anchor_k: jnp.ndarray  # best stuck point so far, where walks start
     anchor_cost: jnp.ndarray
-    best_k: jnp.ndarray
+    best_k: jnp.ndarray  # lowest-cost K evaluated
     best_cost: jnp.ndarray
-    stage: jnp.ndarray
+    stage: jnp.ndarray  # walk schedule stage (`_random_walk.stage_walk`)
     failures: jnp.ndarray  # failed walks in the current stage
     sideways: jnp.ndarray  # equal-cost walks since the last improvement
     walks: jnp.ndarray
-    it: jnp.ndarray
+    it: jnp.ndarray  # iterations done
     done: jnp.ndarray
-    k_history: jnp.ndarray
-    cost_history: jnp.ndarray
 
 
-def _value_and_gradient(fun: Callable, k, config: GdmConfig):
-    if config.grad == "autodiff":
-        # Forward mode: one scalar K in, so jvp costs about one rollout; reverse mode
-        # (value_and_grad) would store the whole scan for its backward pass.
-        return jax.jvp(fun, (k,), (jnp.ones_like(k),))
-    h = fdm_step(k, config.rel_step)
-    # One batched rollout for the three points (eq 22's stencil and K itself).
-    f = jax.vmap(fun)(jnp.stack([k, k + h / 2, k - h / 2]))
-    return f[0], (f[1] - f[2]) / h
+def init(k_start) -> GdmState:
+    """The state of a run about to evaluate `k_start` (N/m)."""
+    k0 = jnp.asarray(k_start, jnp.result_type(k_start, float))
+    inf = jnp.full_like(k0, jnp.inf)
+    zero = jnp.zeros(k0.shape, jnp.int32)
+    return GdmState(
+        k=k0, v=jnp.zeros_like(k0), anchor_k=k0, anchor_cost=inf, best_k=k0, best_cost=inf,
+        stage=zero, failures=zero, sideways=zero, walks=zero, it=zero,
+        done=jnp.zeros(k0.shape, bool),
+    )  # fmt: skip
 
 
-def _step(state: _State, fun: Callable, key, config: GdmConfig) -> _State:
+def update(state: GdmState, f, g, signs, config: GdmConfig = DEFAULT_CONFIG) -> GdmState:
+    """One iteration, given the cost `f` and gradient `g` at `state.k` and the walk's `signs`
+    (`_random_walk.walk_signs` of this iteration's key); one start, scalars."""
     c = config
-    f, g = _value_and_gradient(fun, state.k, c)
     finite = jnp.isfinite(f) & jnp.isfinite(g)
     f = jnp.where(jnp.isfinite(f), f, jnp.inf)
     better = f < state.best_cost
-    best_k = jnp.where(better, state.k, state.best_k)
-    best_cost = jnp.where(better, f, state.best_cost)
-    k_history = state.k_history.at[state.it].set(state.k)
-    cost_history = state.cost_history.at[state.it].set(f)
     # A gradient longer than Table I's v1 / epsilon is the slope of a piece narrower than any step
     # the method takes (chattering region, or a jump inside eq 22's stencil): clip it, so that one
     # GDM step never moves K further than the walk's own largest step would.
@@ -129,15 +135,16 @@ def _step(state: _State, fun: Callable, key, config: GdmConfig) -> _State:
     v = c.beta * state.v + (1.0 - c.beta) * g
     k_gd = state.k - c.epsilon * v
     moved = jnp.abs(k_gd - state.k)
-    it = state.it + 1
-    out_of_budget = it >= c.max_iter
+    state = state._replace(
+        v=v,
+        best_k=jnp.where(better, state.k, state.best_k),
+        best_cost=jnp.where(better, f, state.best_cost),
+        it=state.it + 1,
+    )
+    out_of_budget = state.it >= c.max_iter
     if not c.random_walk:
         done = (moved <= c.delta) | ~finite | out_of_budget
-        return _State(
-            jnp.where(finite, k_gd, state.k), v, state.anchor_k, state.anchor_cost,
-            best_k, best_cost, state.stage, state.failures, state.sideways, state.walks, it, done,
-            k_history, cost_history,
-        )  # fmt: skip
+        return state._replace(k=jnp.where(finite, k_gd, state.k), done=done)
 
     stuck = (moved < c.epsilon) | ~finite
     a = state.anchor_cost
@@ -146,30 +153,58 @@ def _step(state: _State, fun: Callable, key, config: GdmConfig) -> _State:
     tie = stuck & ~improved & (f <= a + tol)
     accept = improved | tie
     anchor_k = jnp.where(accept, state.k, state.anchor_k)
-    anchor_cost = jnp.where(accept, f, a)
     # A plateau move (equal cost) is an accepted move, like an improvement (the schedule restarts),
     # up to max_sideways of them per improvement; after that an equal cost counts as a failure.
     free = tie & (state.sideways < c.max_sideways)
-    sideways = jnp.where(improved, 0, state.sideways + free.astype(state.sideways.dtype))
     restart = improved | free
-    failed = stuck & ~restart
-    failures = jnp.where(restart, 0, state.failures + failed.astype(state.failures.dtype))
+    failures = jnp.where(restart, 0, state.failures + (stuck & ~restart))
     next_stage = failures >= c.tries
-    stage = jnp.where(restart, 0, state.stage + next_stage.astype(state.stage.dtype))
-    failures = jnp.where(next_stage, 0, failures)
+    stage = jnp.where(restart, 0, state.stage + next_stage)
     exhausted = rw.schedule_exhausted(stage, anchor_k, c.epsilon, c.max_walk_length, c.refine)
     pairs, scale = rw.stage_walk(stage, c.max_walk_length)
-    # Signs keyed by the iteration, so a port can replay them (see `walk_signs_at`).
-    signs = rw.walk_signs(jax.random.fold_in(key, state.it), c.max_walk_length)
-    k_walk = rw.random_walk(anchor_k, signs, pairs, scale)
     walk = stuck & ~exhausted
-    return _State(
-        jnp.where(walk, k_walk, jnp.where(stuck, anchor_k, k_gd)),
-        jnp.where(stuck, 0.0, v),
-        anchor_k, anchor_cost, best_k, best_cost, stage, failures, sideways,
-        state.walks + walk.astype(state.walks.dtype), it,
-        (stuck & exhausted) | out_of_budget, k_history, cost_history,
-    )  # fmt: skip
+    k_walk = rw.random_walk(anchor_k, signs, jnp.where(walk, pairs, 0), scale)
+    return state._replace(
+        k=jnp.where(walk, k_walk, jnp.where(stuck, anchor_k, k_gd)),
+        v=jnp.where(stuck, 0.0, v),
+        anchor_k=anchor_k,
+        anchor_cost=jnp.where(accept, f, a),
+        stage=stage,
+        failures=jnp.where(next_stage, 0, failures),
+        sideways=jnp.where(improved, 0, state.sideways + free),
+        walks=state.walks + walk,
+        done=(stuck & exhausted) | out_of_budget,
+    )
+
+
+def value_and_gradient(fun: Callable, ks, config: GdmConfig):
+    """The cost and its gradient (eq 22 or forward-mode autodiff) at every K of `ks`, batched."""
+    batched = jax.vmap(fun)
+    if config.grad == "autodiff":
+        # Forward mode: one scalar K in, so jvp costs about one rollout; reverse mode
+        # (value_and_grad) would store the whole scan for its backward pass.
+        return jax.jvp(batched, (ks,), (jnp.ones_like(ks),))
+    h = fdm_step(ks, config.rel_step)
+    # One batched rollout for the three points (K itself and eq 22's stencil).
+    f = batched(jnp.concatenate([ks, ks + h / 2, ks - h / 2])).reshape(3, -1)
+    return f[0], (f[1] - f[2]) / h
+
+
+def _run(fun: Callable, k_starts, keys, config: GdmConfig) -> GdmRun:
+    """GDM (+ walk) from every K of the 1-D `k_starts` at once; `fun` is the scalar cost."""
+    if config.grad not in GRADS:
+        raise ValueError(f"grad must be one of {GRADS}, got {config.grad!r}")
+    lookahead = config.lookahead
+    if isinstance(lookahead, bool) or not isinstance(lookahead, int) or lookahead < 1:
+        raise ValueError(f"lookahead must be an integer >= 1, got {config.lookahead!r}")
+    state, hist_k, hist_c = _lookahead.drive(
+        jax.vmap(init)(k_starts),
+        lambda ks: value_and_gradient(fun, ks, config),
+        functools.partial(update, config=config),
+        keys,
+        config,
+    )
+    return GdmRun(k_starts, state.best_k, state.best_cost, state.it, state.walks, hist_k, hist_c)
 
 
 def gdm_minimize(fun: Callable, k_start, key, config: GdmConfig = DEFAULT_CONFIG) -> GdmRun:
@@ -177,21 +212,9 @@ def gdm_minimize(fun: Callable, k_start, key, config: GdmConfig = DEFAULT_CONFIG
 
     `key` is a `jax.random` key for the walk's signs. See the module docstring for the algorithm.
     """
-    if config.grad not in GRADS:
-        raise ValueError(f"grad must be one of {GRADS}, got {config.grad!r}")
     k0 = jnp.asarray(k_start, jnp.result_type(k_start, float))
-    nan = jnp.full((config.max_iter,), jnp.nan, k0.dtype)
-    inf = jnp.asarray(jnp.inf, k0.dtype)
-    zero = jnp.asarray(0, jnp.int32)
-    state = _State(
-        k0, jnp.zeros_like(k0), k0, inf, k0, inf, zero, zero, zero, zero, zero,
-        jnp.asarray(False), nan, nan,
-    )  # fmt: skip
-    state = jax.lax.while_loop(lambda s: ~s.done, lambda s: _step(s, fun, key, config), state)
-    return GdmRun(
-        k0, state.best_k, state.best_cost, state.it, state.walks,
-        state.k_history, state.cost_history,
-    )  # fmt: skip
+    run = _run(fun, k0[None], jnp.asarray(key)[None], config)
+    return jax.tree.map(lambda x: x[0], run)
 
 
 #: The walk read literally: only the paper's one (+-v1, +-v2) walk, only strict improvements
@@ -237,11 +260,11 @@ def walk_signs_at(key, iteration: int, max_walk_length: int = DEFAULT_CONFIG.max
 
 
 @functools.partial(jax.jit, static_argnames="config")
-def _multistart(scenario: Scenario, starts, keys, config: GdmConfig) -> GdmRun:
-    def one(k0, key):
-        return gdm_minimize(lambda k: total_cost(k, scenario), k0, key, config)
-
-    return jax.vmap(one)(starts, keys)
+def _multistart(scenario: Scenario, starts, seed, config: GdmConfig) -> GdmRun:
+    # The keys are made inside the one compiled program: no small programs around it to
+    # trace, compile (or load from the CLI's compile cache) on every call.
+    keys = start_keys(seed, starts.shape[0])
+    return _run(lambda k: total_cost(k, scenario), starts, keys, config)
 
 
 def gdm_multistart(
@@ -254,16 +277,13 @@ def gdm_multistart(
     random_walk: bool = True,
     **options,
 ) -> GdmResult:
-    """GDM + random walk from every K in `starts` (N/m), in one jitted call vmapped over starts.
+    """GDM + random walk from every K in `starts` (N/m), in one jitted call over all starts.
 
     Start i uses the key fold_in(PRNGKey(seed), i). Returns a `GdmResult` of numpy arrays.
     """
-    starts = jnp.atleast_1d(jnp.asarray(starts, float))
+    starts = np.atleast_1d(np.asarray(starts, float))
     if starts.ndim != 1 or starts.size == 0:
         raise ValueError("starts must be a non-empty 1-D sequence of spring constants")
     config = _config(grad, max_iter, random_walk, options)
-    run = _multistart(scenario, starts, start_keys(seed, starts.size), config)
-    return GdmResult(*(np.asarray(x) for x in (
-        run.k_start, run.k_opt, run.cost, run.iterations, run.walks,
-        run.k_history, run.cost_history,
-    )))  # fmt: skip
+    run = _multistart(scenario, starts, np.int64(seed), config)
+    return GdmResult(*(np.asarray(x) for x in run))

@@ -24,18 +24,20 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-#: Table I as (lower bound of the K interval, v1, v2) for K > 5000, 200 < K <= 5000, 50 < K <= 200
-#: and 10 < K <= 50 (N/m); `TABLE_I_LAST` is 0 < K <= 10, also used for K <= 0 (infeasible, eq 21).
-TABLE_I = ((5000.0, 1000.0, 100.0), (200.0, 200.0, 50.0), (50.0, 100.0, 30.0), (10.0, 60.0, 1.0))
-TABLE_I_LAST = (30.0, 1.0)
+from .._paper_values import TABLE_I
 
 
 def table_steps(k):
-    """(v1, v2) of Table I for the location of `k` (N/m); scalar in, two scalars out."""
-    v1, v2 = jnp.asarray(TABLE_I_LAST[0]), jnp.asarray(TABLE_I_LAST[1])
+    """(v1, v2) of Table I for the location of `k` (N/m); scalar in, two scalars out.
+
+    Table I's intervals are (low, high] (`pamjax._paper_values.TABLE_I`); its lowest one,
+    0 < K <= 10, also serves K <= 0 (infeasible, eq 21), where the walk can land.
+    """
+    *upper, (_lowest, v1, v2) = TABLE_I
+    v1, v2 = jnp.asarray(v1), jnp.asarray(v2)
     # From the smallest interval up, so the last match that holds is the right one.
-    for bound, a, b in reversed(TABLE_I):
-        above = k > bound
+    for (low, _high), a, b in reversed(upper):
+        above = k > low
         v1 = jnp.where(above, a, v1)
         v2 = jnp.where(above, b, v2)
     return v1, v2
@@ -76,12 +78,14 @@ def schedule_exhausted(stage, anchor_k, epsilon, max_walk_length: int, refine: b
 def random_walk(k, signs, pairs, scale):
     """Walk from `k`: `pairs` times K += s1 v1(K) scale, then K += s2 v2(K) scale (Table I).
 
-    `signs` has shape (max_walk_length, 2); rows past `pairs` are ignored.
+    `signs` has shape (max_walk_length, 2); rows past `pairs` are ignored (and not looped over:
+    most walks are one pair long).
     """
 
-    def body(j, k):
+    def body(carry):
+        j, k = carry
         v1, v2 = table_steps(k)
-        step = signs[j, 0] * v1 + signs[j, 1] * v2
-        return jnp.where(j < pairs, k + scale * step, k)
+        return j + 1, k + scale * (signs[j, 0] * v1 + signs[j, 1] * v2)
 
-    return jax.lax.fori_loop(0, signs.shape[0], body, k)
+    pairs = jnp.minimum(pairs, signs.shape[0])
+    return jax.lax.while_loop(lambda carry: carry[0] < pairs, body, (jnp.zeros_like(pairs), k))[1]
