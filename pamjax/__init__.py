@@ -2,7 +2,9 @@
 
 Importing pamjax turns on JAX's float64 mode (`jax_enable_x64`), because its results are compared
 with finite differences and the paper's cost has flat steps that float32 blurs. Set the environment
-variable `PAMJAX_X64=0` before importing to keep JAX's default.
+variable `PAMJAX_X64=0` before importing to keep JAX's default. It also raises XLA:CPU's
+small-loop threshold, so that the sequential optimisers' loops compile to single kernels
+(`PAMJAX_XLA_TUNING=0` keeps XLA's default; see `pamjax._xla_flags`).
 """
 
 import os as _os
@@ -13,6 +15,11 @@ import jax as _jax
 
 if _os.environ.get("PAMJAX_X64", "1") != "0":
     _jax.config.update("jax_enable_x64", True)
+
+from . import _xla_flags
+
+# Before JAX creates its CPU backend, which reads XLA_FLAGS once (see pamjax._xla_flags).
+_os.environ["XLA_FLAGS"] = _xla_flags.flags(_os.environ)
 
 from ._calibrate import calibrate as calibrate
 from ._calibrate import calibration_record as calibration_record
