@@ -1,3 +1,9 @@
+import os
+
+# The CLI's compile cache stays off in the suite, so no test writes to the user's cache
+# (tests/test_compile_cache.py gives its CLI runs their own directory).
+os.environ["PAMJAX_COMPILE_CACHE"] = "0"
+
 import jax
 import pytest
 

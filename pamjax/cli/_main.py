@@ -93,6 +93,9 @@ def _jsonable(value):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `pamjax` with `argv` (default: sys.argv[1:]); returns the exit code."""
+    from .._compile_cache import enable  # compiled programs kept between calls (see module)
+
+    enable()
     try:
         args = build_parser().parse_args(argv)
         scenario = scenario_from_args(args)

@@ -1,0 +1,104 @@
+"""The CLI's persistent compilation cache (`pamjax._compile_cache`): where, off, unwritable, shared.
+
+The suite itself runs with the cache off (conftest sets PAMJAX_COMPILE_CACHE=0), so nothing here
+or elsewhere writes to the user's real cache; the CLI runs below get a temporary directory.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pamjax import _compile_cache
+
+CLI = [sys.executable, "-m", "pamjax"]
+COST = ["cost", "--k", "300", "--json", "--set", "horizon=1.0"]
+
+
+@pytest.mark.parametrize(
+    ("environ", "expected"),
+    [
+        ({"XDG_CACHE_HOME": "/x/cache"}, Path("/x/cache/pamjax/jax")),
+        ({"XDG_CACHE_HOME": "relative/ignored", "HOME": "/h"}, Path("/h/.cache/pamjax/jax")),
+        ({"HOME": "/h"}, Path("/h/.cache/pamjax/jax")),
+        ({"PAMJAX_COMPILE_CACHE": "/tmp/else", "XDG_CACHE_HOME": "/x"}, Path("/tmp/else")),
+        ({"PAMJAX_COMPILE_CACHE": "~/c"}, Path("~/c").expanduser()),
+    ],
+)
+def test_cache_dir(environ, expected, monkeypatch):
+    monkeypatch.setenv("HOME", environ.get("HOME", os.environ.get("HOME", "/root")))
+    assert _compile_cache.cache_dir(environ) == expected
+
+
+@pytest.mark.parametrize("value", ["0", "off", "OFF", "false", "no", "", "  "])
+def test_cache_can_be_turned_off(value):
+    assert _compile_cache.cache_dir({"PAMJAX_COMPILE_CACHE": value}) is None
+
+
+def _cli(args, cache, **kw):
+    env = {**os.environ, "PAMJAX_COMPILE_CACHE": str(cache)}
+    env.pop("JAX_COMPILATION_CACHE_DIR", None)
+    return subprocess.run([*CLI, *args], env=env, capture_output=True, text=True, **kw)
+
+
+def test_second_call_reads_the_cache_and_prints_the_same(tmp_path):
+    cache = tmp_path / "cache"
+    first = _cli(COST, cache)
+    assert first.returncode == 0, first.stderr
+    entries = sorted(p.name for p in cache.iterdir() if p.name.endswith("-cache"))
+    assert entries, "the first call wrote no compiled program"
+    second = _cli(COST, cache)
+    assert second.returncode == 0 and second.stdout == first.stdout
+    assert sorted(p.name for p in cache.iterdir() if p.name.endswith("-cache")) == entries
+    assert json.loads(second.stdout)["costs"]
+
+
+def test_off_writes_nothing(tmp_path):
+    out = _cli(COST, "0", cwd=tmp_path)
+    assert out.returncode == 0 and out.stderr == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unwritable_directory_is_one_line_not_a_crash(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    out = _cli(COST, blocker / "cache")  # cannot be created, even by root
+    assert out.returncode == 0
+    json.loads(out.stdout)  # the command still ran and printed its JSON
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pamjax: compile cache off (")
+    assert "PAMJAX_COMPILE_CACHE" in lines[0] and "Traceback" not in out.stderr
+
+
+def test_enable_reports_and_returns_none_when_unwritable(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    import io
+
+    stream = io.StringIO()
+    env = {"PAMJAX_COMPILE_CACHE": str(blocker / "sub")}
+    assert _compile_cache.enable(env, stream=stream) is None
+    assert "compile cache off" in stream.getvalue()
+
+
+def test_two_processes_share_one_cache(tmp_path):
+    cache = tmp_path / "shared"
+    procs = [
+        subprocess.Popen(
+            [*CLI, *COST],
+            env={**os.environ, "PAMJAX_COMPILE_CACHE": str(cache)},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(2)
+    ]
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [err for _, err in outs]
+    assert outs[0][0] == outs[1][0]
+    assert all(err == "" for _, err in outs), [err for _, err in outs]  # no cache warnings
+    third = _cli(COST, cache)
+    assert third.returncode == 0 and third.stdout == outs[0][0] and third.stderr == ""
