@@ -19,12 +19,24 @@ from pathlib import Path
 
 import pamjax
 
-from . import _compile, _diagnose, _floor, _gradients, _optimise, _rollouts, _sensitivity, _sweep
+from . import (
+    _cold,
+    _compile,
+    _diagnose,
+    _floor,
+    _gradients,
+    _optimise,
+    _rollouts,
+    _sensitivity,
+    _steps,
+    _sweep,
+)
 from ._timing import Config, load_average, machine_info, machine_name
 from .baselines import python_loop
 from .report import RESULTS, update_readme
 
 SECTION_NAMES = (
+    "cold",
     "rollouts",
     "floor",
     "gradients",
@@ -32,6 +44,7 @@ SECTION_NAMES = (
     "sensitivity",
     "sweep",
     "compile",
+    "steps",
     "diagnose",
 )
 
@@ -46,6 +59,10 @@ def _python_per_rollout(sections, scenario) -> float:
 
 
 def _run_section(name: str, cfg: Config, scenario, sections: dict, info: dict):
+    if name == "cold":
+        return _cold.run(cfg)
+    if name == "steps":
+        return _steps.run(cfg)
     if name == "rollouts":
         return _rollouts.run(cfg, scenario)
     if name == "floor":

@@ -24,7 +24,7 @@ import numpy as np
 import pamjax
 
 from ._rollouts import batched_cost, cast_scenario, spring_constants
-from ._timing import Config, load_average, time_call
+from ._timing import Config, load_average
 
 SPEC = ("K0", "K1", "B0", "B1", "F0", "F1")
 
@@ -169,7 +169,6 @@ def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dic
         )
     agree = np.abs(check - ref) / np.abs(ref)
     return {
-        "small_batches": _small_batches(scenario, cfg),
         "about": (
             f"Batch {n:,}, {scenario.n_steps} steps, float64 unless stated; variants timed "
             f"round-robin, median of {reps} (ratios of the minima in the json). `lean` agrees "
@@ -179,17 +178,6 @@ def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dic
         "load_before": load_average(),
         "cases": cases,
     }
-
-
-def _small_batches(scenario, cfg: Config) -> list[dict[str, Any]]:
-    """Time per scan step of the cost path at the small batches an optimiser runs (1 K; the
-    GDM's 5 starts x 3 FDM points), where the loop's fixed cost per step dominates."""
-    out = []
-    for batch in (1, 15):
-        ks = jnp.asarray(spring_constants(batch))
-        t = time_call(lambda ks=ks: batched_cost(ks, scenario), 20 if cfg.quick else 200, 2)
-        out.append({"batch": batch, **t, "per_step_us": t["median_s"] / scenario.n_steps * 1e6})
-    return out
 
 
 def _interleaved(variants, repeats: int) -> list[dict[str, Any]]:

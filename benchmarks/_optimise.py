@@ -1,10 +1,12 @@
 """Section 3: finding K*: the paper's 5-start GDM + random walk, and the dense-grid optimum.
 
-- GDM: `pamjax.optimize.gdm_multistart(scenario, STARTS)` (one jitted call, vmapped over the
-  five starts of Table III) against the plain-Python port of the same algorithm
-  (`benchmarks/baselines/python_gdm.py`, written with the optimiser), run in this process. The
-  first pamjax call (after clearing JAX's caches) is trace + compile + run; the headline is the
-  median after it.
+- GDM: `pamjax.optimize.gdm_multistart(scenario, STARTS)` (one jitted call over the five starts
+  of Table III) against the plain-Python port of the same algorithm
+  (`benchmarks/baselines/python_gdm.py`) replaying pamjax's walk draws, so both make the same
+  iterations; run in this process. The first pamjax call (after clearing JAX's caches) is trace
+  + compile + run; the headline is the median after it. The variants: `lookahead` 2, 4, 8 (the
+  speculative driver, same results) and XLA's default small-loop threshold (a fresh process with
+  `PAMJAX_XLA_TUNING=0`).
 - Grid: `pamjax.optimize.grid_optimum(scenario, k_grid(n))` under jit against the NumPy argmin
   over the same grid; the plain-Python loop is extrapolated from its per-rollout time.
 """
@@ -14,28 +16,28 @@ from __future__ import annotations
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 import pamjax
 import pamjax.optimize
 
+from ._cold import STARTS, child
 from ._rollouts import spring_constants
-from ._timing import Config, load_average, skipped, time_call
+from ._timing import Config, load_average, time_call
 from .baselines import numpy_vec
 
-#: Table III's initial spring constants (N/m).
-STARTS = (10.0, 100.0, 2000.0, 5000.0, 10000.0)
+#: `lookahead` values timed beside the default (1).
+LOOKAHEADS = (2, 4, 8)
 
 _grid_optimum = jax.jit(pamjax.optimize.grid_optimum)
 
 
-def _gdm(cfg: Config, scenario, grad: str) -> dict[str, Any]:
-    gdm = getattr(pamjax.optimize, "gdm_multistart", None)
-    if gdm is None:
-        return skipped("pamjax.optimize.gdm_multistart is not exported yet")
+def _gdm(cfg: Config, scenario, grad: str, **options) -> dict[str, Any]:
     jax.clear_caches()  # so first_s is trace + compile + run
-    res = time_call(lambda: gdm(scenario, STARTS, grad=grad, seed=0), cfg.repeats, warmup=1)
-    result = gdm(scenario, STARTS, grad=grad, seed=0)
+    gdm = pamjax.optimize.gdm_multistart
+    res = time_call(lambda: gdm(scenario, STARTS, grad=grad, seed=0, **options), cfg.repeats, 1)
+    result = gdm(scenario, STARTS, grad=grad, seed=0, **options)
     res["compile_estimate_s"] = res["first_s"] - res["median_s"]
     res["k_opt"] = [float(k) for k in result.k_opt]
     res["cost"] = [float(c) for c in result.cost]
@@ -43,32 +45,28 @@ def _gdm(cfg: Config, scenario, grad: str) -> dict[str, Any]:
     return res
 
 
-def _replayed_signs(seed: int, n_starts: int):
-    """A `sign_source` for the Python port that replays pamjax's PRNG walk draws, memoised.
+def replayed_signs(seed: int, n_starts: int, max_iter: int = 3000):
+    """A `sign_source` for the Python port that replays pamjax's PRNG walk draws.
 
-    The first (untimed) run fills the memo through JAX; the timed runs then read plain lists,
-    so the port does the same iterations as pamjax without paying for JAX calls.
+    Every start's draws for every iteration are made up front (through JAX, untimed) and kept as
+    plain lists, so the port does the same iterations as pamjax without paying for JAX calls.
     """
     keys = pamjax.optimize.start_keys(seed, n_starts)
-    signs_at = jax.jit(pamjax.optimize.walk_signs_at, static_argnums=2)
     length = pamjax.optimize.GdmConfig().max_walk_length
-    memo: dict[tuple[int, int], list] = {}
-
-    def replay(i: int, it: int):
-        if (i, it) not in memo:
-            memo[(i, it)] = np.asarray(signs_at(keys[i], it, length)).tolist()
-        return memo[(i, it)]
-
-    return replay
+    its = jnp.arange(max_iter)
+    draws = jax.jit(
+        jax.vmap(jax.vmap(pamjax.optimize.walk_signs_at, (None, 0, None)), (0, None, None)),
+        static_argnums=2,
+    )(keys, its, length)
+    table = np.asarray(draws).tolist()
+    return lambda i, it: table[i][it]
 
 
 def _python_gdm(cfg: Config, scenario) -> dict[str, Any]:
-    try:
-        from .baselines import python_gdm
-    except ImportError as exc:
-        return skipped(f"benchmarks/baselines/python_gdm.py is not there yet ({exc})")
-    replay = _replayed_signs(0, len(STARTS))
-    repeats = 1 if cfg.quick else 2
+    from .baselines import python_gdm
+
+    replay = replayed_signs(0, len(STARTS))
+    repeats = 1 if cfg.quick else 3
 
     def run():
         return python_gdm.gdm_multistart(scenario, STARTS, seed=0, sign_source=replay)
@@ -76,9 +74,23 @@ def _python_gdm(cfg: Config, scenario) -> dict[str, Any]:
     res = time_call(run, repeats, warmup=1)
     result = run()
     res["k_opt"] = [float(k) for k in _field(result, "k_opt")]
+    res["cost"] = [float(c) for c in _field(result, "cost")]
     res["iterations"] = [int(i) for i in _field(result, "iterations")]
     res["walk_signs"] = "pamjax's PRNG draws replayed (same iterations as pamjax)"
     return res
+
+
+def _untuned(cfg: Config) -> dict[str, Any]:
+    """The default GDM in a fresh process with XLA's default small-loop threshold."""
+    runs = [child("gdm", 0, 300, PAMJAX_XLA_TUNING="0") for _ in range(cfg.cold_runs)]
+    good = [r for r in runs if "skipped" not in r]
+    if not good:
+        return runs[0]
+    return {
+        "median_s": min(r["second_s"] for r in good),
+        "first_s": min(r["first_s"] for r in good),
+        "note": "PAMJAX_XLA_TUNING=0, fresh process; best second call of the runs",
+    }
 
 
 def _field(result, name: str):
@@ -107,12 +119,17 @@ def run(cfg: Config, scenario: pamjax.Scenario, python_per_rollout_s: float) -> 
     out: dict[str, Any] = {"load_before": load_average(), "starts": list(STARTS)}
     out["gdm_fdm"] = _gdm(cfg, scenario, "fdm")
     out["gdm_autodiff"] = _gdm(cfg, scenario, "autodiff")
+    out["lookahead"] = {str(n): _gdm(cfg, scenario, "fdm", lookahead=n) for n in LOOKAHEADS}
+    out["gdm_untuned"] = _untuned(cfg)
     out["python_gdm"] = _python_gdm(cfg, scenario)
-    if "skipped" not in out["gdm_fdm"] and "skipped" not in out["python_gdm"]:
-        out["speedup_gdm_vs_python"] = out["python_gdm"]["median_s"] / out["gdm_fdm"]["median_s"]
-        out["speedup_gdm_vs_python_incl_compile"] = (
-            out["python_gdm"]["median_s"] / out["gdm_fdm"]["first_s"]
-        )
+    port, fdm = out["python_gdm"], out["gdm_fdm"]
+    out["same_result_as_port"] = (
+        np.allclose(port["k_opt"], fdm["k_opt"], rtol=1e-9, atol=0)
+        and np.allclose(port["cost"], fdm["cost"], rtol=1e-9, atol=0)
+        and port["iterations"] == fdm["iterations"]
+    )
+    out["speedup_gdm_vs_python"] = port["median_s"] / fdm["median_s"]
+    out["speedup_gdm_vs_python_incl_compile"] = port["median_s"] / fdm["first_s"]
     out["grid"] = _grid(cfg, scenario, python_per_rollout_s)
     out["load_after"] = load_average()
     return out

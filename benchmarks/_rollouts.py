@@ -1,10 +1,13 @@
-"""Section 1: cost rollouts (eq 21) at batch 1, 1e3, 1e6, float64 and float32.
+"""Section 1: cost rollouts (eq 21) at batch 1, 1e3, 1e6 (1e7, 1e8 on an accelerator), float64/32.
 
 pamjax's cost-only path (`jax.vmap(pamjax.total_cost)` under `jax.jit`; batch 1 calls
 `pamjax.total_cost` directly, as a user would) against the plain-Python port of the paper's loop
-and the vectorised NumPy version of the same equations (`benchmarks/baselines`). The plain-Python
-loop is timed only at small batches and extrapolated per rollout to the big ones (marked
-`"extrapolated": true`): at ~1e-4 s a rollout, 1e6 of them would take minutes.
+and the vectorised NumPy version of the same equations (`benchmarks/baselines`). Batches bigger
+than a block are also timed blocked: NumPy in blocks of `numpy_vec.BLOCK` (its fastest), pamjax
+as `lax.map(total_cost, batch_size=4096)`, so that the working arrays stay in cache over the 143
+steps. The plain-Python loop is timed only at small batches and extrapolated per rollout to the
+big ones (marked `"extrapolated": true`): at ~6e-5 s a rollout, 1e6 of them would take a minute.
+NumPy is extrapolated the same way above 1e6 (from its blocked time per rollout at 1e6).
 """
 
 from __future__ import annotations
@@ -17,8 +20,12 @@ import numpy as np
 
 import pamjax
 
+from ._cold import BLOCK
 from ._timing import Config, load_average, time_call
 from .baselines import numpy_vec, python_loop
+
+#: NumPy is timed up to this batch and extrapolated per rollout above it.
+NUMPY_MAX = 1_000_000
 
 DTYPES = {"float64": (jnp.float64, np.float64), "float32": (jnp.float32, np.float32)}
 
@@ -34,6 +41,9 @@ def spring_constants(n: int, dtype=np.float64) -> np.ndarray:
 
 
 _batched_cost = jax.jit(jax.vmap(pamjax.total_cost, in_axes=(0, None)))
+_blocked_cost = jax.jit(
+    lambda ks, s: jax.lax.map(lambda k: pamjax.total_cost(k, s), ks, batch_size=BLOCK)
+)
 
 
 def batched_cost(ks, scenario):
@@ -52,17 +62,34 @@ def _pamjax_case(n: int, jdt, scenario, cfg: Config) -> dict[str, Any]:
     timing = time_call(lambda: batched_cost(ks, s), repeats, warmup=1)
     out = np.asarray(batched_cost(ks, s))
     timing["dtype_out"] = str(out.dtype)
+    if n > BLOCK:
+        timing["blocked"] = time_call(lambda: _blocked_cost(ks, s), repeats, warmup=1)
     return timing
 
 
 def _numpy_case(n: int, ndt, scenario, cfg: Config) -> dict[str, Any]:
+    if n > NUMPY_MAX:
+        return {"skipped": f"above {NUMPY_MAX:,}: extrapolated"}
     ks = spring_constants(n, ndt)
     # NumPy compiles nothing, so the big batches (seconds each) skip the warm-up call.
     big = n >= 100_000
     repeats = cfg.slow_repeats if big else cfg.repeats
-    return time_call(
-        lambda: numpy_vec.total_cost(ks, scenario, dtype=ndt), repeats, warmup=0 if big else 1
+    warmup = 0 if big else 1
+    out = time_call(
+        lambda: numpy_vec.total_cost(ks, scenario, dtype=ndt, block=None), repeats, warmup
     )
+    if n > numpy_vec.BLOCK:
+        out["blocked"] = time_call(
+            lambda: numpy_vec.total_cost(ks, scenario, dtype=ndt), repeats, warmup
+        )
+    return out
+
+
+def best(case: dict[str, Any]) -> float | None:
+    """The faster of a case's whole-batch and blocked median times (None if skipped)."""
+    if "skipped" in case:
+        return None
+    return min(case["median_s"], case.get("blocked", {}).get("median_s", float("inf")))
 
 
 def _python_per_rollout(scenario, cfg: Config) -> dict[str, Any]:
@@ -97,23 +124,31 @@ def run(cfg: Config, scenario: pamjax.Scenario) -> dict[str, Any]:
     python = _python_per_rollout(scenario, cfg)
     out["python"] = python
     cases = []
+    numpy_per_rollout = {}
     for name, (jdt, ndt) in DTYPES.items():
         for n in cfg.batches:
             pj = _pamjax_case(n, jdt, scenario, cfg)
             npy = _numpy_case(n, ndt, scenario, cfg)
+            if "skipped" not in npy:
+                numpy_per_rollout[name] = best(npy) / n
+            npy_s = best(npy) or numpy_per_rollout[name] * n
             py_s = python["per_rollout_s"] * n
+            pj_s = best(pj)
             cases.append(
                 {
                     "dtype": name,
                     "batch": n,
                     "pamjax": pj,
                     "numpy": npy,
+                    "numpy_s": npy_s,
+                    "numpy_extrapolated": "skipped" in npy,
                     "python_s": py_s,
                     "python_extrapolated": n > max(cfg.python_batches),
-                    "pamjax_rollouts_per_s": n / pj["median_s"],
-                    "numpy_rollouts_per_s": n / npy["median_s"],
-                    "speedup_vs_numpy": npy["median_s"] / pj["median_s"],
-                    "speedup_vs_python": py_s / pj["median_s"],
+                    "pamjax_rollouts_per_s": n / pj_s,
+                    "numpy_rollouts_per_s": n / npy_s,
+                    "speedup_vs_numpy": npy_s / pj_s,
+                    "speedup_vmap_vs_numpy": npy_s / pj["median_s"],
+                    "speedup_vs_python": py_s / pj_s,
                 }
             )
     out["cases"] = cases

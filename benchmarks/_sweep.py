@@ -3,7 +3,9 @@
 Each measurement runs in its own process (`benchmarks._sweep_child`) so that its peak resident
 set is its own. pamjax is measured at N/10 and N samples (and 3N in a full run): a peak that
 does not grow with N is the bounded-memory claim (pamjax's chunks, nothing kept per sample).
-The NumPy baseline does the same rollouts for all N samples at once.
+The NumPy baseline does the same rollouts, in cache-sized blocks. `pamjax_cold` is a fresh
+process whose first call is the N-sample sweep (compile included); on an accelerator a 1e8-sample
+sweep (cold) is added.
 
 Each child first runs a one-chunk sweep twice: the first call's time includes tracing and
 compiling, the second is the fixed cost per call once compiled. `steady_rollouts_per_s` removes
@@ -25,8 +27,8 @@ from ._timing import Config, load_average, skipped
 K_SWEEP = 320.0
 
 
-def _child(impl: str, samples: int, timeout: float) -> dict[str, Any]:
-    cmd = [sys.executable, "-m", "benchmarks._sweep_child", "--impl", impl]
+def _child(impl: str, samples: int, timeout: float, *extra: str) -> dict[str, Any]:
+    cmd = [sys.executable, "-m", "benchmarks._sweep_child", "--impl", impl, *extra]
     cmd += ["--samples", str(samples), "--k", str(K_SWEEP)]
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
@@ -43,13 +45,18 @@ def run(cfg: Config) -> dict[str, Any]:
     if getattr(pamjax, "sweep", None) is None:
         return skipped("pamjax.sweep is not exported yet")
     n = cfg.sweep_samples
+    chunk = ("--chunk", str(cfg.sweep_chunk))
     out: dict[str, Any] = {"load_before": load_average(), "samples": n, "k": K_SWEEP}
-    out["pamjax"] = _child("pamjax", n, 300)
-    out["pamjax_tenth"] = _child("pamjax", n // 10, 120)
+    out["chunk"] = cfg.sweep_chunk
+    out["pamjax"] = _child("pamjax", n, 300, *chunk)
+    out["pamjax_cold"] = _child("pamjax", n, 300, "--cold", *chunk)
+    out["pamjax_tenth"] = _child("pamjax", n // 10, 120, *chunk)
     if not cfg.quick:
-        out["pamjax_triple"] = _child("pamjax", 3 * n, 300)
-    out["numpy"] = _child("numpy", n, 300)
-    pj, npy = out["pamjax"], out["numpy"]
+        out["pamjax_triple"] = _child("pamjax", 3 * n, 300, *chunk)
+    if cfg.sweep_big:
+        out["pamjax_big"] = _child("pamjax", cfg.sweep_big, 600, "--cold", *chunk)
+    out["numpy"] = _child("numpy", n, 600, "--cold")
+    pj, npy, cold = out["pamjax"], out["numpy"], out["pamjax_cold"]
     if "skipped" not in pj:
         extra = pj["sweep_s"] - pj["warmup_s"]
         if extra > 0:
@@ -57,5 +64,7 @@ def run(cfg: Config) -> dict[str, Any]:
         if "skipped" not in npy:
             out["speedup_vs_numpy"] = npy["sweep_s"] / pj["sweep_s"]
             out["peak_ratio_numpy_over_pamjax"] = npy["peak_rss_mib"] / pj["peak_rss_mib"]
+            if "skipped" not in cold:
+                out["speedup_vs_numpy_cold"] = npy["cold_s"] / cold["cold_s"]
     out["load_after"] = load_average()
     return out

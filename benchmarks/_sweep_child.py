@@ -7,8 +7,9 @@ per measurement keeps the peak honest: it is this sweep's, not an earlier sectio
 
 pamjax: `pamjax.sweep(paper, N, seed, k=K, optimum=False, keep_samples=False)` (mismatch mode,
 the default spec: K0 K1 B0 B1 F0 F1 uniform within +-10 %), i.e. the cost at a fixed K, chunked.
-numpy: the same distribution drawn with NumPy and the same rollouts, all N at once, as a NumPy
-user would write it (`benchmarks/baselines/numpy_vec.py`).
+numpy: the same distribution drawn with NumPy and the same rollouts, as a careful NumPy user
+would write it (`benchmarks/baselines/numpy_vec.py`: in place, in cache-sized blocks).
+`--cold` first times the N-sample sweep in the fresh process (compile included).
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def _peak_mib() -> float:
     return hwm if hwm is not None else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def _numpy_sweep(scenario, samples: int, seed: int, k: float) -> dict[str, float]:
+def _numpy_sweep(scenario, samples: int, seed: int, k: float, chunk: int) -> dict[str, float]:
     import numpy as np
 
     from .baselines import numpy_vec
@@ -60,14 +61,16 @@ def _numpy_sweep(scenario, samples: int, seed: int, k: float) -> dict[str, float
         name: float(getattr(base, name)) * (1.0 + WIDTH * rng.uniform(-1.0, 1.0, samples))
         for name in SPEC
     }
-    costs = numpy_vec.total_cost(np.full(samples, k), base, overrides)
+    costs = numpy_vec.total_cost(np.full(samples, k), base, overrides)  # in cache-sized blocks
     return {"cost_mean": float(costs.mean()), "cost_std": float(costs.std())}
 
 
-def _pamjax_sweep(scenario, samples: int, seed: int, k: float) -> dict[str, float]:
+def _pamjax_sweep(scenario, samples: int, seed: int, k: float, chunk: int) -> dict[str, float]:
     import pamjax
 
-    result = pamjax.sweep(scenario, samples, seed=seed, k=k, optimum=False, keep_samples=False)
+    result = pamjax.sweep(
+        scenario, samples, seed=seed, k=k, optimum=False, keep_samples=False, chunk=chunk
+    )
     return {"cost_mean": float(result.cost["mean"]), "cost_std": float(result.cost["std"])}
 
 
@@ -78,6 +81,8 @@ def main(argv=None) -> None:
     parser.add_argument("--k", type=float, required=True)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--warmup", type=int, default=16384)
+    parser.add_argument("--chunk", type=int, default=8192, help="pamjax.sweep's chunk")
+    parser.add_argument("--cold", action="store_true", help="time the N-sample sweep first")
     args = parser.parse_args(argv)
 
     import jax
@@ -85,9 +90,17 @@ def main(argv=None) -> None:
     import pamjax
 
     scenario = pamjax.paper_scenario()
-    sweep = _pamjax_sweep if args.impl == "pamjax" else _numpy_sweep
+    impl = _pamjax_sweep if args.impl == "pamjax" else _numpy_sweep
+
+    def sweep(scenario, samples, seed, k):
+        return impl(scenario, samples, seed, k, args.chunk)
+
     out = {"impl": args.impl, "samples": args.samples, "k": args.k, "devices": jax.device_count()}
     out["rss_after_import_mib"] = _rss_mib()
+    if args.cold:  # what a fresh process pays for its first N-sample sweep, compile included
+        t0 = time.perf_counter()
+        sweep(scenario, args.samples, args.seed, args.k)
+        out["cold_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     sweep(scenario, args.warmup, args.seed, args.k)
     out["warmup_samples"] = args.warmup

@@ -178,9 +178,17 @@ class Config:
         self.repeats = repeats if repeats is not None else (3 if quick else 7)
         # Few repeats for cases that take seconds each (NumPy and pamjax at batch 1e6).
         self.slow_repeats = min(self.repeats, 2 if quick else 3)
-        self.batches = (1, 1_000, 10_000) if quick else (1, 1_000, 1_000_000)
+        # Fresh processes per cold figure (min and median kept).
+        self.cold_runs = 1 if quick else 3
+        # On a GPU (or any accelerator) the big batches go on to 1e8, where its throughput is.
+        self.accelerator = jax.default_backend() != "cpu"
+        big = (10_000_000, 100_000_000) if self.accelerator and not quick else ()
+        self.batches = (1, 1_000, 10_000) if quick else (1, 1_000, 1_000_000, *big)
         self.python_batches = (1, 100) if quick else (1, 1_000)
         self.sweep_samples = 20_000 if quick else 1_000_000
+        # An accelerator also sweeps 1e8 samples, in chunks of 2^20 (a CPU: 1e6 in 8192s).
+        self.sweep_big = 100_000_000 if self.accelerator and not quick else None
+        self.sweep_chunk = 1 << 20 if self.accelerator else 8192
         self.grid_n = 501 if quick else 4001
 
 

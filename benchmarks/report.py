@@ -94,14 +94,18 @@ def _rollouts(sec: dict[str, Any]) -> list[str]:
     rows = []
     for c in sec["cases"]:
         star = "*" if c["python_extrapolated"] else ""
+        npy, pj = c["numpy"], c["pamjax"]
+        np_star = "*" if c.get("numpy_extrapolated") else ""
         rows.append(
             [
                 c["dtype"],
                 f"{c['batch']:,}",
-                _t(c["pamjax"]["median_s"]),
+                _t(pj["median_s"]),
+                _t(pj.get("blocked", {}).get("median_s")),
                 _r(c["pamjax_rollouts_per_s"]),
-                _t(c["numpy"]["median_s"]),
-                _x(c["speedup_vs_numpy"]),
+                _t(npy.get("median_s")),
+                _t(npy.get("blocked", {}).get("median_s")) if "blocked" in npy else "-",
+                _x(c["speedup_vs_numpy"]) + np_star,
                 _cpu_ratio(c),
                 _t(c["python_s"]) + star,
                 _x(c["speedup_vs_python"]) + star,
@@ -111,15 +115,18 @@ def _rollouts(sec: dict[str, Any]) -> list[str]:
     return [
         f"{sec['n_steps']} Euler steps per rollout. Baselines agree with pamjax to "
         f"{agree['python_max_rel_diff']:.1e} (Python) and {agree['numpy_max_rel_diff']:.1e} "
-        f"(NumPy) relative, over {agree['n']} K.",
+        f"(NumPy) relative, over {agree['n']} K. Warm times (median after a warm-up call); cold "
+        "figures (fresh process, compile included) are in the headline table.",
         "",
         *_table(
             [
                 "dtype",
                 "batch",
-                "pamjax",
+                "pamjax vmap",
+                "pamjax blocked",
                 "rollouts/s",
                 "NumPy",
+                "NumPy blocked",
                 "pamjax vs NumPy",
                 "same, CPU s",
                 "plain Python",
@@ -128,12 +135,15 @@ def _rollouts(sec: dict[str, Any]) -> list[str]:
             rows,
         ),
         "",
-        "'same, CPU s' is the ratio of CPU seconds (all threads of the process) instead of wall "
-        "time: robust to other jobs on the machine, but blind to pamjax's use of every core.",
+        "'blocked': the batch rolled out in cache-sized blocks (pamjax: `lax.map(total_cost, "
+        "batch_size=4096)`; NumPy: blocks of 16384, its fastest). Ratios and rollouts/s use the "
+        "faster form of each. 'same, CPU s' is the ratio of CPU seconds (all threads of the "
+        "process; whole-batch forms) instead of wall time: robust to other jobs on the machine, "
+        "but blind to pamjax's use of every core.",
         "",
-        "\\* extrapolated from the plain-Python time per rollout "
+        "\\* extrapolated from the time per rollout: plain Python "
         f"({_t(sec['python']['per_rollout_s'])}, float64; Python has no float32) measured at batch "
-        f"{max(int(n) for n in sec['python']['measured'])}.",
+        f"{max(int(n) for n in sec['python']['measured'])}; NumPy above 1e6 from its 1e6 time.",
     ]
 
 
@@ -219,28 +229,24 @@ def _gradients(sec: dict[str, Any]) -> list[str]:
     ]
 
 
+def _gdm_row(label: str, c: dict[str, Any], first: bool = True) -> list[str]:
+    if "skipped" in c:
+        return [label, "skipped: " + c["skipped"], "-", "-", "-"]
+    ks = ", ".join(f"{k:.0f}" for k in c.get("k_opt", [])) or "-"
+    its = ", ".join(str(i) for i in c.get("iterations", [])) or "-"
+    return [label, _t(c["median_s"]), _t(c.get("first_s")) if first else "-", ks, its]
+
+
 def _optimise(sec: dict[str, Any]) -> list[str]:
-    rows = []
-    for name, label in (
-        ("gdm_fdm", "pamjax GDM, FDM gradient"),
-        ("gdm_autodiff", "pamjax GDM, autodiff"),
-        ("python_gdm", "plain-Python GDM port"),
-    ):
-        c = sec[name]
-        if "skipped" in c:
-            rows.append([label, "skipped: " + c["skipped"], "-", "-", "-"])
-            continue
-        ks = ", ".join(f"{k:.0f}" for k in c["k_opt"])
-        its = ", ".join(str(i) for i in c["iterations"])
-        rows.append(
-            [
-                label,
-                _t(c["median_s"]),
-                _t(c.get("first_s")) if "compile_estimate_s" in c else "-",
-                ks,
-                its,
-            ]
-        )
+    rows = [
+        _gdm_row("pamjax GDM, FDM gradient (default)", sec["gdm_fdm"]),
+        _gdm_row("pamjax GDM, autodiff", sec["gdm_autodiff"]),
+    ]
+    for n, c in sec.get("lookahead", {}).items():
+        rows.append(_gdm_row(f"pamjax GDM, FDM, lookahead={n}", c))
+    if "gdm_untuned" in sec:
+        rows.append(_gdm_row("pamjax GDM, FDM, XLA's default loop threshold", sec["gdm_untuned"]))
+    rows.append(_gdm_row("plain-Python GDM port (same draws)", sec["python_gdm"], first=False))
     g = sec["grid"]
     lines = [
         f"Five starts {', '.join(f'{k:g}' for k in sec['starts'])} N/m (Table III).",
@@ -249,9 +255,12 @@ def _optimise(sec: dict[str, Any]) -> list[str]:
         "",
     ]
     if "speedup_gdm_vs_python" in sec:
+        same = sec.get("same_result_as_port")
         lines += [
             f"pamjax GDM vs the Python port: {_x(sec['speedup_gdm_vs_python'])} after compilation, "
-            f"{_x(sec['speedup_gdm_vs_python_incl_compile'])} including it.",
+            f"{_x(sec['speedup_gdm_vs_python_incl_compile'])} including it"
+            + ("" if same is None else f"; same K*, cost and iterations: {same}")
+            + ". `lookahead` and the loop threshold change the time, not the result.",
             "",
         ]
     lines += _table(
@@ -308,19 +317,20 @@ def _sensitivity(sec: dict[str, Any]) -> list[str]:
 
 def _sweep(sec: dict[str, Any]) -> list[str]:
     rows = []
-    for name in ("pamjax", "pamjax_tenth", "pamjax_triple", "numpy"):
+    for name in ("pamjax", "pamjax_cold", "pamjax_tenth", "pamjax_triple", "pamjax_big", "numpy"):
         if name not in sec:
             continue
         c = sec[name]
         if "skipped" in c:
             rows.append([name, "skipped: " + c["skipped"]] + ["-"] * 5)
             continue
+        cold = name in ("pamjax_cold", "pamjax_big")
         rows.append(
             [
-                c["impl"],
+                c["impl"] + (", cold" if cold else ""),
                 f"{c['samples']:,}",
-                _t(c["sweep_s"]),
-                _r(c["rollouts_per_s"]),
+                _t(c["cold_s"] if cold else c["sweep_s"]),
+                _r(c["samples"] / c["cold_s"] if cold else c["rollouts_per_s"]),
                 _r(c.get("steady_rollouts_per_s")),
                 f"{c['rss_after_import_mib']:.0f} MiB",
                 f"{c['peak_rss_mib']:.0f} MiB",
@@ -328,7 +338,9 @@ def _sweep(sec: dict[str, Any]) -> list[str]:
         )
     lines = [
         f"Cost at K = {sec['k']} N/m per sample, K0 K1 B0 B1 F0 F1 uniform ±10 %, mismatch mode; "
-        "each row is a fresh process.",
+        f"each row is a fresh process; pamjax in chunks of {sec.get('chunk', 8192):,}, NumPy in "
+        "blocks of 16384. 'cold': the process's first call is this sweep (compile included); "
+        "the other rows follow two small warm-up sweeps.",
         "",
         *_table(
             [
@@ -344,7 +356,13 @@ def _sweep(sec: dict[str, Any]) -> list[str]:
         ),
     ]
     if "speedup_vs_numpy" in sec:
-        lines += ["", f"pamjax vs NumPy (wall, same N): {_x(sec['speedup_vs_numpy'])}."]
+        cold = sec.get("speedup_vs_numpy_cold")
+        lines += [
+            "",
+            f"pamjax vs NumPy (wall, same N): {_x(sec['speedup_vs_numpy'])} warm"
+            + ("" if cold is None else f", {_x(cold)} cold (both processes' first call)")
+            + ".",
+        ]
     return lines
 
 
@@ -370,25 +388,104 @@ def _diagnose(sec: dict[str, Any]) -> list[str]:
         sec["about"],
         "",
         *_table(["variant", "time", "rollouts/s", "vs pamjax", "what it changes"], rows),
-        *_small_batches(sec.get("small_batches", [])),
     ]
 
 
-def _small_batches(cases: list[dict[str, Any]]) -> list[str]:
-    if not cases:
-        return []
-    parts = [
-        f"batch {c['batch']}: {_t(c['median_s'])} a call, {c['per_step_us']:.2f} µs per step"
-        for c in cases
-    ]
+def _cold(sec: dict[str, Any], sections: dict[str, Any]) -> list[str]:
+    cases = sec["cases"]
+
+    def fig(name: str, key: str) -> float | None:
+        c = cases.get(name, {})
+        return None if "skipped" in c or key not in c else c[key]["min"]
+
+    rows = []
+    for label, (ours, base) in sec["headlines"].items():
+        pj_warm, pj_cold = fig(ours, "second_s"), fig(ours, "first_s")
+        b_warm, b_cold = fig(base, "second_s"), fig(base, "first_s")
+        ratio_warm = b_warm / pj_warm if pj_warm and b_warm else None
+        ratio_cold = b_cold / pj_cold if pj_cold and b_cold else None
+        rows.append(
+            [
+                label,
+                cases.get(ours, {}).get("what", ours),
+                _t(pj_warm),
+                _t(pj_cold),
+                cases.get(base, {}).get("what", base),
+                _t(b_warm),
+                _t(b_cold),
+                _x(ratio_warm),
+                _x(ratio_cold),
+            ]
+        )
+    sweep = sections.get("sweep", {})
+    pj, npy, cold = (sweep.get(k, {}) for k in ("pamjax", "numpy", "pamjax_cold"))
+    if all(x and "skipped" not in x for x in (pj, npy, cold)):
+        rows.append(
+            [
+                f"Monte Carlo sweep, {pj['samples']:,} samples",
+                "pamjax.sweep",
+                _t(pj["sweep_s"]),
+                _t(cold["cold_s"]),
+                "NumPy, blocks of 16384",
+                _t(npy["sweep_s"]),
+                _t(npy["cold_s"]),
+                _x(npy["sweep_s"] / pj["sweep_s"]),
+                _x(npy["cold_s"] / cold["cold_s"]),
+            ]
+        )
     return [
+        f"Each figure is the best of {sec['runs']} fresh processes: 'cold' is the process's first "
+        "call (for pamjax: trace + compile + run; JAX's persistent cache is not used by library "
+        "calls), 'warm' its second call. The sweep row comes from section 5.",
         "",
-        "Small batches, where an optimiser lives: " + "; ".join(parts) + ". This fixed cost per "
-        "scan step bounds every sequential optimiser: the GDM's iterations x steps x it.",
+        *_table(
+            [
+                "headline",
+                "pamjax",
+                "warm",
+                "cold",
+                "baseline",
+                "warm",
+                "cold",
+                "ratio warm",
+                "ratio cold",
+            ],
+            rows,
+        ),
+    ]
+
+
+def _steps(sec: dict[str, Any]) -> list[str]:
+    before, after = sec.get("xla_default", {}), sec.get("pamjax_tuned", {})
+    if "skipped" in before or "skipped" in after:
+        return [f"_Skipped: {before.get('skipped') or after.get('skipped')}._"]
+    rows = []
+    for b, a in zip(before["cases"], after["cases"], strict=True):
+        rows.append(
+            [
+                f"{b['batch']:,}",
+                f"{b['loop_us_per_step'] * 1e3:.0f} ns",
+                f"{a['loop_us_per_step'] * 1e3:.0f} ns",
+                f"{b['call_us_per_step'] * 1e3:.0f} ns",
+                f"{a['call_us_per_step'] * 1e3:.0f} ns",
+            ]
+        )
+    return [
+        "Time per Euler step of `vmap(total_cost)` over a batch of K: 'in a loop' runs 20 rollouts "
+        "inside one jitted `fori_loop` (how the GDM's iterations run them), 'per call' is one "
+        "call from Python (dispatch included). Before: XLA's default small-loop threshold "
+        "(`PAMJAX_XLA_TUNING=0`); after: pamjax's (`pamjax/_xla_flags.py`). Best of the repeats, "
+        "each setting in its own process.",
+        "",
+        *_table(
+            ["batch", "in a loop, before", "after", "per call, before", "after"],
+            rows,
+        ),
     ]
 
 
 SECTIONS = (
+    ("cold", "Headlines, warm and cold", None),
     ("rollouts", "1. Cost rollouts", _rollouts),
     ("floor", "Hardware floor", None),
     ("gradients", "2. One gradient", _gradients),
@@ -396,6 +493,7 @@ SECTIONS = (
     ("sensitivity", "4. Table VII (24 re-optimisations)", _sensitivity),
     ("sweep", "5. Monte Carlo sweep", _sweep),
     ("compile", "6. Compile times", _compile),
+    ("steps", "Cost per Euler step at small batches", _steps),
     ("diagnose", "Hot-path diagnosis", _diagnose),
 )
 
@@ -410,6 +508,8 @@ def render(data: dict[str, Any], name: str) -> list[str]:
         lines += ["", f"#### {title}", ""]
         if key == "floor":
             lines += _skip(sec) or _floor(sec, data["sections"].get("rollouts", {}))
+        elif key == "cold":
+            lines += _skip(sec) or _cold(sec, data["sections"])
         else:
             lines += _skip(sec) or fn(sec)
     return lines

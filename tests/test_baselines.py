@@ -77,3 +77,14 @@ def test_numpy_float32_is_float32_and_close(paper):
     c32 = numpy_vec.total_cost(KS[2:], paper, dtype=np.float32)
     assert c32.dtype == np.float32
     np.testing.assert_allclose(c32, _pamjax(KS[2:], paper), rtol=0.05)
+
+
+def test_numpy_blocks_change_nothing(paper):
+    """Rolling a batch out in cache-sized blocks (the default for big batches) is exact."""
+    base = paper.with_mismatched_model()
+    ks = np.geomspace(10.0, 10000.0, 1000)
+    k0 = paper.K0 * (1 + 0.1 * np.random.default_rng(1).uniform(-1, 1, ks.size))
+    for scenario, overrides in ((paper, None), (base, {"K0": k0})):
+        whole = numpy_vec.total_cost(ks, scenario, overrides, block=None)
+        blocked = numpy_vec.total_cost(ks, scenario, overrides, block=333)
+        np.testing.assert_array_equal(blocked, whole)

@@ -5,8 +5,8 @@ step is a handful of whole-array operations over the batch. The batch is the spr
 and, for sweeps, any coefficient given as an array (broadcast against `ks`), so the same function
 is the baseline for batched cost rollouts and for Monte Carlo sweeps. Written as a careful NumPy
 user would: loop-invariant constants hoisted out of the step loop, the work arrays allocated once
-and updated by in-place ufuncs (`out=`), and the load's sine skipped when there is no load (as
-pamjax skips it).
+and updated by in-place ufuncs (`out=`), the load's sine skipped when there is no load (as
+pamjax skips it), and a big batch rolled out in cache-sized blocks.
 
 It reads coefficients from a pamjax `Scenario` (or `overrides`) but uses none of pamjax's model
 code. Same options as `python_loop`: both damping laws, `scenario.model`, `smoothing > 0`.
@@ -14,11 +14,17 @@ code. Same options as `python_loop`: both damping laws, `scenario.model`, `smoot
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .python_loop import INFEASIBLE_COST
 
 _MUSCLE = ("F0", "F1", "K0", "K1", "B0", "B1", "B2", "B3")
+#: Elements per block of a big batch (`total_cost`): 16384 float64 = 128 KiB per work array, the
+#: fastest of 4096 ... 1e6 on the 2-core benchmark machine (2.5x the whole batch at 1e6).
+BLOCK = 16_384
+
 _NUMERIC = (*_MUSCLE, "m", "r", "FL", "M", "L", "g0", "C1", "C2", "C3", "xd", "alpha", "u_max")
 
 
@@ -137,9 +143,28 @@ def _drift(a, b, c, x1, x2, load, out, tmp):
     return out
 
 
-def total_cost(ks, scenario, overrides=None, dtype=np.float64):
-    """Eq 21 for every K in `ks`: the rollout's error where K > 0, else 10e10 + |K|."""
+def total_cost(ks, scenario, overrides=None, dtype=np.float64, block=BLOCK):
+    """Eq 21 for every K in `ks`: the rollout's error where K > 0, else 10e10 + |K|.
+
+    The batch (`ks` broadcast with `overrides`) is rolled out `block` elements at a time (None:
+    all at once): each block's work arrays stay in cache for all S steps instead of streaming
+    the whole batch through memory at every step.
+    """
     k = np.asarray(ks, dtype)
+    overrides = {n: np.asarray(v, dtype) for n, v in (overrides or {}).items()}
+    shape = np.broadcast_shapes(k.shape, *(v.shape for v in overrides.values()))
+    if block is None or math.prod(shape) <= block:
+        return _total_cost(k, scenario, overrides, dtype)
+    k = np.broadcast_to(k, shape).ravel()
+    flat = {n: np.broadcast_to(v, shape).ravel() for n, v in overrides.items()}
+    out = np.empty(k.size, dtype)
+    for start in range(0, k.size, block):
+        part = slice(start, start + block)
+        out[part] = _total_cost(k[part], scenario, {n: v[part] for n, v in flat.items()}, dtype)
+    return out.reshape(shape)
+
+
+def _total_cost(k, scenario, overrides, dtype):
     feasible = k > 0
     costs = cost_rollout(np.where(feasible, k, 1.0), scenario, overrides, dtype)
     return np.where(feasible, costs, dtype(INFEASIBLE_COST) + np.abs(k)).astype(dtype)
