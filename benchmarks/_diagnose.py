@@ -83,7 +83,7 @@ def _sampled_fields(scenario, n: int, seed: int = 0) -> dict[str, jnp.ndarray]:
 
 def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dict[str, Any]:
     """Time each variant at the largest rollout batch; ratios are pamjax time / variant time."""
-    n = max(cfg.batches)
+    n = max(b for b in cfg.batches if b <= 10_000_000)  # host arrays of 6 sampled fields
     ks = jnp.asarray(spring_constants(n))
     s32 = cast_scenario(scenario, jnp.float32)
     lean = jax.jit(jax.vmap(lean_cost, in_axes=(0, None, None)), static_argnums=2)

@@ -62,7 +62,7 @@ def _pamjax_case(n: int, jdt, scenario, cfg: Config) -> dict[str, Any]:
     timing = time_call(lambda: batched_cost(ks, s), repeats, warmup=1)
     out = np.asarray(batched_cost(ks, s))
     timing["dtype_out"] = str(out.dtype)
-    if n > BLOCK:
+    if n > BLOCK and not cfg.accelerator:  # blocking is for CPU caches; a GPU wants the batch
         timing["blocked"] = time_call(lambda: _blocked_cost(ks, s), repeats, warmup=1)
     return timing
 
