@@ -20,7 +20,8 @@ The iteration itself is an optax-style pair: `init(k_start)` and `update(state, 
 How it is driven for speed (`_lookahead`): each step evaluates, in one batched rollout, the point
 the run is at and the points the next `lookahead - 1` iterations would evaluate if every walk
 failed, or if every walk succeeded; the updates are then applied in order for as long as the run
-really took that path. The result is the same as one evaluation per iteration, bit for bit.
+really took that path. The run is the one a single evaluation per iteration makes (bit for bit
+with FDM gradients; see `_lookahead`).
 
 `gdm_minimize` works for any scalar cost of K (tests use a quadratic); `gdm_optimum` is the pure
 per-start core on eq 21 (vmap- and jit-able, also over a traced scenario); `gdm_multistart` is
@@ -61,7 +62,7 @@ class GdmConfig(NamedTuple):
     refine: bool = True  # after the longest walks, halve Table I's steps down to epsilon
     rel_step: float = FDM_REL_STEP  # FDM step dK = rel_step * max(|K|, 1)
     rtol: float = 1e-9  # relative cost difference below which two costs are equal (plateaus)
-    lookahead: int = 4  # iterations evaluated per batched rollout (speed only, see the module)
+    lookahead: int = 1  # iterations evaluated per batched rollout (speed only, see the module)
 
 
 DEFAULT_CONFIG = GdmConfig()

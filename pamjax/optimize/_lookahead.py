@@ -14,13 +14,17 @@ known (they are drawn from the start's key and the iteration number):
 batched call (`evaluate`), then applies `update` to them in order for as long as the K the run
 really moves to is the chain's next point (compared exactly). A run that leaves both chains (a
 GDM step, a non-free tie, a mix of failures and successes) stops there and starts the next step
-from where it is. Every applied update is the one the sequential run would make, with the same
-cost, gradient and signs, so the results are the same bit for bit, whatever `lookahead` is; only
-the number of sequential rollouts changes (the run's iterations / how many are applied per step).
+from where it is. Every applied update is the one the sequential run would make, with the cost,
+gradient and signs of the same K, so the run is the same whatever `lookahead` is; only the number
+of sequential rollouts changes. With eq 22's FDM the results are the same bit for bit
+(tests/test_gdm_lookahead.py). Forward-mode gradients are computed in the same kernels as the
+cost, and XLA may contract their multiply-adds differently in a program of another batch size:
+the costs can then differ in the last bits (1e-15 relative), far inside the `rtol` that decides
+ties, so the path (every K, decision and draw) stays the same.
 
-Histories are written per start as one `lookahead`-long slice at the start's iteration count
-(entries past the iterations really made are NaN and are overwritten by the next step), a loop of
-dynamic-update-slices rather than a scatter.
+Histories are written per step (one `lookahead`-long row per start, at the step's index: a
+dynamic-update-slice, not a scatter, so XLA:CPU can compile the whole loop as one function) and
+put in iteration order at the end; with `lookahead=1`, step i is iteration i of every start.
 """
 
 from __future__ import annotations
@@ -35,13 +39,11 @@ from . import _random_walk as rw
 
 def _signs(keys, it, n: int, length: int):
     """Walk signs of iterations it ... it + n - 1 of every start: shape (starts, n, length, 2)."""
-
-    def one(key, i):
-        return jax.vmap(lambda j: rw.walk_signs(jax.random.fold_in(key, i + j), length))(
-            jnp.arange(n, dtype=i.dtype)
-        )
-
-    return jax.vmap(one)(keys, it)
+    draw = jax.vmap(lambda key, i: rw.walk_signs(jax.random.fold_in(key, i), length))
+    if n == 1:
+        return draw(keys, it)[:, None]
+    its = it[:, None] + jnp.arange(n, dtype=it.dtype)
+    return jax.vmap(draw, in_axes=(None, 1), out_axes=1)(keys, its)
 
 
 def _chains(state, signs, config):
@@ -75,6 +77,38 @@ def _where(mask, new, old):
     return jax.tree.map(lambda a, b: jnp.where(mask, a, b), new, old)
 
 
+def _recorded(active, k, f):
+    """(K, cost) of an iteration as the histories keep them: NaN where the start is done."""
+    return jnp.where(active, k, jnp.nan), jnp.where(
+        active, jnp.where(jnp.isfinite(f), f, jnp.inf), jnp.nan
+    )
+
+
+def _apply(state, f, g, signs, fail, success, update, n: int):
+    """Apply the iterations of one step in order while each start stays on a chain; returns the
+    new state and the (starts, n) records of K and cost (NaN past the iterations applied)."""
+    rows = jnp.arange(state.k.shape[0])
+
+    def one(j, carry):
+        state, active, on_fail, rec_k, rec_c = carry
+        col = jnp.where(j == 0, 0, jnp.where(on_fail, j, n - 1 + j))
+        f_j, g_j = f[rows, col], g[rows, col]
+        k_j, c_j = _recorded(active, state.k, f_j)
+        rec_k, rec_c = rec_k.at[:, j].set(k_j), rec_c.at[:, j].set(c_j)
+        new = jax.vmap(update)(state, f_j, g_j, signs[:, j])
+        state = _where(active, new, state)
+        # The next point must be the next one of the chain the run is on, exactly.
+        nxt = jnp.minimum(j, n - 2)
+        on_fail = new.k == fail[:, nxt]
+        on_chain = (on_fail | (new.k == success[:, nxt])) & (j + 1 < n)
+        return state, active & ~new.done & on_chain, on_fail, rec_k, rec_c
+
+    blank = jnp.full((*f.shape[:1], n), jnp.nan, f.dtype)
+    carry = (state, ~state.done, jnp.ones(rows.shape, bool), blank, blank)
+    state, _, _, rec_k, rec_c = jax.lax.fori_loop(0, n, one, carry)
+    return state, rec_k, rec_c
+
+
 def drive(state, evaluate: Callable, update: Callable, keys, config):
     """Run every start of the batched `state` to the end; returns (state, k_history, cost_history).
 
@@ -82,58 +116,52 @@ def drive(state, evaluate: Callable, update: Callable, keys, config):
     signs)` is one iteration of one start (`_gdm.update`).
     """
     n = config.lookahead if config.random_walk else 1
-    n_starts = keys.shape[0]
+    n_starts, steps = keys.shape[0], config.max_iter  # at least one iteration per step
     length = config.max_walk_length
-    dtype = state.k.dtype
-    # n columns of slack, so that a slice written near max_iter is never clamped (shifted) back.
-    nan = jnp.full((n_starts, config.max_iter + n), jnp.nan, dtype)
-
-    def record(history, rows, it):
-        def one(s, history):
-            return jax.lax.dynamic_update_slice(history, rows[s][None], (s, it[s].astype(s.dtype)))
-
-        return jax.lax.fori_loop(0, n_starts, one, history)
+    # History rows: (starts, max_iter) with one iteration per step, else (steps, starts, n).
+    shape = (n_starts, steps) if n == 1 else (steps, n_starts, n)
+    nan = jnp.full(shape, jnp.nan, state.k.dtype)
 
     def body(carry):
-        state, hist_k, hist_c = carry
+        step, state, hist_k, hist_c, base = carry
         if config.random_walk:
             signs = _signs(keys, state.it, n, length)
         else:  # no walks, no signs
-            signs = jnp.zeros((n_starts, n, length, 2), dtype)
-        points = state.k[:, None]
-        if n > 1:
+            signs = jnp.zeros((n_starts, n, length, 2), state.k.dtype)
+        if n == 1:  # one iteration per step: no chains, every running start moves on by one
+            f, g = evaluate(state.k)
+            rec_k, rec_c = _recorded(~state.done, state.k, f)
+            state = _where(state.done, state, jax.vmap(update)(state, f, g, signs[:, 0]))
+            hist_k, hist_c = hist_k.at[:, step].set(rec_k), hist_c.at[:, step].set(rec_c)
+        else:
+            base = base.at[step].set(state.it)
             fail, success = jax.vmap(lambda s, sg: _chains(s, sg[:-1], config))(state, signs)
-            points = jnp.concatenate([points, fail, success], axis=1)
-        f, g = evaluate(points.reshape(-1))
-        f, g = f.reshape(points.shape), g.reshape(points.shape)
-        rows = jnp.arange(n_starts)
+            points = jnp.concatenate([state.k[:, None], fail, success], axis=1)
+            f, g = (x.reshape(points.shape) for x in evaluate(points.reshape(-1)))
+            state, rec_k, rec_c = _apply(state, f, g, signs, fail, success, update, n)
+            hist_k, hist_c = hist_k.at[step].set(rec_k), hist_c.at[step].set(rec_c)
+        return step + 1, state, hist_k, hist_c, base
 
-        def apply(j, carry):
-            state, active, on_fail, rec_k, rec_c = carry
-            col = jnp.where(j == 0, 0, jnp.where(on_fail, j, n - 1 + j))
-            f_j, g_j = f[rows, col], g[rows, col]
-            rec_k = rec_k.at[:, j].set(jnp.where(active, state.k, jnp.nan))
-            f_rec = jnp.where(jnp.isfinite(f_j), f_j, jnp.inf)
-            rec_c = rec_c.at[:, j].set(jnp.where(active, f_rec, jnp.nan))
-            new = jax.vmap(update)(state, f_j, g_j, signs[:, j])
-            state = _where(active, new, state)
-            if n == 1:
-                return state, active, on_fail, rec_k, rec_c
-            # The next point must be the next one of the chain the run is on, exactly.
-            nxt = jnp.minimum(j, n - 2)
-            on_fail = new.k == fail[:, nxt]
-            on_chain = (on_fail | (new.k == success[:, nxt])) & (j + 1 < n)
-            return state, active & ~new.done & on_chain, on_fail, rec_k, rec_c
+    def running(carry):
+        return (carry[0] < steps) & ~jnp.all(carry[1].done)
 
-        blank = jnp.full((n_starts, n), jnp.nan, dtype)
-        it = state.it
-        carry = (state, ~state.done, jnp.ones(n_starts, bool), blank, blank)
-        state, _, _, rec_k, rec_c = jax.lax.fori_loop(0, n, apply, carry)
-        hist_k = record(hist_k, rec_k, it)
-        hist_c = record(hist_c, rec_c, it)
+    # Each step's first iteration per start, for putting the records in order (lookahead > 1).
+    base = jnp.full((steps if n > 1 else 0, n_starts), steps, state.it.dtype)
+    init = (jnp.zeros((), state.it.dtype), state, nan, nan, base)
+    _, state, hist_k, hist_c, base = jax.lax.while_loop(running, body, init)
+    if n == 1:  # step i is iteration i of every start (NaN once it is done)
         return state, hist_k, hist_c
+    return state, _in_order(hist_k, base), _in_order(hist_c, base)
 
-    state, hist_k, hist_c = jax.lax.while_loop(
-        lambda carry: ~jnp.all(carry[0].done), body, (state, nan, nan)
-    )
-    return state, hist_k[:, : config.max_iter], hist_c[:, : config.max_iter]
+
+def _in_order(blocks, base):
+    """(steps, starts, n) records, each step's first iteration `base` -> (starts, max_iter)."""
+    steps, _n_starts, n = blocks.shape
+    iterations = jnp.arange(steps, dtype=base.dtype)
+
+    def one(blocks_s, base_s):
+        step = jnp.searchsorted(base_s, iterations, side="right") - 1
+        j = iterations - base_s[step]
+        return jnp.where(j < n, blocks_s[step, jnp.minimum(j, n - 1)], jnp.nan)
+
+    return jax.vmap(one, in_axes=(1, 1))(blocks, base)
