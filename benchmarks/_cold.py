@@ -10,14 +10,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
-import subprocess
 import sys
 import time
 from typing import Any
 
-from ._timing import Config, load_average, skipped
+from ._timing import Config, load_average, run_child
 
 #: Table III's initial spring constants (N/m).
 STARTS = (10.0, 100.0, 2000.0, 5000.0, 10000.0)
@@ -104,17 +102,8 @@ HEADLINES = {
 
 def child(case: str, n: int, timeout: float, **env_vars: str) -> dict[str, Any]:
     """Run one case in a fresh process (with `env_vars` set) and return its JSON record."""
-    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
-    env.update(env_vars)
     cmd = [sys.executable, "-m", "benchmarks._cold", case, "--n", str(n)]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
-    except subprocess.TimeoutExpired:
-        return skipped(f"{case} took over {timeout:.0f} s")
-    if proc.returncode != 0:
-        tail = proc.stderr.strip().splitlines()[-1:] or ["no output"]
-        return skipped(f"{case} failed (exit {proc.returncode}): {tail[0]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_child(cmd, timeout, case, **env_vars)
 
 
 def run(cfg: Config) -> dict[str, Any]:

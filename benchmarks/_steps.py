@@ -16,12 +16,11 @@ from __future__ import annotations
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 from typing import Any
 
-from ._timing import Config, load_average, skipped
+from ._timing import Config, load_average, run_child
 
 BATCHES = (1, 10, 1000)
 
@@ -75,15 +74,9 @@ def _measure(reps: int, repeats: int) -> dict[str, Any]:
 def run(cfg: Config) -> dict[str, Any]:
     """The per-step figures with XLA's default and with pamjax's tuning, each in a fresh process."""
     out: dict[str, Any] = {"load_before": load_average(), "batches": list(BATCHES)}
+    cmd = [sys.executable, "-m", "benchmarks._steps", str(cfg.repeats)]
     for label, tuning in (("xla_default", "0"), ("pamjax_tuned", "1")):
-        env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-        env["PAMJAX_XLA_TUNING"] = tuning
-        cmd = [sys.executable, "-m", "benchmarks._steps", str(cfg.repeats)]
-        proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
-        if proc.returncode != 0:
-            out[label] = skipped(f"exit {proc.returncode}: {proc.stderr.strip()[-200:]}")
-        else:
-            out[label] = json.loads(proc.stdout.strip().splitlines()[-1])
+        out[label] = run_child(cmd, 600, f"steps ({label})", PAMJAX_XLA_TUNING=tuning)
     out["load_after"] = load_average()
     return out
 

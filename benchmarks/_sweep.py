@@ -14,14 +14,12 @@ that fixed cost from the N-sample sweep: (N - chunk) / (t_N - t_chunk).
 
 from __future__ import annotations
 
-import json
-import subprocess
 import sys
 from typing import Any
 
 import pamjax
 
-from ._timing import Config, load_average, skipped
+from ._timing import Config, load_average, run_child, skipped
 
 #: The fixed spring constant of the sweep (N/m): about Table III's K*.
 K_SWEEP = 320.0
@@ -30,14 +28,7 @@ K_SWEEP = 320.0
 def _child(impl: str, samples: int, timeout: float, *extra: str) -> dict[str, Any]:
     cmd = [sys.executable, "-m", "benchmarks._sweep_child", "--impl", impl, *extra]
     cmd += ["--samples", str(samples), "--k", str(K_SWEEP)]
-    try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
-    except subprocess.TimeoutExpired:
-        return skipped(f"{impl} sweep of {samples} samples took over {timeout:.0f} s")
-    if proc.returncode != 0:
-        tail = proc.stderr.strip().splitlines()[-1:] or ["no output"]
-        return skipped(f"{impl} sweep failed (exit {proc.returncode}): {tail[0]}")
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+    return run_child(cmd, timeout, f"{impl} sweep of {samples} samples")
 
 
 def run(cfg: Config) -> dict[str, Any]:

@@ -8,6 +8,7 @@ JAX dispatch is asynchronous, so every timed call blocks on its result.
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import re
@@ -195,3 +196,30 @@ class Config:
 def skipped(reason: str) -> dict[str, str]:
     """The record of a section (or case) that could not run, with the reason."""
     return {"skipped": reason}
+
+
+def child_env(**env_vars: str) -> dict[str, str]:
+    """The environment of a fresh child process, as a user's shell would give it: without the
+    XLA option `import pamjax` added to XLA_FLAGS here (the child's import adds it again, unless
+    `PAMJAX_XLA_TUNING=0` is among `env_vars`) and without a JAX compilation-cache directory."""
+    from pamjax import _xla_flags
+
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    added = _xla_flags.flags({}).strip()
+    env["XLA_FLAGS"] = env.get("XLA_FLAGS", "").replace(added, "").strip()
+    env.update(env_vars)
+    return env
+
+
+def run_child(cmd: list[str], timeout: float, what: str, **env_vars: str) -> dict[str, Any]:
+    """Run `cmd` in a fresh process (`child_env`); its last line on stdout is a JSON object."""
+    try:
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, timeout=timeout, env=child_env(**env_vars)
+        )
+    except subprocess.TimeoutExpired:
+        return skipped(f"{what} took over {timeout:.0f} s")
+    if proc.returncode != 0:
+        tail = proc.stderr.strip().splitlines()[-1:] or ["no output"]
+        return skipped(f"{what} failed (exit {proc.returncode}): {tail[0]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
