@@ -147,7 +147,9 @@ def mode_scenario(scenario: Scenario, mode: str) -> Scenario:
 
 
 def _stack(scenarios: Sequence[Scenario]) -> Scenario:
-    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, float) for x in xs]), *scenarios)
+    # On the host (NumPy): small jnp ops outside the batched call would each be a program to
+    # trace and compile (or load from the CLI's compile cache) on every call.
+    return jax.tree.map(lambda *xs: np.stack([np.asarray(x, float) for x in xs]), *scenarios)
 
 
 @functools.partial(jax.jit, static_argnames="n_fine")
@@ -200,7 +202,7 @@ def sensitivity_table(
         steps += [(p, nominal * d / 100.0 if relative else d) for d in deltas]
     scenarios = [base] + [perturb(base, p, d, matched) for p, d in steps]
     shifts = [0.0] + [d if (p == "K0" and shift_k0) else 0.0 for p, d in steps]
-    grids = jnp.stack([ks - s for s in shifts])
+    grids = np.stack([np.asarray(ks) - s for s in shifts])
 
     if method == "grid":
         k_opts, costs = _batched_grid(_stack(scenarios), grids, n_fine)
