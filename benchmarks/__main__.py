@@ -20,6 +20,7 @@ from pathlib import Path
 import pamjax
 
 from . import (
+    _cli,
     _cold,
     _compile,
     _diagnose,
@@ -45,6 +46,7 @@ SECTION_NAMES = (
     "sweep",
     "compile",
     "steps",
+    "cli",
     "diagnose",
 )
 
@@ -63,6 +65,8 @@ def _run_section(name: str, cfg: Config, scenario, sections: dict, info: dict):
         return _cold.run(cfg)
     if name == "steps":
         return _steps.run(cfg)
+    if name == "cli":
+        return _cli.run(cfg)
     if name == "rollouts":
         return _rollouts.run(cfg, scenario)
     if name == "floor":

@@ -484,6 +484,26 @@ def _steps(sec: dict[str, Any]) -> list[str]:
     ]
 
 
+def _cli(sec: dict[str, Any]) -> list[str]:
+    rows = [['`python -c "import pamjax"`', "-", _t(sec["import_s"]), "-"]]
+    for name, c in sec["commands"].items():
+        rows.append(
+            [
+                f"`pamjax {name}`",
+                _t(c["first_s"]),
+                _t(c["second_s"]),
+                _t(c["second_minus_import_s"]),
+            ]
+        )
+    return [
+        "Wall time of fresh processes, best of the runs; each command with a fresh compile-cache "
+        "directory, so its first call compiles and its second loads the compiled programs "
+        "(`pamjax/_compile_cache.py`).",
+        "",
+        *_table(["command", "first call", "second call", "second minus import"], rows),
+    ]
+
+
 SECTIONS = (
     ("cold", "Headlines, warm and cold", None),
     ("rollouts", "1. Cost rollouts", _rollouts),
@@ -494,6 +514,7 @@ SECTIONS = (
     ("sweep", "5. Monte Carlo sweep", _sweep),
     ("compile", "6. Compile times", _compile),
     ("steps", "Cost per Euler step at small batches", _steps),
+    ("cli", "CLI latency with the compile cache", _cli),
     ("diagnose", "Hot-path diagnosis", _diagnose),
 )
 
