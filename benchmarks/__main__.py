@@ -1,9 +1,10 @@
 """`python -m benchmarks` (`make bench`): every benchmark section in one process, one run.
 
 Writes `benchmarks/results/<machine>.json` and regenerates the tables in `benchmarks/README.md`.
-`--quick` is a smoke run (small batches, few repeats) written to a temporary file unless `--out`
-is given, and it leaves README.md alone. The same command runs unchanged on a GPU: the device is
-recorded and becomes part of the file name. Progress goes to stderr.
+`--quick` is a smoke run (small batches, few repeats) and `--only SECTION ...` a partial one;
+both are written to a temporary file unless `--out` is given, and leave README.md alone. The
+same command runs unchanged on a GPU: the device is recorded and becomes part of the file name.
+Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -103,8 +104,9 @@ def main(argv=None) -> int:
     name = args.machine or machine_name(info)
     if args.out is not None:
         out = args.out
-    elif args.quick:
-        out = Path(tempfile.gettempdir()) / f"pamjax-bench-{name}-quick.json"
+    elif args.quick or args.only:  # a smoke run or some sections: never over the full record
+        kind = "quick" if args.quick else "partial"
+        out = Path(tempfile.gettempdir()) / f"pamjax-bench-{name}-{kind}.json"
     else:
         out = RESULTS / f"{name}.json"
     scenario = pamjax.paper_scenario()
@@ -114,6 +116,7 @@ def main(argv=None) -> int:
     data = {
         "command": command.strip(),
         "quick": cfg.quick,
+        "partial": bool(args.only),
         "started": datetime.now(UTC).strftime("%Y-%m-%d %H:%M"),
         "load_before": load_average(),
         "machine": info,
@@ -137,7 +140,8 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(data, indent=1) + "\n")
     print(f"[bench] results: {out}", file=sys.stderr)
-    if not cfg.quick and not args.no_readme and out.parent.resolve() == RESULTS.resolve():
+    full = not cfg.quick and not args.only
+    if full and not args.no_readme and out.parent.resolve() == RESULTS.resolve():
         update_readme()
         print("[bench] README.md tables regenerated", file=sys.stderr)
     return 0

@@ -541,7 +541,7 @@ def update_readme(results_dir: Path = RESULTS, readme: Path = README) -> None:
     blocks = []
     for path in sorted(results_dir.glob("*.json")):
         data = json.loads(path.read_text())
-        if data.get("quick"):
+        if data.get("quick") or data.get("partial"):
             continue
         blocks += [*render(data, path.name), ""]
     text = readme.read_text()
