@@ -115,10 +115,19 @@ def init(k_start) -> GdmState:
     inf = jnp.full_like(k0, jnp.inf)
     zero = jnp.zeros(k0.shape, jnp.int32)
     return GdmState(
-        k=k0, v=jnp.zeros_like(k0), anchor_k=k0, anchor_cost=inf, best_k=k0, best_cost=inf,
-        stage=zero, failures=zero, sideways=zero, walks=zero, it=zero,
+        k=k0,
+        v=jnp.zeros_like(k0),
+        anchor_k=k0,
+        anchor_cost=inf,
+        best_k=k0,
+        best_cost=inf,
+        stage=zero,
+        failures=zero,
+        sideways=zero,
+        walks=zero,
+        it=zero,
         done=jnp.zeros(k0.shape, bool),
-    )  # fmt: skip
+    )
 
 
 def update(state: GdmState, f, g, signs, config: GdmConfig = DEFAULT_CONFIG) -> GdmState:
