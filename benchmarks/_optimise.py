@@ -73,9 +73,9 @@ def _python_gdm(cfg: Config, scenario) -> dict[str, Any]:
 
     res = time_call(run, repeats, warmup=1)
     result = run()
-    res["k_opt"] = [float(k) for k in _field(result, "k_opt")]
-    res["cost"] = [float(c) for c in _field(result, "cost")]
-    res["iterations"] = [int(i) for i in _field(result, "iterations")]
+    res["k_opt"] = [float(k) for k in result["k_opt"]]
+    res["cost"] = [float(c) for c in result["cost"]]
+    res["iterations"] = [int(i) for i in result["iterations"]]
     res["walk_signs"] = "pamjax's PRNG draws replayed (same iterations as pamjax)"
     return res
 
@@ -91,10 +91,6 @@ def _untuned(cfg: Config) -> dict[str, Any]:
         "first_s": min(r["first_s"] for r in good),
         "note": "PAMJAX_XLA_TUNING=0, fresh process; best second call of the runs",
     }
-
-
-def _field(result, name: str):
-    return result[name] if isinstance(result, dict) else getattr(result, name)
 
 
 def _grid(cfg: Config, scenario, python_per_rollout_s: float) -> dict[str, Any]:
