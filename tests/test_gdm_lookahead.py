@@ -15,8 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from pamjax.optimize import GdmConfig, gdm_multistart, start_keys, walk_signs_at
-from pamjax.optimize import _gdm
+from pamjax.optimize import GdmConfig, _gdm, gdm_multistart, start_keys, walk_signs_at
 from pamjax.optimize._gdm import LITERAL_WALK
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo root holds benchmarks/
