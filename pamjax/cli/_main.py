@@ -62,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `pamjax` with `argv` (default: sys.argv[1:]); returns the exit code."""
+    from .._compile_cache import enable  # compiled programs kept between calls (see module)
+
+    enable()
     return exit_code("pamjax", lambda: _run(argv))
 
 
