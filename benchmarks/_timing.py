@@ -8,6 +8,7 @@ JAX dispatch is asynchronous, so every timed call blocks on its result.
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import re
@@ -178,12 +179,47 @@ class Config:
         self.repeats = repeats if repeats is not None else (3 if quick else 7)
         # Few repeats for cases that take seconds each (NumPy and pamjax at batch 1e6).
         self.slow_repeats = min(self.repeats, 2 if quick else 3)
-        self.batches = (1, 1_000, 10_000) if quick else (1, 1_000, 1_000_000)
+        # Fresh processes per cold figure (min and median kept).
+        self.cold_runs = 1 if quick else 3
+        # On a GPU (or any accelerator) the big batches go on to 1e8, where its throughput is.
+        self.accelerator = jax.default_backend() != "cpu"
+        big = (10_000_000, 100_000_000) if self.accelerator and not quick else ()
+        self.batches = (1, 1_000, 10_000) if quick else (1, 1_000, 1_000_000, *big)
         self.python_batches = (1, 100) if quick else (1, 1_000)
         self.sweep_samples = 20_000 if quick else 1_000_000
+        # An accelerator also sweeps 1e8 samples, in chunks of 2^20 (a CPU: 1e6 in 8192s).
+        self.sweep_big = 100_000_000 if self.accelerator and not quick else None
+        self.sweep_chunk = 1 << 20 if self.accelerator else 8192
         self.grid_n = 501 if quick else 4001
 
 
 def skipped(reason: str) -> dict[str, str]:
     """The record of a section (or case) that could not run, with the reason."""
     return {"skipped": reason}
+
+
+def child_env(**env_vars: str) -> dict[str, str]:
+    """The environment of a fresh child process, as a user's shell would give it: without the
+    XLA option `import pamjax` added to XLA_FLAGS here (the child's import adds it again, unless
+    `PAMJAX_XLA_TUNING=0` is among `env_vars`) and without a JAX compilation-cache directory."""
+    from pamjax import _xla_flags
+
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    added = _xla_flags.flags({}).strip()
+    env["XLA_FLAGS"] = env.get("XLA_FLAGS", "").replace(added, "").strip()
+    env.update(env_vars)
+    return env
+
+
+def run_child(cmd: list[str], timeout: float, what: str, **env_vars: str) -> dict[str, Any]:
+    """Run `cmd` in a fresh process (`child_env`); its last line on stdout is a JSON object."""
+    try:
+        proc = subprocess.run(
+            cmd, capture_output=True, text=True, timeout=timeout, env=child_env(**env_vars)
+        )
+    except subprocess.TimeoutExpired:
+        return skipped(f"{what} took over {timeout:.0f} s")
+    if proc.returncode != 0:
+        tail = proc.stderr.strip().splitlines()[-1:] or ["no output"]
+        return skipped(f"{what} failed (exit {proc.returncode}): {tail[0]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])

@@ -94,7 +94,9 @@ class SensitivityResult:
 
 
 def _stack(scenarios: Sequence[Scenario]) -> Scenario:
-    return jax.tree.map(lambda *xs: jnp.stack([jnp.asarray(x, float) for x in xs]), *scenarios)
+    # On the host (NumPy): small jnp ops outside the batched call would each be a program to
+    # trace and compile (or load from the CLI's compile cache) on every call.
+    return jax.tree.map(lambda *xs: np.stack([np.asarray(x, float) for x in xs]), *scenarios)
 
 
 @functools.partial(jax.jit, static_argnames="n_fine")
@@ -153,7 +155,7 @@ def sensitivity_table(
         n_runs = len(scenarios) * len(options.get("starts", TABLE_III_STARTS))
         limits.check(limits.gdm_work(n_runs, options.get("max_iter", 3000), base.n_steps))
     shifts = [0.0] + [d if (p == "K0" and shift_k0) else 0.0 for p, d in steps]
-    grids = jnp.stack([ks - s for s in shifts])
+    grids = np.stack([np.asarray(ks) - s for s in shifts])
 
     if method == "grid":
         k_opts, costs = _batched_grid(_stack(scenarios), grids, n_fine)

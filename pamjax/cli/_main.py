@@ -67,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `pamjax` with `argv` (default: sys.argv[1:]); returns the exit code. Ctrl-C, SIGTERM
     and SIGHUP end it with exit 1 and one line (`_common.interrupts`)."""
+    from .._compile_cache import enable  # compiled programs kept between calls (see module)
+
+    enable()
     with interrupts():
         return exit_code("pamjax", lambda: _run(argv))
 
