@@ -1,9 +1,10 @@
 """`python -m benchmarks` (`make bench`): every benchmark section in one process, one run.
 
 Writes `benchmarks/results/<machine>.json` and regenerates the tables in `benchmarks/README.md`.
-`--quick` is a smoke run (small batches, few repeats) written to a temporary file unless `--out`
-is given, and it leaves README.md alone. The same command runs unchanged on a GPU: the device is
-recorded and becomes part of the file name. Progress goes to stderr.
+`--quick` is a smoke run (small batches, few repeats) and `--only SECTION ...` a partial one;
+both are written to a temporary file unless `--out` is given, and leave README.md alone. The
+same command runs unchanged on a GPU: the device is recorded and becomes part of the file name.
+Progress goes to stderr.
 """
 
 from __future__ import annotations
@@ -19,12 +20,25 @@ from pathlib import Path
 
 import pamjax
 
-from . import _compile, _diagnose, _floor, _gradients, _optimise, _rollouts, _sensitivity, _sweep
+from . import (
+    _cli,
+    _cold,
+    _compile,
+    _diagnose,
+    _floor,
+    _gradients,
+    _optimise,
+    _rollouts,
+    _sensitivity,
+    _steps,
+    _sweep,
+)
 from ._timing import Config, load_average, machine_info, machine_name
 from .baselines import python_loop
 from .report import RESULTS, update_readme
 
 SECTION_NAMES = (
+    "cold",
     "rollouts",
     "floor",
     "gradients",
@@ -32,6 +46,8 @@ SECTION_NAMES = (
     "sensitivity",
     "sweep",
     "compile",
+    "steps",
+    "cli",
     "diagnose",
 )
 
@@ -46,6 +62,12 @@ def _python_per_rollout(sections, scenario) -> float:
 
 
 def _run_section(name: str, cfg: Config, scenario, sections: dict, info: dict):
+    if name == "cold":
+        return _cold.run(cfg)
+    if name == "steps":
+        return _steps.run(cfg)
+    if name == "cli":
+        return _cli.run(cfg)
     if name == "rollouts":
         return _rollouts.run(cfg, scenario)
     if name == "floor":
@@ -82,8 +104,9 @@ def main(argv=None) -> int:
     name = args.machine or machine_name(info)
     if args.out is not None:
         out = args.out
-    elif args.quick:
-        out = Path(tempfile.gettempdir()) / f"pamjax-bench-{name}-quick.json"
+    elif args.quick or args.only:  # a smoke run or some sections: never over the full record
+        kind = "quick" if args.quick else "partial"
+        out = Path(tempfile.gettempdir()) / f"pamjax-bench-{name}-{kind}.json"
     else:
         out = RESULTS / f"{name}.json"
     scenario = pamjax.paper_scenario()
@@ -93,6 +116,7 @@ def main(argv=None) -> int:
     data = {
         "command": command.strip(),
         "quick": cfg.quick,
+        "partial": bool(args.only),
         "started": datetime.now(UTC).strftime("%Y-%m-%d %H:%M"),
         "load_before": load_average(),
         "machine": info,
@@ -116,7 +140,8 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(data, indent=1) + "\n")
     print(f"[bench] results: {out}", file=sys.stderr)
-    if not cfg.quick and not args.no_readme and out.parent.resolve() == RESULTS.resolve():
+    full = not cfg.quick and not args.only
+    if full and not args.no_readme and out.parent.resolve() == RESULTS.resolve():
         update_readme()
         print("[bench] README.md tables regenerated", file=sys.stderr)
     return 0

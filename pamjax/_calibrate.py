@@ -22,31 +22,28 @@ local stage what polishes it. The result records the targets, the fit and the re
 from __future__ import annotations
 
 import dataclasses
-import tomllib
 from collections.abc import Sequence
-from importlib import resources
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
+from . import _limits as limits
 from . import _paper_values as _paper
-from ._cost import total_cost
+from ._config import preset_data
+from ._cost import costs_at
 from ._errors import InputError
-from ._progress import progress
+from ._output import Progress
 from ._scenario import Scenario
-
-TABLE_V_K = _paper.TABLE_KS  # N/m
-TABLE_V_SIMULATION = _paper.TABLE_V_SIM  # rad, Table V "Simulation"
 
 #: log10 bounds of the global search for (C1, C2, C3).
 GAIN_BOX = ((-1.0, 2.0), (-2.0, 4.0), (-2.0, 4.0))
 HORIZONS = (2.0, 3.0, 4.0, 5.0, 6.0)  # s
 
 
-class CalibrationResult(NamedTuple):
+@dataclasses.dataclass(frozen=True)
+class CalibrationResult:
     """Fitted gains and horizon, with the fit at each Table V point."""
 
     C1: float
@@ -87,7 +84,7 @@ def _with_gains(scenario: Scenario, log_gains) -> Scenario:
 def fit_loss(log_gains, scenario: Scenario, ks, targets):
     """Mean squared relative error of eq 21 at `ks` against `targets`, for natural-log gains."""
     s = _with_gains(scenario, log_gains)
-    costs = jax.vmap(total_cost, in_axes=(0, None))(ks, s)
+    costs = costs_at(ks, s)
     return jnp.mean((costs / targets - 1.0) ** 2)
 
 
@@ -131,8 +128,8 @@ def calibrate(
     steps: int = 200,
     learning_rate: float = 0.02,
     seed: int = 0,
-    ks: Sequence[float] = TABLE_V_K,
-    targets: Sequence[float] = TABLE_V_SIMULATION,
+    ks: Sequence[float] = _paper.TABLE_KS,
+    targets: Sequence[float] = _paper.TABLE_V_SIM,
     chunk: int = 5000,
     show_progress: bool = True,
 ) -> CalibrationResult:
@@ -140,12 +137,16 @@ def calibrate(
 
     Reproducible: the same arguments and seed give the same result. See the module docstring.
     """
-    if samples < 1 or refine < 1 or steps < 0:
-        raise InputError("samples and refine must be >= 1 and steps >= 0")
+    samples, refine = limits.check_count(samples, "samples"), limits.check_count(refine, "refine")
+    steps, seed = limits.check_count(steps, "steps", 0), limits.check_seed(seed)
     if len(ks) != len(targets) or not ks:
         raise InputError("ks and targets must have the same, non-zero length")
-    if any(h < scenario.T for h in horizons):
-        raise InputError(f"every horizon must be >= T = {scenario.T} s")
+    if not horizons or any(not h >= scenario.T for h in horizons):
+        raise InputError(f"every horizon must be >= T = {scenario.T} s (and one at least)")
+    horizon_steps = [scenario.replace(horizon=float(h)).n_steps for h in horizons]
+    limits.check(
+        limits.calibrate_work(samples, min(refine, samples), steps, len(ks), horizon_steps, chunk)
+    )
     ks_arr = jnp.asarray(ks, float)
     t_arr = jnp.asarray(targets, float)
     box = np.log(10.0) * np.asarray(GAIN_BOX)
@@ -157,7 +158,7 @@ def calibrate(
     best = None
     per_horizon = {}
     total = len(horizons) * (-(-samples // chunk) + 1)
-    bar = progress(total, "calibrate", enabled=show_progress)
+    bar = Progress(total, "calibrate", enabled=show_progress)
     for horizon in horizons:
         s = dataclasses.replace(scenario, horizon=float(horizon))
         losses = []
@@ -175,9 +176,14 @@ def calibrate(
             best = (float(loss[i]), float(horizon), np.exp(np.asarray(x[i])))
     bar.close()
 
+    if not np.isfinite(best[0]):
+        raise InputError(
+            "no gain triple of the global stage gives a finite loss at any horizon (every"
+            " rollout unstable): a smaller T, or other values"
+        )
     loss, horizon, (c1, c2, c3) = best
     fitted_s = dataclasses.replace(scenario, C1=c1, C2=c2, C3=c3, horizon=horizon)
-    fitted = jax.vmap(total_cost, in_axes=(0, None))(ks_arr, fitted_s)
+    fitted = costs_at(ks_arr, fitted_s)
     return CalibrationResult(
         float(c1),
         float(c2),
@@ -192,9 +198,6 @@ def calibrate(
 
 
 def calibration_record(preset_name: str = "paper") -> dict:
-    """The provenance stored in a preset's `[meta]` table: command, targets, fit, residuals."""
-    try:
-        text = resources.files("pamjax").joinpath("presets", f"{preset_name}.toml").read_text()
-    except FileNotFoundError:
-        raise InputError(f"unknown preset {preset_name!r}") from None
-    return tomllib.loads(text).get("meta", {})
+    """The provenance stored in a preset's `[meta]` table: command, targets, fit, residuals
+    (empty when the preset has none); `InputError` for an unknown preset."""
+    return preset_data(preset_name).get("meta", {})

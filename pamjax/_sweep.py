@@ -19,21 +19,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import _limits as limits
 from ._cost import total_cost
 from ._distributions import (
     DEFAULT_SPEC,
     Dist,
-    check_spec,
     sample_scenario,
     spec_to_list,
     structure,
+    study_base,
     widths,
 )
 from ._errors import InputError
 from ._scenario import Scenario
-from ._sensitivity import mode_scenario, refined_optimum
 from ._sharding import map_chunks, sample_mesh
-from .optimize._grid import k_grid
+from .optimize._grid import k_grid, nominal_optimum, refined_optimum
 
 QUANTILES = (0.05, 0.5, 0.95)
 N_BINS = 50
@@ -104,7 +104,7 @@ class SweepResult:
     k_opts: np.ndarray | None
 
     def to_dict(self) -> dict:
-        """The `pamjax sweep --json` object (DESIGN.md section 4)."""
+        """The `pamjax sweep --json` object (docs/architecture.md)."""
         k_opt = self.k_opt or {}
         return {
             "samples": self.samples,
@@ -139,6 +139,8 @@ def _describe(label: str, stats: dict) -> str:
     if "quantiles" in stats:
         q = stats["quantiles"]
         text += f", 5/50/95 % {q['0.05']:.6g} / {q['0.5']:.6g} / {q['0.95']:.6g}"
+    if stats["nonfinite"]:
+        text += f" ({stats['nonfinite']} unstable sample(s) left out)"
     return text
 
 
@@ -148,18 +150,9 @@ def _one_sample(index, operands, *, spec, optimum, n_fine):
     s = sample_scenario(base, spec, jax.random.key(seed), index, width)
     out = {"cost": total_cost(k, s)}
     if optimum:
-        out["k_opt"] = refined_optimum(s, ks, n_fine)[0]
+        k_opt, c_opt = refined_optimum(s, ks, n_fine)
+        out["k_opt"] = jnp.where(jnp.isfinite(c_opt), k_opt, jnp.nan)  # no stable K on the grid
     return out
-
-
-def nominal_optimum(scenario: Scenario, ks: jnp.ndarray | None = None, n_fine: int = 101):
-    """The nominal K* (N/m) and its cost, by the refined grid of `sensitivity_table`."""
-    ks = k_grid(4001) if ks is None else ks
-    k, c = _refined_optimum(scenario, ks, n_fine)
-    return float(k), float(c)
-
-
-_refined_optimum = jax.jit(refined_optimum, static_argnums=2)
 
 
 def sweep(
@@ -185,22 +178,24 @@ def sweep(
     (about 0.2 % of K*). `mode="mismatch"` (default) keeps the controller's model at the nominal
     muscle, as a controller tuned once on a data sheet would; `"matched"` redesigns it for each
     sample. Sharded over every device of `mesh` (default: all), `chunk` samples at a time.
+
+    A sample whose rollout is unstable (its cost `UNSTABLE_COST`, or no stable K on its grid) is
+    left out of the statistics and counted in their `nonfinite`; `InputError` if every sample is,
+    or if the spec can draw a value its field cannot take (`check_reach`), or beyond the budget.
     """
-    if isinstance(samples, bool) or not isinstance(samples, int | np.integer) or samples < 1:
-        raise InputError(f"samples must be a positive integer, got {samples!r}")
-    if not isinstance(seed, int | np.integer) or isinstance(seed, bool) or seed < 0:
-        raise InputError(f"seed must be an integer >= 0, got {seed!r}")
-    spec = check_spec(spec)
-    # matched: the controller is redesigned for every sampled muscle (its model is the plant's)
-    base = mode_scenario(scenario, mode)
-    if mode == "matched":
-        base = dataclasses.replace(base, model=None)
+    base, spec = study_base(scenario, samples, seed, spec, mode)
     optimum = bool(k is None if optimum is None else optimum)
+    names = ("cost", "k_opt") if optimum else ("cost",)
+    per_sample = 1 + (grid_points + n_fine if optimum else 0)
+    per_host = len(names) if keep_samples else 0
+    passes = 3 if optimum else 1  # the cost at K, then the optimum's grid and its refinement
+    limits.check(
+        limits.sweep_work(samples, per_sample, base.n_steps, chunk, per_host, passes=passes)
+    )
     k = nominal_optimum(base)[0] if k is None else k
     if not float(k) > 0:
         raise InputError(f"k must be > 0, got {k!r}")
     k = float(k)
-    names = ("cost", "k_opt") if optimum else ("cost",)
     operands = (base, k, np.int64(seed), k_grid(grid_points), widths(spec))
     static = (("spec", structure(spec)), ("optimum", optimum), ("n_fine", n_fine))
     mesh = sample_mesh() if mesh is None else mesh
@@ -214,10 +209,18 @@ def sweep(
             stats[name].add(values)
             if kept is not None:
                 kept[name][start:stop] = values
+    for name, st in stats.items():
+        if st.n == 0:
+            what = f"at K = {k:g} N/m" if name == "cost" else "anywhere on the optimum's grid"
+            raise InputError(
+                f"every one of the {samples} samples has an unstable rollout {what} (its cost is"
+                " not finite): the spec reaches scenarios forward Euler cannot simulate"
+            )
     summaries = {name: st.summary() for name, st in stats.items()}
     if kept is not None:
         for name in names:
-            q = np.quantile(kept[name], QUANTILES)
+            values = kept[name][np.isfinite(kept[name])]
+            q = np.quantile(values, QUANTILES)
             pairs = zip(QUANTILES, q, strict=True)
             summaries[name]["quantiles"] = {str(p): float(v) for p, v in pairs}
     return SweepResult(

@@ -222,7 +222,7 @@ def test_markdown_and_plot(quick_study, tmp_path):
     result, _ = quick_study
     data = result.to_dict()
     md = pr.markdown(data)
-    assert md.startswith("## Model readings")
+    assert md.startswith("Each reading is the `paper` preset")
     for entry in data["readings"]:
         assert f"| {entry['name']} |" in md
     path = pr.plot(data, tmp_path / "readings.png")
@@ -247,12 +247,16 @@ def test_cli_readings_one_reading(capsys, tmp_path):
         (["--fits", "/nonexistent/fits.toml"], "fits file not found"),
         (["--set", "C1=3"], "paper preset"),
         (["--preset", "si"], "paper preset"),
-        (["--write", "/nonexistent/dir/fits.toml"], "cannot write"),
-        (["--plot", "/nonexistent/dir/p.png"], "cannot write"),
+        (["--write", "{file}/fits.toml"], "is not a directory"),
+        (["--write", "fits.json"], "extension '.json'"),
+        (["--plot", "{file}/p.png"], "is not a directory"),
+        (["--plot", "p.txt"], "extension '.txt'"),
         (["--refit", "--fits", "/nonexistent/fits.toml"], "fits file not found"),
     ],
 )
-def test_cli_readings_bad_input(capsys, argv, message):
+def test_cli_readings_bad_input(capsys, tmp_path, argv, message):
+    (tmp_path / "file").write_text("")
+    argv = [a.replace("{file}", str(tmp_path / "file")) for a in argv]
     code = main(["readings", *argv])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and message in err[0], err
@@ -313,7 +317,9 @@ def test_cli_readings_interrupted(tmp_path):
     proc.send_signal(signal.SIGINT)
     stdout, rest = proc.communicate(timeout=300)
     lines = rest.strip().splitlines()
-    assert proc.returncode == 1 and stdout == "" and lines[-1] == "pamjax: interrupted", rest
+    assert proc.returncode == 1 and stdout == "" and lines[-1] == "pamjax: interrupted (Ctrl-C)", (
+        rest
+    )
     # at most the reading running beside the first one had finished before the signal
     assert all(line.startswith("readings [2/3]") for line in lines[:-1]), rest
     assert not out.exists()

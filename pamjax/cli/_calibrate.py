@@ -7,12 +7,20 @@ import sys
 from pathlib import Path
 
 from .._calibrate import HORIZONS, CalibrationResult, calibrate
-from .._scenario import Scenario, dumps_toml
-from ._args import positive_float, positive_int
+from .._config import dumps_toml
+from .._scenario import Scenario
+from ._common import (
+    add_seed_option,
+    add_values_option,
+    output_file,
+    positive_float,
+    positive_int,
+    write_output,
+)
 
 _HEADER = """\
 # The `{name}` preset: Table II read as printed (m = 15 g, r = 5 mm, L = 1 cm, u in kPa) -- see
-# DESIGN.md section 2 and docs/model.md. C1, C2, C3 and the horizon are not in the paper: they were
+# docs/model.md. C1, C2, C3 and the horizon are not in the paper: they were
 # fitted to Table V's simulation column by the command in [meta] (its residual per K is there too).
 """
 
@@ -21,19 +29,24 @@ def register(sub, common) -> None:
     p = sub.add_parser(
         "calibrate", parents=[common], help="fit the SMC gains and horizon to Table V (simulation)"
     )
-    p.add_argument(
+    add_values_option(
+        p,
         "--horizons",
-        nargs="+",
-        type=positive_float,
-        default=list(HORIZONS),
-        metavar="S",
-        help="candidate horizons in seconds (default: %(default)s)",
+        positive_float,
+        HORIZONS,
+        "S",
+        "candidate horizons, s (default %(default)s)",
     )
     p.add_argument("--samples", type=positive_int, default=20000, help="global-stage draws")
     p.add_argument("--refine", type=positive_int, default=64, help="candidates refined by Adam")
     p.add_argument("--steps", type=positive_int, default=200, help="Adam steps per candidate")
-    p.add_argument("--seed", type=int, default=0, help="PRNG seed of the global stage")
-    p.add_argument("--write", metavar="FILE.toml", help="save the calibrated scenario as a preset")
+    add_seed_option(p, "the global stage")
+    p.add_argument(
+        "--write",
+        type=output_file(formats=("toml",)),
+        metavar="FILE.toml",
+        help="save the calibrated scenario as a preset",
+    )
     p.set_defaults(handler=run)
 
 
@@ -54,15 +67,8 @@ def preset_text(scenario: Scenario, result: CalibrationResult, command: str, nam
 
 
 def run(args, scenario: Scenario):
-    result = calibrate(
-        scenario,
-        horizons=args.horizons,
-        samples=args.samples,
-        refine=args.refine,
-        steps=args.steps,
-        seed=args.seed,
-        show_progress=not args.json,
-    )
+    options = {name: getattr(args, name) for name in ("horizons", "samples", "refine", "steps")}
+    result = calibrate(scenario, **options, seed=args.seed, show_progress=not args.json)
     fitted = result.apply(scenario)
     data = result.to_dict()
     lines = [
@@ -77,7 +83,8 @@ def run(args, scenario: Scenario):
     if args.write:
         command = "pamjax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
         path = Path(args.write)
-        path.write_text(preset_text(fitted, result, command, path.stem))
+        text = preset_text(fitted, result, command, path.stem)
+        write_output(str(path), lambda: path.write_text(text))
         data["written"] = str(path)
         lines.append(f"preset written to {path}")
     return data, "\n".join(lines)

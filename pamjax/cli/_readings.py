@@ -5,13 +5,13 @@ See docs/readings.md.
 
 from __future__ import annotations
 
-import os
 import shlex
 import sys
 from pathlib import Path
 
 from .._errors import InputError
 from .._scenario import Scenario
+from ._common import output_file, write_output
 
 
 def register(sub, common) -> None:
@@ -27,27 +27,24 @@ def register(sub, common) -> None:
     p.add_argument(
         "--write",
         metavar="FILE.toml",
+        type=output_file(None, ("toml",)),
         help="save the fits: the stored ones, with those re-fitted by --refit replaced",
     )
     p.add_argument(
         "--only", nargs="+", metavar="NAME", help="evaluate only these readings (default: all)"
     )
-    p.add_argument("--plot", metavar="FILE.png", help="draw the distances and Table VII")
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        type=output_file("readings.png"),
+        help="draw the distances and Table VII",
+    )
     p.add_argument(
         "--evidence",
         action="store_true",
         help="add the measurements behind the findings (Euler stability, settling/delay)",
     )
     p.set_defaults(handler=run_readings)
-
-
-def _writable(path: str | None) -> None:
-    """Fail before minutes of work, not after, when an output file cannot be written."""
-    if path is None:
-        return
-    parent = Path(path).parent
-    if not parent.is_dir() or not os.access(parent, os.W_OK) or Path(path).is_dir():
-        raise InputError(f"cannot write {path}: no such writable directory {str(parent)!r}")
 
 
 def run_readings(args, scenario: Scenario):
@@ -57,8 +54,6 @@ def run_readings(args, scenario: Scenario):
         raise InputError(
             "readings are built on the paper preset; --preset/--config/--set do not apply"
         )
-    _writable(args.write)
-    _writable(args.plot)
     readings = [_registry.get(n) for n in args.only] if args.only else list(_registry.READINGS)
     fits = _fits.load_fits(args.fits)
     command = "pamjax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
@@ -69,15 +64,12 @@ def run_readings(args, scenario: Scenario):
 
         data["evidence"] = _evidence.collect(result)
     if args.write:
+        text = _fits.dumps(result.fits)
         path = Path(args.write)
-        try:
-            path.write_text(_fits.dumps(result.fits))
-        except OSError as exc:
-            raise InputError(f"cannot write {path}: {exc}") from None
-        data["written"] = str(path)
+        write_output("the fits", lambda: path.parent.mkdir(parents=True, exist_ok=True))
+        write_output("the fits", lambda: path.write_text(text))
+        data["written"] = args.write
     if args.plot:
-        try:
-            data["plot"] = str(_report.plot(result.to_dict(), args.plot))
-        except OSError as exc:
-            raise InputError(f"cannot write {args.plot}: {exc}") from None
+        write_output("the plot", lambda: _report.plot(result.to_dict(), args.plot))
+        data["plot"] = args.plot
     return data, _report.text(data)

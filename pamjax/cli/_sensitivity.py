@@ -4,41 +4,23 @@ from __future__ import annotations
 
 from .._errors import InputError
 from .._implicit import implicit_sensitivity
-from .._scenario import Scenario
-from .._sensitivity import DELTAS, METHODS, MODES, PARAMS, sensitivity_table
+from .._paper_values import TABLE_VI_DELTAS
+from .._scenario import MODES, Scenario
+from .._sensitivity import METHODS, PARAMS, sensitivity_table
 from ..optimize._grid import k_grid
-from ._args import finite_float, positive_int
+from ._common import add_seed_option, add_values_option, finite_float, positive_int
 
 
 def register(sub, common) -> None:
-    p = sub.add_parser(
-        "sensitivity",
-        parents=[common],
-        help="eq 23 / Tables VI-VII: shift of the optimal K per PAM coefficient",
-    )
-    p.add_argument(
-        "--mode",
-        choices=MODES,
-        default="matched",
-        help="controller model moves with"
-        " the plant (matched) or stays nominal (mismatch); default matched",
-    )
+    what = "eq 23 / Tables VI-VII: shift of the optimal K per PAM coefficient"
+    p = sub.add_parser("sensitivity", parents=[common], help=what)
+    mode = "the controller's model moves with the plant (matched, default) or stays nominal"
+    p.add_argument("--mode", choices=MODES, default="matched", help=mode)
     p.add_argument("--method", choices=METHODS, default="grid", help="how K* is re-found")
-    p.add_argument(
-        "--params",
-        nargs="+",
-        default=list(PARAMS),
-        metavar="NAME",
-        help=f"coefficients to perturb (default {' '.join(PARAMS)})",
-    )
-    p.add_argument(
-        "--deltas",
-        nargs="+",
-        type=finite_float,
-        default=list(DELTAS),
-        metavar="D",
-        help="perturbations in the coefficient's unit (default 20 10 -10 -20)",
-    )
+    params = f"coefficients to perturb (default {' '.join(PARAMS)})"
+    add_values_option(p, "--params", str, PARAMS, "NAME", params)
+    deltas = "perturbations in the coefficient's unit (default 20 10 -10 -20)"
+    add_values_option(p, "--deltas", finite_float, TABLE_VI_DELTAS, "D", deltas)
     p.add_argument("--relative", action="store_true", help="read --deltas as % of nominal")
     p.add_argument(
         "--grid-points",
@@ -59,9 +41,7 @@ def register(sub, common) -> None:
         metavar="EPS",
         help="smoothing width for --implicit (default: scenario's, else 0.01)",
     )
-    p.add_argument(
-        "--seed", type=int, default=0, metavar="S", help="random-walk seed for --method gdm"
-    )
+    add_seed_option(p, "the random walk of --method gdm")
     p.set_defaults(handler=run_sensitivity)
 
 
@@ -83,13 +63,13 @@ def run_sensitivity(args, scenario: Scenario):
         imp = implicit_sensitivity(
             scenario, result.k_opt, args.params, mode=args.mode, smoothing=args.smoothing
         )
-        data["implicit"] = imp
+        data["implicit"] = imp.to_dict()
         lines = [
-            f"implicit function theorem (smoothing {imp['smoothing']:g}): K* = {imp['k_opt']:.2f}"
-            f" N/m on the smoothed cost{'' if imp['minimum'] else ' (NOT a minimum)'}",
+            f"implicit function theorem (smoothing {imp.smoothing:g}): K* = {imp.k_opt:.2f}"
+            f" N/m on the smoothed cost{'' if imp.minimum else ' (NOT a minimum)'}",
         ]
         for row in result.rows:
-            d = imp["dk_dtheta"][row.param]
+            d = imp.dk_dtheta[row.param]
             lines.append(
                 f"{row.param:>6} dK*/dtheta {d:+10.3f}   |.| {abs(d):8.3f}"
                 f"   eq 23 S {row.sensitivity:8.3f}"

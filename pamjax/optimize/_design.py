@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .. import _limits as limits
 from .._cost import total_cost
+from .._errors import InputError
 from .._scenario import NUMERIC_FIELDS, Scenario
 from ._optax import LOG_K_BOUNDS, make_optimizer, optax_minimize, smoothed
 
@@ -25,7 +26,8 @@ from ._optax import LOG_K_BOUNDS, make_optimizer, optax_minimize, smoothed
 LOG_SPAN = float(np.log(100.0))
 
 
-class DesignResult(NamedTuple):
+@dataclasses.dataclass(frozen=True, eq=False)
+class DesignResult:
     """`design_optimize`'s result: one row per start; `start`/`opt` map each name to an array."""
 
     names: tuple[str, ...]
@@ -35,6 +37,16 @@ class DesignResult(NamedTuple):
     smoothed_cost: np.ndarray
     iterations: np.ndarray
     cost_history: np.ndarray  # (n_starts, steps), exact cost
+
+    def to_dict(self) -> dict:
+        """Every field as plain lists (one entry per start); `start`/`opt` keyed by name."""
+        arrays = ("cost", "smoothed_cost", "iterations", "cost_history")
+        return {
+            "names": list(self.names),
+            "start": {n: v.tolist() for n, v in self.start.items()},
+            "opt": {n: v.tolist() for n, v in self.opt.items()},
+            **{name: getattr(self, name).tolist() for name in arrays},
+        }
 
 
 def parse_design(text: str | tuple[str, ...]) -> tuple[str, ...]:
@@ -96,7 +108,9 @@ def design_optimize(
     make_optimizer(optimizer)
     starts = np.atleast_1d(np.asarray(starts, float))
     if starts.ndim != 1 or starts.size == 0 or not np.all(starts > 0):
-        raise ValueError("starts must be a non-empty 1-D sequence of spring constants > 0")
+        raise InputError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    steps = limits.check_count(steps, "steps")
+    limits.check(limits.optax_work(starts.size, steps, scenario.n_steps, len(names)))
     params0 = {}
     for name in names:
         if name == "k":
@@ -104,7 +118,7 @@ def design_optimize(
         else:
             value = float(getattr(scenario, name))
             if not value > 0:
-                raise ValueError(f"design variable {name} must start > 0 (log space), got {value}")
+                raise InputError(f"design variable {name} must start > 0 (log space), got {value}")
             values = np.full(starts.shape, value)
         params0[name] = jnp.log(jnp.asarray(values))
     run = _run(scenario, params0, optimizer, learning_rate, int(steps), smoothing)

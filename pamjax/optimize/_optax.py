@@ -23,7 +23,10 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from .. import _limits as limits
 from .._cost import total_cost
+from .._errors import InputError
+from .._paper_values import GDM_SETTINGS
 from .._scenario import Scenario
 
 OPTIMIZERS = ("adam", "sgd")
@@ -52,7 +55,8 @@ class OptaxRun(NamedTuple):
     cost_history: jnp.ndarray  # (steps,) exact cost of each iterate
 
 
-class OptaxResult(NamedTuple):
+@dataclasses.dataclass(frozen=True, eq=False)
+class OptaxResult:
     """`optax_optimize`'s result: numpy arrays, one row per start."""
 
     k_start: np.ndarray
@@ -63,6 +67,10 @@ class OptaxResult(NamedTuple):
     k_history: np.ndarray  # (n_starts, steps)
     cost_history: np.ndarray  # (n_starts, steps), exact cost
 
+    def to_dict(self) -> dict:
+        """Every field as plain lists (one entry per start)."""
+        return {f.name: getattr(self, f.name).tolist() for f in dataclasses.fields(self)}
+
 
 def make_optimizer(name: str, learning_rate: float | None = None):
     """An optax GradientTransformation: "adam", or "sgd" with momentum 0.9 (the paper's beta)."""
@@ -71,7 +79,7 @@ def make_optimizer(name: str, learning_rate: float | None = None):
     lr = DEFAULT_LEARNING_RATE[name] if learning_rate is None else learning_rate
     if name == "adam":
         return optax.adam(lr)
-    return optax.sgd(lr, momentum=0.9)
+    return optax.sgd(lr, momentum=GDM_SETTINGS["beta"])
 
 
 def smoothed(scenario: Scenario, smoothing: float | None = None) -> Scenario:
@@ -143,10 +151,13 @@ def optax_optimize(
     `DEFAULT_SMOOTHING` if it is exact); the reported K is the iterate with the lowest *exact*
     cost of the scenario as given. One jitted call, vmapped over starts.
     """
-    starts = jnp.atleast_1d(jnp.asarray(starts, float))
-    if starts.ndim != 1 or starts.size == 0 or not bool(jnp.all(starts > 0)):
-        raise ValueError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    host = np.atleast_1d(np.asarray(starts, float))  # on the host: XLA flushes 1e-320 to 0
+    if host.ndim != 1 or host.size == 0 or not np.all(host > 0):
+        raise InputError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    starts = jnp.asarray(host)
     make_optimizer(optimizer)  # validate the name before tracing
+    steps = limits.check_count(steps, "steps")
+    limits.check(limits.optax_work(starts.size, steps, scenario.n_steps))
     run = _optimize_k(scenario, starts, optimizer, learning_rate, int(steps), smoothing)
     return OptaxResult(
         np.asarray(starts),

@@ -38,13 +38,12 @@ from .. import _paper_values as pv
 from .._cost import total_cost
 from .._metrics import step_metrics
 from .._rollout import rollout
-from .._scenario import Scenario
-from .._sensitivity import perturb, refined_optimum
+from .._scenario import MODES, Scenario
 from ..optimize import gdm_optimum, k_grid, start_keys
+from ..optimize._grid import refined_optimum
 
 PARAMS = tuple(pv.TABLE_VII)  # K0 K1 B0 B1 F0 F1, Table VII's order
 DELTAS = pv.TABLE_VI_DELTAS
-MODES = ("matched", "mismatch")
 METHODS = ("grid", "gdm")
 #: Floor of S in Table VII's log distance: below the grid's resolution of K* (about 1e-4 K* over
 #: a mean |delta| of 15) a zero and a tiny S are the same measurement.
@@ -71,7 +70,7 @@ def perturbed_batch(scenario: Scenario):
     scenarios = [base]
     labels = [("nominal", None, 0.0)]
     for mode in MODES:
-        scenarios += [perturb(base, p, d, mode == "matched") for p, d in steps]
+        scenarios += [_perturb(base, p, d, mode == "matched") for p, d in steps]
         labels += [(mode, p, d) for p, d in steps]
     # K0 and K enter eq 8 only as K0 + K: lay the K0 rows' grid in K0 + K (docs/sensitivity.md).
     shifts = [d if p == "K0" else 0.0 for _, p, d in labels]
@@ -89,6 +88,18 @@ def perturbed_batch(scenario: Scenario):
         model=dataclasses.replace(axes.model, **dict.fromkeys(PARAMS, 0)),
     )
     return batch, axes, jnp.asarray(shifts), labels
+
+
+def _perturb(base: Scenario, name: str, delta: float, matched: bool) -> Scenario:
+    """`base` (its model frozen) with coefficient `name` moved by `delta`: the plant's, and in
+    matched mode the model's too, so that both modes keep one pytree structure (matched mode is
+    otherwise `model=None`, `Scenario.with_mode`)."""
+    moved = base.perturb(name, delta)
+    if not matched:
+        return moved
+    model = base.model
+    model = dataclasses.replace(model, **{name: getattr(model, name) + delta})
+    return dataclasses.replace(moved, model=model)
 
 
 @functools.partial(jax.jit, static_argnames=("axes", "n_fine", "max_iter"))

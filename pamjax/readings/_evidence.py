@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import _paper_values as pv
 from .._calibrate import GAIN_BOX
+from .._config import paper_scenario
 from .._cost import total_cost
 from .._metrics import step_metrics
 from .._plant import State, damping, drift_and_gain, euler_step
@@ -201,7 +202,7 @@ def mean_times(t: float = 0.035) -> list[dict]:
     response that has settled by t_S; divided by xd, the integral is the response's mean arrival
     time, where the 50 % delay time is its median.
     """
-    xd = pv.XD
+    xd = float(paper_scenario().xd)  # the target of every Table IV-V run
     return [
         {"k": k, "total": v, "mean_time_ms": 1e3 * (t * v / xd - t / 2), "table_iv_delay_ms": d}
         for k, v, d in zip(

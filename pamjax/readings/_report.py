@@ -86,10 +86,8 @@ def evidence_text(ev: dict) -> list[str]:
 
 
 def markdown(data: dict) -> str:
-    """The reproduction report's section on the model readings (markdown text)."""
+    """The reproduction report's section on the model readings (markdown text, no heading)."""
     out = [
-        "## Model readings: which reading reproduces which table",
-        "",
         "Each reading is the `paper` preset plus the fields in *changes*, with C1, C2, C3 and the "
         "horizon fitted to Table V's simulation column only (`pamjax readings`; docs/readings.md). "
         "Distances to the paper, 0 = exact, bold where the table is reproduced: V the fit's rms "

@@ -1,0 +1,77 @@
+"""`pamjax params`, `pamjax cost`, `pamjax simulate`."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from .. import _limits as limits
+from .._config import dumps_toml
+from .._cost import costs_at
+from .._scenario import NUMERIC_FIELDS, Scenario
+from .._simulate import simulate
+from .._stability import check_stable
+from ._common import finite_float, output_file, positive_float, write_output
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser("params", parents=[common], help="print the scenario, every field by symbol")
+    p.add_argument("--toml", action="store_true", help="print as TOML (loadable with --config)")
+    p.set_defaults(handler=run_params)
+
+    p = sub.add_parser("cost", parents=[common], help="eq 21 cost for one or more spring constants")
+    p.add_argument("--k", nargs="+", type=finite_float, required=True, metavar="K", help="N/m")
+    p.set_defaults(handler=run_cost)
+
+    p = sub.add_parser("simulate", parents=[common], help="step response and Table IV metrics")
+    p.add_argument("--k", type=positive_float, required=True, metavar="K", help="N/m")
+    p.add_argument(
+        "--plot",
+        type=output_file("simulate.png"),
+        metavar="FILE.png",
+        help="draw angle and pressure against time (a directory: DIR/simulate.png)",
+    )
+    p.set_defaults(handler=run_simulate)
+
+
+def run_params(args, scenario: Scenario):
+    data = scenario.to_dict()
+    if args.toml:
+        return data, dumps_toml(scenario).rstrip()
+    units = 0 if scenario.units == "paper" else 1
+    lines = [
+        f"{name:>8} = {data[name]!r:<12} {NUMERIC_FIELDS[name][units]}" for name in NUMERIC_FIELDS
+    ]
+    lines += [f"{name:>8} = {data[name]!r}" for name in data if name not in NUMERIC_FIELDS]
+    return data, "\n".join(lines)
+
+
+def run_cost(args, scenario: Scenario):
+    limits.check_rollouts("cost", len(args.k), scenario.n_steps)
+    ks = jnp.asarray(args.k, dtype=float)
+    costs = costs_at(ks, scenario)
+    check_stable(ks, costs, scenario)
+    rows = [{"k": float(k), "cost": float(c)} for k, c in zip(args.k, costs, strict=True)]
+    text = "\n".join(f"K = {r['k']:>10g} N/m   cost = {r['cost']:.6g} rad" for r in rows)
+    return {"costs": rows}, text
+
+
+def run_simulate(args, scenario: Scenario):
+    sim = simulate(args.k, scenario)
+    data = sim.to_dict()
+    if args.plot:
+        from ..plots import plot_step_responses
+
+        curves = [(f"K = {sim.k:g} N/m", sim.trajectory)]
+        data["plot"] = str(
+            write_output("the plot", lambda: plot_step_responses(curves, scenario, args.plot))
+        )
+    lines = [f"K = {args.k:g} N/m, target {float(scenario.xd):g} rad"]
+    for name, value in sim.metrics.items():
+        lines.append(f"  {name:<24} {'never' if value is None else f'{value:.4g}'}")
+    if sim.singular_samples:
+        lines.append(
+            f"  g(x) ~ 0 at {sim.singular_samples} samples: the controller saturated there"
+        )
+    if args.plot:
+        lines.append(f"plot written to {data['plot']}")
+    return data, "\n".join(lines)
