@@ -104,7 +104,10 @@ def check(argv: list[str]) -> int:
     assert "Traceback" not in err, (argv, err)
     if code == 2:
         assert out == "", (argv, out)
-        assert len(err.splitlines()) == 1, (argv, err)
+        # one error line; a value outside its nominal range but physical (an effective F0 < 0)
+        # may have been said before it, on its own warning line (pamjax._ranges)
+        errors = [line for line in err.splitlines() if not line.startswith("pamjax: warning: ")]
+        assert len(errors) == 1 and errors[0].startswith("pamjax: error: "), (argv, err)
         return code
     assert code == 0, (argv, code, err)
     if "--json" in argv:

@@ -389,11 +389,21 @@ def test_version_mismatch_is_bad_input(in_process_emulator, tmp_path, capsys):
     assert "version mismatch" in err and "v2" in err
 
 
-def test_a_simulation_the_rig_cannot_follow_is_bad_input(in_process_emulator, tmp_path, capsys):
-    # K = 1e6 N/m is far past the forward-Euler bound: the simulated angle runs off to 1e27 rad.
+@pytest.mark.parametrize(
+    "k, words",
+    [
+        # past the forward-Euler bound the simulated angle runs off to 1e27 rad: no simulation
+        ("1e6", "is not finite"),
+        # bounded, but it swings to -0.71 rad, past the rig's lower limit (-0.2 rad)
+        ("3.04e4", "outside the rig's range"),
+    ],
+)
+def test_a_simulation_the_rig_cannot_follow_is_bad_input(
+    in_process_emulator, tmp_path, capsys, k, words
+):
     port = in_process_emulator()
-    err = _bad(capsys, ["--port", port, "--spring-k", "1e6", "--out", str(tmp_path), *HOST])
-    assert "outside the rig's range" in err and not list(tmp_path.iterdir())
+    err = _bad(capsys, ["--port", port, "--spring-k", k, "--out", str(tmp_path), *HOST])
+    assert words in err and not list(tmp_path.iterdir())
 
 
 def test_a_line_of_garbage_is_not_a_rig(in_process_emulator, tmp_path, capsys):
