@@ -220,16 +220,11 @@ for name in names:
     print(f"{name:>14}: K* = {result.k_opt:6.1f} N/m   "
           + "  ".join(f"{p} {v:7.3f}" for p, v in by_reading[name].items()))
 
-fig, ax = plt.subplots(figsize=(7, 3.5))
-width = 0.8 / (len(names) + 1)
-ax.bar(x, [paper.TABLE_VII[p] for p in params], width, label="paper, Table VII", color="k")
-for i, name in enumerate(names, 1):
-    ax.bar(x + i * width, [max(by_reading[name][p], 1e-3) for p in params], width, label=name)
-ax.set_xticks(x + 0.4 - width / 2, params)
-ax.set_yscale("log")
-ax.set_ylabel("S (N/m per unit), matched")
-ax.legend(fontsize=8)
-plt.show()
+# S floored at 1e-3 so that a coefficient the controller cancels (S = 0) still shows on the log axis
+floored = {name: [max(by_reading[name][p], 1e-3) for p in params] for name in names}
+plots.plot_sensitivity(params, [paper.TABLE_VII[p] for p in params], floored,
+                       out / "readings_sensitivity.png")
+display(Image(filename=out / "readings_sensitivity.png"))
 """),
     md("""
 Whatever the controller does not cancel, the optimal spring follows: leave B1 out of g and
