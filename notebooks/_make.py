@@ -199,6 +199,39 @@ robust = pamjax.robust_optimum(scenario, 128, seed=0, grid_points=61, n_fine=11)
 print(robust.text())
 display(Image(filename=plots.plot_robust(robust, out / "robust.png")))
 """),
+    md("""
+## What the controller's model decides (the designer's lesson)
+
+Table VII is measured *through the controller*. With eq 14's full model (the `paper` preset,
+matched mode) the controller cancels K1, B1 and F1, so the optimal spring does not depend on
+them at all. The model readings of `pamjax.readings` change what the controller knows; each is
+fitted to Table V and can be used as any scenario. Here: the full model, a g(x) without K1, and
+a g(x) without B1 with the plant integrated in 10 steps per sample (docs/readings.md).
+"""),
+    code("""
+import pamjax.readings
+
+names = ("paper", "omit_K1", "omit_B1_sub10")
+by_reading = {}
+for name in names:
+    s = pamjax.readings.reading_scenario(name)
+    result = pamjax.sensitivity_table(s, mode="matched", method="grid", ks=k_grid(401), n_fine=21)
+    by_reading[name] = {row.param: row.sensitivity for row in result.rows}
+    print(f"{name:>14}: K* = {result.k_opt:6.1f} N/m   "
+          + "  ".join(f"{p} {v:7.3f}" for p, v in by_reading[name].items()))
+
+# S floored at 1e-3 so that a coefficient the controller cancels (S = 0) still shows on the log axis
+floored = {name: [max(by_reading[name][p], 1e-3) for p in params] for name in names}
+plots.plot_sensitivity(params, [paper.TABLE_VII[p] for p in params], floored,
+                       out / "readings_sensitivity.png")
+display(Image(filename=out / "readings_sensitivity.png"))
+"""),
+    md("""
+Whatever the controller does not cancel, the optimal spring follows: leave B1 out of g and
+S(B1) becomes the largest, as in the paper's Table VII. So identify carefully the coefficients
+your controller does *not* cancel; with an exact model-based controller, the spring depends only
+on the passive terms K0, B0 and F0.
+"""),
 ]
 
 

@@ -46,7 +46,10 @@ def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenar
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(f"{name} must be a number, got {value!r}")
-    return float(value)
+    try:
+        return float(value)
+    except OverflowError:  # a TOML integer past float64's range
+        raise InputError(f"{name} must be finite, got an integer past float64's range") from None
 
 
 def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
@@ -56,7 +59,12 @@ def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
             data = tomllib.load(fh)
     except FileNotFoundError:
         raise InputError(f"config file not found: {path}") from None
-    except (OSError, tomllib.TOMLDecodeError) as exc:
+    except UnicodeDecodeError as exc:  # TOML is UTF-8; tomllib raises this, not TOMLDecodeError
+        raise InputError(
+            f"cannot read config file {path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}"
+            f" at offset {exc.start})"
+        ) from None
+    except (OSError, ValueError) as exc:  # TOMLDecodeError, or an integer of > 4300 digits
         raise InputError(f"cannot read config file {path}: {exc}") from None
     data.pop("meta", None)  # provenance notes, not fields
     return from_dict(data, base)
@@ -79,6 +87,8 @@ def dumps_toml(scenario: Scenario) -> str:
 def _toml_value(value: Any) -> str:
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, int) and not isinstance(value, bool):  # the int static fields
+        return str(value)
     if isinstance(value, float):
         return repr(value)
     raise InputError(f"cannot write {value!r} to TOML (batched scenarios are not saved)")
@@ -116,10 +126,26 @@ def parse_assignment(text: str) -> tuple[str, Any]:
         raise InputError(f"--set expects NAME=VALUE, got {text!r}")
     if name not in NUMERIC_FIELDS and name not in STATIC_FIELDS:
         raise InputError(f"unknown scenario field: {name}")
+    if STATIC_FIELDS.get(name) is int:
+        try:
+            if not raw.isascii():  # int() would read other scripts' digits too
+                raise ValueError(raw)
+            return name, int(raw)
+        except ValueError:
+            raise InputError(f"{name} must be an integer, got {raw!r}") from None
     if name in NUMERIC_FIELDS or STATIC_FIELDS[name] is float:
         try:
-            value = float(raw)
+            return name, parse_number(raw)
         except ValueError:
             raise InputError(f"{name} must be a number, got {raw!r}") from None
-        return name, value
     return name, raw
+
+
+def parse_number(text: str) -> float:
+    """A number from text as Python writes it (`1e-3`, `inf`, `nan` included; checking that it
+    is finite is the caller's job), ASCII only: `float()` would also read other scripts' digits
+    ("١٢" is 12.0), which TOML does not, so a value gets the same answer on the command line and
+    in a file. `ValueError` otherwise."""
+    if not text.isascii():
+        raise ValueError(f"not a number (ASCII digits only): {text!r}")
+    return float(text)

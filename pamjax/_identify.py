@@ -38,6 +38,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from . import _identifiability as ida
+from . import _limits as limits
 from ._errors import InputError
 from ._identify_fit import IDENTIFIABLE, Fit, Problem, equation_error_fit, replay
 from ._ranges import meaning
@@ -200,6 +201,9 @@ def identify(
     """
     names = tuple(names)
     _check(runs, scenario, names, controller, fix_unidentifiable)
+    iterations = limits.check_count(iterations, "iterations")
+    samples, per_run = int(np.sum(runs.mask)), int(runs.angle.shape[-1])
+    limits.check(limits.identify_work(iterations, len(names), samples, per_run))
     k = float(k)
     prior = np.array([float(getattr(scenario, n)) for n in IDENTIFIABLE])
     problem = Problem(scenario, k, runs, np.array([1.0, scenario.T]), np.maximum(abs(prior), 1e-3))

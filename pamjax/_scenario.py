@@ -19,9 +19,15 @@ import jax
 import numpy as np
 
 from ._errors import InputError
+from ._limits import rollout_steps
 
-DAMPING_LAWS = ("inflation", "switching")
+DAMPING_LAWS = ("inflation", "switching", "velocity")
 UNIT_READINGS = ("paper", "si")
+#: Model readings (docs/readings.md): terms the controller's model of eqs 8-9 may leave out, how it
+#: gets e', and what the sign of eq 14 acts on.
+MODEL_TERMS = ("KL", "K0", "B0", "K1", "B1")
+E_DOT_READINGS = ("velocity", "difference")
+SIGN_READINGS = ("delta", "error", "angle")
 #: How a study that perturbs the muscle treats the controller (`Scenario.with_mode`).
 MODES = ("matched", "mismatch")
 
@@ -63,7 +69,18 @@ STATIC_FIELDS: dict[str, type] = {
     "smoothing": float,
     "units": str,
     "g_min": float,
+    # model readings (docs/readings.md); the defaults are the paper's equations as written
+    "model_omits": str,
+    "ctrl_delay": int,
+    "e_dot": str,
+    "sign_of": str,
+    "valve_tau": float,
+    "substeps": int,
 }
+
+#: The static fields that choose a model reading (docs/readings.md); their defaults are the
+#: paper's equations as written.
+READING_FIELDS = ("model_omits", "ctrl_delay", "e_dot", "sign_of", "valve_tau", "substeps")
 
 MUSCLE_FIELDS = ("F0", "F1", "K0", "K1", "B0", "B1", "B2", "B3")
 
@@ -106,12 +123,21 @@ class Scenario:
 
     - T: Euler step (s), eq 19. horizon: simulated time (s); the cost sums eq 20 over the
       `n_steps + 1` samples x(0) ... x(n_steps), with n_steps = round(horizon / T).
-    - damping: "inflation" (eq 7: B0 + B1 P always) or "switching" (eq 3 while the pressure falls).
+    - damping: "inflation" (eq 7: B0 + B1 P always), "switching" (eq 3 while the pressure falls)
+      or "velocity" (eq 3 while the angle falls, x2 < 0).
     - smoothing: 0 for the paper's exact cost; eps > 0 replaces sgn, the valve clip and the
       branch of eq 20 by smooth functions of width eps (see `pamjax._smooth`).
     - units: "paper" (Table II's numbers used as printed) or "si"; documentation only, no conversion
       is done on the fly.
     - g_min: the controller treats |g(x)| < g_min as singular and saturates instead of dividing.
+    - Model readings (docs/readings.md; the defaults are eqs 8-19 as written):
+      model_omits: comma-separated terms of `MODEL_TERMS` the controller's f, g leave out ("KL":
+      the spring in f, "K0", "B0": in f, "K1", "B1": in g), e.g. "K1,B1" for g = 2 F1/(m r);
+      ctrl_delay: samples between a measurement and the valve acting on its command;
+      e_dot: "velocity" (e' = -x2) or "difference" (e' = (e(i) - e(i-1)) / T);
+      sign_of: what eq 14's sgn acts on, "delta" (D), "error" (e) or "angle" (x1, "sgn(x)");
+      valve_tau: first-order lag (s) of the pressure behind the command, 0 = none;
+      substeps: Euler steps of the plant per sample T (the controller still runs every T).
 
     `model` is the controller's model of the muscle; None means it is the plant's own coefficients.
     """
@@ -144,12 +170,19 @@ class Scenario:
     smoothing: float = dataclasses.field(default=0.0, metadata=dict(static=True))
     units: str = dataclasses.field(default="paper", metadata=dict(static=True))
     g_min: float = dataclasses.field(default=1e-6, metadata=dict(static=True))
+    model_omits: str = dataclasses.field(default="", metadata=dict(static=True))
+    ctrl_delay: int = dataclasses.field(default=0, metadata=dict(static=True))
+    e_dot: str = dataclasses.field(default="velocity", metadata=dict(static=True))
+    sign_of: str = dataclasses.field(default="delta", metadata=dict(static=True))
+    valve_tau: float = dataclasses.field(default=0.0, metadata=dict(static=True))
+    substeps: int = dataclasses.field(default=1, metadata=dict(static=True))
     model: Muscle | None = None
 
     @property
     def n_steps(self) -> int:
-        """Number of Euler steps in the horizon (the paper's S)."""
-        return max(1, round(self.horizon / self.T))
+        """Number of Euler steps in the horizon (the paper's S): round(horizon / T), at least 1;
+        `InputError` beyond the rollout budget (`pamjax._limits.rollout_steps`)."""
+        return rollout_steps(self.horizon, self.T)
 
     def replace(self, **changes: Any) -> Scenario:
         """A new scenario with `changes` applied and validated (symbols as field names)."""
@@ -157,6 +190,17 @@ class Scenario:
         if unknown:
             raise InputError(f"unknown scenario field(s): {', '.join(unknown)}")
         return dataclasses.replace(self, **changes).validate()
+
+    @property
+    def omitted_terms(self) -> frozenset[str]:
+        """The terms of `MODEL_TERMS` that the controller's f, g leave out (`model_omits`)."""
+        return frozenset(t.strip() for t in self.model_omits.split(",") if t.strip())
+
+    def reading_changes(self) -> dict[str, Any]:
+        """The model-reading fields (`READING_FIELDS`) that differ from the paper's equations as
+        written (their defaults), by name: empty for the paper's reading."""
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        return {n: getattr(self, n) for n in READING_FIELDS if getattr(self, n) != defaults[n]}
 
     def controller_muscle(self) -> Muscle:
         """The muscle coefficients the controller designs with (eq 14): `model` or the plant's."""
@@ -198,13 +242,10 @@ class Scenario:
         """
         traced = {n for n in NUMERIC_FIELDS if isinstance(getattr(self, n), jax.core.Tracer)}
         for name in NUMERIC_FIELDS:
-            value = getattr(self, name)
-            if name in traced:
-                continue
-            if isinstance(value, bool) or not _is_real(value):
-                raise InputError(f"{name} must be a real number, got {value!r}")
-            if not all(math.isfinite(v) for v in _flat(value)):
-                raise InputError(f"{name} must be finite, got {value!r}")
+            if name not in traced:
+                _check_real(name, getattr(self, name))
+        if self.model is not None:
+            _validate_model(self.model)
         for name in ("m", "r", "u_max"):
             if name not in traced and any(v <= 0 for v in _flat(getattr(self, name))):
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)!r}")
@@ -241,9 +282,11 @@ def _validate_static(scenario: Scenario) -> None:
             raise InputError(f"{name} must be a number, got {value!r}")
         if kind is str and not isinstance(value, str):
             raise InputError(f"{name} must be a string, got {value!r}")
+        if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
+            raise InputError(f"{name} must be an integer, got {value!r}")
     for name in ("T", "horizon", "smoothing", "g_min"):
-        if not math.isfinite(getattr(scenario, name)):
-            raise InputError(f"{name} must be finite, got {getattr(scenario, name)!r}")
+        if not all(math.isfinite(v) for v in _flat(getattr(scenario, name))):
+            raise InputError(f"{name} must be finite, got {_shown(getattr(scenario, name))}")
     if scenario.T <= 0:
         raise InputError(f"T must be > 0, got {scenario.T!r}")
     if scenario.horizon < scenario.T:
@@ -251,6 +294,7 @@ def _validate_static(scenario: Scenario) -> None:
             f"horizon must cover at least one step (>= T = {scenario.T} s), "
             f"got {scenario.horizon!r}"
         )
+    rollout_steps(scenario.horizon, scenario.T)  # finite, and within the rollout budget
     if scenario.smoothing < 0:
         raise InputError(f"smoothing must be >= 0, got {scenario.smoothing!r}")
     if scenario.g_min <= 0:
@@ -259,6 +303,54 @@ def _validate_static(scenario: Scenario) -> None:
         raise InputError(f"damping must be one of {DAMPING_LAWS}, got {scenario.damping!r}")
     if scenario.units not in UNIT_READINGS:
         raise InputError(f"units must be one of {UNIT_READINGS}, got {scenario.units!r}")
+    _validate_readings(scenario)
+
+
+def _check_real(name: str, value: Any) -> None:
+    """A numeric field's check: real (a number or a numeric array) and finite everywhere."""
+    if isinstance(value, jax.core.Tracer):
+        return
+    if isinstance(value, bool) or not _is_real(value):
+        raise InputError(f"{name} must be a real number, got {value!r}")
+    if not all(math.isfinite(v) for v in _flat(value)):
+        raise InputError(f"{name} must be finite, got {_shown(value)}")
+
+
+def _validate_model(model: Any) -> None:
+    """The controller's model (`[model]` in TOML): exactly the muscle's fields, each checked as
+    the plant's own field is (named `model.F0`, ...)."""
+    if not isinstance(model, Muscle):
+        raise InputError(f"model must be a Muscle (or None), got {type(model).__name__}")
+    for name in MUSCLE_FIELDS:
+        _check_real(f"model.{name}", getattr(model, name))
+
+
+def _shown(value: Any) -> str:
+    """repr(value), but a TOML integer past float64 by its size (its repr may be refused)."""
+    if isinstance(value, int) and abs(value) >= 2**1024:
+        return f"an integer of {int(value.bit_length() * 0.30103)} digits"
+    return repr(value)
+
+
+def _validate_readings(scenario: Scenario) -> None:
+    """The model-reading fields (docs/readings.md)."""
+    terms = [t.strip() for t in scenario.model_omits.split(",") if t.strip()]
+    bad = sorted(set(terms) - set(MODEL_TERMS))
+    if bad or len(set(terms)) != len(terms):
+        raise InputError(
+            f"model_omits must be distinct terms of {MODEL_TERMS} separated by commas, "
+            f"got {scenario.model_omits!r}"
+        )
+    if not 0 <= scenario.ctrl_delay <= 100:
+        raise InputError(f"ctrl_delay must be 0 ... 100 samples, got {scenario.ctrl_delay!r}")
+    if not 1 <= scenario.substeps <= 1000:
+        raise InputError(f"substeps must be 1 ... 1000, got {scenario.substeps!r}")
+    if scenario.e_dot not in E_DOT_READINGS:
+        raise InputError(f"e_dot must be one of {E_DOT_READINGS}, got {scenario.e_dot!r}")
+    if scenario.sign_of not in SIGN_READINGS:
+        raise InputError(f"sign_of must be one of {SIGN_READINGS}, got {scenario.sign_of!r}")
+    if not (math.isfinite(scenario.valve_tau) and scenario.valve_tau >= 0):
+        raise InputError(f"valve_tau must be a finite number >= 0, got {scenario.valve_tau!r}")
 
 
 def _is_real(value: Any) -> bool:
@@ -270,6 +362,8 @@ def _is_real(value: Any) -> bool:
 
 
 def _flat(value: Any) -> list[float]:
+    if isinstance(value, int) and abs(value) >= 2**1024:  # a TOML integer past float64
+        return [math.inf if value > 0 else -math.inf]
     if isinstance(value, int | float):
         return [float(value)]
     arr = np.asarray(value)

@@ -79,11 +79,20 @@ def test_an_effective_value_is_said_the_same_way(tmp_path, capsys):
     assert "dead zone of 0.5 kPa" in lines[0] and "K1 = -0.5 < 0" in lines[0]
 
 
-SEEDS = ["-1", "4294967296", "1e3", "0x10", "", "nan"]
+#: Bad seeds and why (a seed is read like every count: "1e3" is 1000, so it is a good one).
+SEEDS = [
+    ("-1", "must be >= 0"),
+    ("4294967296", "must be at most 4294967295"),
+    ("1.5", "not an integer"),
+    ("0x10", "not an integer"),
+    ("", "not an integer"),
+    ("nan", "not an integer"),
+    ("\u0661", "ASCII digits only"),
+]
 
 
-@pytest.mark.parametrize("value", SEEDS)
-def test_a_bad_seed_gets_the_same_answer_everywhere(capsys, value):
+@pytest.mark.parametrize(("value", "why"), SEEDS)
+def test_a_bad_seed_gets_the_same_answer_everywhere(capsys, value, why):
     """`--seed` is one argument type (a u32) in `pamjax`, the emulator and the QEMU launcher."""
     answers = []
     for run in (lambda a: pamjax_main(["sweep", *a]), emulator.main, qemu.main):
@@ -91,4 +100,24 @@ def test_a_bad_seed_gets_the_same_answer_everywhere(capsys, value):
         err = capsys.readouterr().err
         assert err.count("\n") == 1, err
         answers.append(err[err.index("argument --seed:") :])
-    assert len(set(answers)) == 1 and "invalid seed (0 to 2^32 - 1) value" in answers[0], answers
+    assert len(set(answers)) == 1 and why in answers[0] and "(a seed, 0 to 2^32 - 1)" in answers[0]
+
+
+@pytest.mark.parametrize(
+    "assignment", ["ctrl_delay=1", "model_omits=K1,B1", "e_dot=difference", "substeps=4"]
+)
+def test_the_rig_path_refuses_a_simulation_only_reading(tmp_path, monkeypatch, capsys, assignment):
+    """The firmware, the emulator and the QEMU board run the paper's equations as written: a
+    model reading (docs/readings.md) is refused with one line before a port or QEMU is touched,
+    while `pamjax` takes it."""
+    monkeypatch.chdir(tmp_path)
+    for name, prog, run in _entry_points(tmp_path)[:4]:
+        code = run(["--set", assignment])
+        err = capsys.readouterr().err
+        if name == "pamjax":
+            assert code == 0, err
+            continue
+        assert code == 2 and err.count("\n") == 1, (name, err)
+        assert err.startswith(f"{prog}: error: ") and "for simulation only" in err, (name, err)
+        assert assignment.split("=")[0] in err
+    assert not (tmp_path / "out").exists()

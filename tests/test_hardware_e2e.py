@@ -389,11 +389,21 @@ def test_version_mismatch_is_bad_input(in_process_emulator, tmp_path, capsys):
     assert "version mismatch" in err and "v2" in err
 
 
-def test_a_simulation_the_rig_cannot_follow_is_bad_input(in_process_emulator, tmp_path, capsys):
-    # K = 1e6 N/m is far past the forward-Euler bound: the simulated angle runs off to 1e27 rad.
+@pytest.mark.parametrize(
+    "k, words",
+    [
+        # past the forward-Euler bound the simulated angle runs off to 1e27 rad: no simulation
+        ("1e6", "is not finite"),
+        # bounded, but it swings to -0.71 rad, past the rig's lower limit (-0.2 rad)
+        ("3.04e4", "outside the rig's range"),
+    ],
+)
+def test_a_simulation_the_rig_cannot_follow_is_bad_input(
+    in_process_emulator, tmp_path, capsys, k, words
+):
     port = in_process_emulator()
-    err = _bad(capsys, ["--port", port, "--spring-k", "1e6", "--out", str(tmp_path), *HOST])
-    assert "outside the rig's range" in err and not list(tmp_path.iterdir())
+    err = _bad(capsys, ["--port", port, "--spring-k", k, "--out", str(tmp_path), *HOST])
+    assert words in err and not list(tmp_path.iterdir())
 
 
 def test_a_line_of_garbage_is_not_a_rig(in_process_emulator, tmp_path, capsys):
@@ -458,9 +468,11 @@ def test_busy_port(emulators, tmp_path, capsys):
         (["--xd", "0.5", "-1"], "xd = -1 rad"),
         (["--xd", "nan"], "--xd"),
         (["--set", "xd=0"], "xd = 0 rad"),
-        (["--set", "horizon=1e7"], "the limit is 2e+06 samples"),
-        (["--set", "T=1e-9"], "the limit is 2e+06 samples"),
-        (["--set", "horizon=1e300", "--set", "T=1e-300"], "inf samples per run"),
+        # past the rollout budget (pamjax._limits) before validate's own samples budget
+        (["--set", "horizon=1e7"], "2.86e+08 Euler steps per rollout; the limit is 1e+07"),
+        (["--set", "T=1e-9"], "Euler steps per rollout; the limit is 1e+07"),
+        (["--set", "horizon=1e300", "--set", "T=1e-300"], "inf Euler steps per rollout"),
+        (["--set", "horizon=1e5"], "the limit is 2e+06 samples"),
         (["--repeats", "100000000000"], "x 100000000000 run(s)"),
         (["--repeats", "0"], "--repeats"),
         (["--max-lost", "-1"], "--max-lost"),

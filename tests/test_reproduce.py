@@ -180,7 +180,7 @@ def test_cli_reproduce_json_and_bad_output_dir(tmp_path, capsys):
     blocker.write_text("x")
     assert cli_main(["reproduce", "--out", str(blocker / "sub"), "--quick"]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "output directory" in err
+    assert err.count("\n") == 1 and "cannot write to --out" in err
 
 
 def test_table_iii_rows_are_honest_gdm_results(report_dir, paper):
@@ -247,3 +247,29 @@ def test_import_pamjax_loads_neither_the_report_nor_matplotlib():
     )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_readings_section_measures_the_stored_fits(report_dir):
+    """The report's readings section: the quick readings, each one's Table V recomputed from its
+    stored fit, its rows in REPORT.md and its figure."""
+    import pamjax.readings as pr
+    from pamjax.report._readings import FIGURE, QUICK_READINGS
+
+    out, report, _ = report_dir
+    data = report["sections"]["readings"]
+    assert [e["name"] for e in data["readings"]] == list(QUICK_READINGS)
+    ks = jnp.asarray(pv.TABLE_KS)
+    for entry in data["readings"]:
+        s = pr.reading_scenario(entry["name"])
+        costs = np.asarray(jax.vmap(pamjax.total_cost, in_axes=(0, None))(ks, s))
+        np.testing.assert_allclose([r["cost"] for r in entry["table_v"]], costs, rtol=1e-9)
+        assert f"| {entry['name']} |" in (out / "REPORT.md").read_text()
+    assert FIGURE in figures(report)
+
+
+def test_readings_section_is_left_out_for_another_scenario(paper, tmp_path):
+    from pamjax.report._readings import section_readings
+
+    data = section_readings(paper.replace(C2=1.0), "paper", True, tmp_path)
+    assert data["available"] is False and "paper preset" in data["reason"]
+    assert section_readings(paper, None, True, tmp_path)["available"] is False

@@ -18,7 +18,7 @@ from .._identify_log import check_runs, controller_spring, recorded_k
 from .._ranges import RANGES
 from .._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario
 from ..hardware._log import read_csv, runs_from_log
-from ._common import positive_float, positive_int
+from ._common import output_file, positive_float, positive_int
 
 #: Scenario fields the fit takes as known: a log recorded with other values cannot be fitted.
 KNOWN_FIELDS = ("m", "r", "FL", "M", "L", "g0", "T", "damping", "u_max", "C1", "C2", "C3")
@@ -55,7 +55,12 @@ def register(sub, common) -> None:
     )
     p.add_argument("--iterations", type=positive_int, default=100, help="Levenberg-Marquardt steps")
     p.add_argument("--optimize", action="store_true", help="re-optimise K for the fitted muscle")
-    p.add_argument("--toml", metavar="FILE.toml", help="write the fitted scenario (for --config)")
+    p.add_argument(
+        "--toml",
+        type=output_file(formats=("toml",)),
+        metavar="FILE.toml",
+        help="write the fitted scenario (for --config)",
+    )
     p.set_defaults(handler=run_identify)
 
 

@@ -42,6 +42,7 @@ from ..hardware._log import RunDir, timing_stats
 from ._common import (
     Parser,
     add_scenario_options,
+    check_rig_reading,
     finite_float,
     non_negative_float,
     non_negative_int,
@@ -149,7 +150,7 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     signals = signals or Signals()
     k = float(args.spring_k)
     load = None if args.load_kg is None else {"M": args.load_kg}
-    scenario = scenario_from_args(args, load, spring_k=k)
+    scenario = check_rig_reading(scenario_from_args(args, load, spring_k=k), "the rig's firmware")
     xds = args.xd if args.xd else [float(scenario.xd)]
     _check_work(scenario, xds, args.repeats, args.max_samples)
     out = RunDir(args.out, args.overwrite)

@@ -45,7 +45,14 @@ from pathlib import Path
 
 from .._errors import InputError
 from .._scenario import Scenario
-from ..cli._common import Parser, add_scenario_options, int_in, scenario_from_args, seed
+from ..cli._common import (
+    Parser,
+    add_scenario_options,
+    check_rig_reading,
+    int_in,
+    scenario_from_args,
+    seed,
+)
 from .emulator._physics import RIG_PRESETS, RigParams
 
 QEMU = "qemu-system-arm"
@@ -104,7 +111,7 @@ def params_block(
 
 def joint_from_args(args) -> Scenario:
     """The simulated joint's scenario, checked against what the QEMU board simulates."""
-    joint = scenario_from_args(args)
+    joint = check_rig_reading(scenario_from_args(args), "the QEMU board")
     if abs(joint.T - PERIOD_S) > 1e-12:
         raise InputError(
             f"the firmware's period is {PERIOD_S * 1e3:g} ms; the scenario has T = {joint.T:g} s"

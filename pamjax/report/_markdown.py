@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 from typing import Any
 
+from . import _readings
+
 TITLES = {
     "calibration": "Scenario and calibration",
     "table_iii": "Table III and Fig 4: GDM from five starts",
@@ -20,6 +22,7 @@ TITLES = {
     "sensitivity": "Tables VI and VII: sensitivity of the optimal K",
     "additional": "Additional experiments (Section V-C)",
     "units": "Unit reading: paper vs SI presets",
+    "readings": "Model readings: which reading reproduces which table",
 }
 
 _IV_METRICS = (
@@ -71,6 +74,8 @@ def _unavailable(data: dict[str, Any]) -> list[str]:
 
 
 def _calibration(d: dict[str, Any]) -> list[str]:
+    if "used" not in d:  # the section failed or was interrupted before it had the scenario
+        return _unavailable(d)
     used = d["used"]
     lines = [
         "Gains and horizon used (not in the paper; see docs/reproduce.md): "
@@ -285,6 +290,7 @@ _RENDER = {
     "sensitivity": _sensitivity,
     "additional": _additional,
     "units": _units,
+    "readings": _readings.render,
 }
 
 
@@ -308,6 +314,8 @@ def render_report(report: dict[str, Any], summary: str) -> str:
         ]
     if report["failed"]:
         lines += ["", f"**Sections that failed:** {', '.join(report['failed'])}."]
+    if report.get("interrupted"):
+        lines += ["", f"**Interrupted ({report['interrupted']}):** later sections were not run."]
     lines += ["", "## Summary", "", summary]
     for name, data in report["sections"].items():
         lines += ["", f"## {TITLES[name]}", ""]

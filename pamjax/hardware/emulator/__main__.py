@@ -38,6 +38,7 @@ from ..._errors import InputError
 from ...cli._common import (
     Parser,
     add_scenario_options,
+    check_rig_reading,
     int_in,
     non_negative_float,
     non_negative_int,
@@ -220,7 +221,7 @@ def _setup(argv):
         raise InputError(
             f"--time-scale must be within [{low:g}, {high:g}], got {args.time_scale:g}"
         )
-    plant = scenario_from_args(args)
+    plant = check_rig_reading(scenario_from_args(args), "the emulator")
     rig = rig_from_args(args, plant)
     faults = Faults(*(getattr(args, n.replace("-", "_")) for n in FAULT_FLAGS))
     try:

@@ -1,0 +1,75 @@
+"""`pamjax readings`: which model reading reproduces which of the paper's tables.
+
+See docs/readings.md.
+"""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+from .._errors import InputError
+from .._scenario import Scenario
+from ._common import output_file, write_output
+
+
+def register(sub, common) -> None:
+    p = sub.add_parser(
+        "readings",
+        parents=[common],
+        help="fit every model reading to Table V and measure it on Tables III, IV, VI, VII",
+    )
+    p.add_argument("--refit", action="store_true", help="re-fit every reading to Table V (minutes)")
+    p.add_argument(
+        "--fits", metavar="FILE.toml", help="stored fits to evaluate (default: the shipped ones)"
+    )
+    p.add_argument(
+        "--write",
+        metavar="FILE.toml",
+        type=output_file(None, ("toml",)),
+        help="save the fits: the stored ones, with those re-fitted by --refit replaced",
+    )
+    p.add_argument(
+        "--only", nargs="+", metavar="NAME", help="evaluate only these readings (default: all)"
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE.png",
+        type=output_file("readings.png"),
+        help="draw the distances and Table VII",
+    )
+    p.add_argument(
+        "--evidence",
+        action="store_true",
+        help="add the measurements behind the findings (Euler stability, settling/delay)",
+    )
+    p.set_defaults(handler=run_readings)
+
+
+def run_readings(args, scenario: Scenario):
+    from ..readings import _fits, _registry, _report, _study
+
+    if args.config or args.assignments or args.preset != "paper":
+        raise InputError(
+            "readings are built on the paper preset; --preset/--config/--set do not apply"
+        )
+    readings = [_registry.get(n) for n in args.only] if args.only else list(_registry.READINGS)
+    fits = _fits.load_fits(args.fits)
+    command = "pamjax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    result = _study.study(readings, fits, refit=args.refit, command=command)
+    data = result.to_dict()
+    if args.evidence:
+        from ..readings import _evidence
+
+        data["evidence"] = _evidence.collect(result)
+    if args.write:
+        text = _fits.dumps(result.fits)
+        path = Path(args.write)
+        write_output("the fits", lambda: path.parent.mkdir(parents=True, exist_ok=True))
+        write_output("the fits", lambda: path.write_text(text))
+        data["written"] = args.write
+    if args.plot:
+        write_output("the plot", lambda: _report.plot(result.to_dict(), args.plot))
+        data["plot"] = args.plot
+    return data, _report.text(data)
