@@ -287,6 +287,17 @@ def output_file(default_name: str | None = None, formats: tuple[str, ...] | None
     return parse
 
 
+def add_plot_option(parser, default_name: str, what: str) -> None:
+    """`--plot FILE.png`: the command's figure (`what`), its path checked before any work
+    (`output_file`); a directory gets `default_name` inside it."""
+    parser.add_argument(
+        "--plot",
+        type=output_file(default_name),
+        metavar="FILE.png",
+        help=f"{what} (a directory: DIR/{default_name})",
+    )
+
+
 def _check_writable(path: Path) -> None:
     parent = path.parent
     while not parent.exists() and parent != parent.parent:

@@ -26,10 +26,10 @@ from .._robust import robust_optimum
 from .._scenario import Scenario
 from .._stability import check_stable
 from ._common import (
+    add_plot_option,
     add_seed_option,
     add_values_option,
     finite_float,
-    output_file,
     positive_int,
     write_output,
 )
@@ -60,12 +60,7 @@ def register(sub, common) -> None:
         metavar="k[,FIELD...]",
         help="optimise K with other fields, e.g. k,FL (adam/sgd only)",
     )
-    p.add_argument(
-        "--plot",
-        type=output_file("optimize.png"),
-        metavar="FILE.png",
-        help="convergence + landscape with run paths (or J(K)); a directory: DIR/optimize.png",
-    )
+    add_plot_option(p, "optimize.png", "convergence + landscape with run paths (or J(K))")
     add_robust_arguments(p)
     p.set_defaults(handler=run_optimize)
 

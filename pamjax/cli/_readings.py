@@ -11,7 +11,7 @@ from pathlib import Path
 
 from .._errors import InputError
 from .._scenario import Scenario
-from ._common import output_file, write_output
+from ._common import add_plot_option, output_file, write_output
 
 
 def register(sub, common) -> None:
@@ -33,12 +33,7 @@ def register(sub, common) -> None:
     p.add_argument(
         "--only", nargs="+", metavar="NAME", help="evaluate only these readings (default: all)"
     )
-    p.add_argument(
-        "--plot",
-        metavar="FILE.png",
-        type=output_file("readings.png"),
-        help="draw the distances and Table VII",
-    )
+    add_plot_option(p, "readings.png", "draw the distances and Table VII")
     p.add_argument(
         "--evidence",
         action="store_true",
@@ -64,10 +59,13 @@ def run_readings(args, scenario: Scenario):
 
         data["evidence"] = _evidence.collect(result)
     if args.write:
-        text = _fits.dumps(result.fits)
-        path = Path(args.write)
-        write_output("the fits", lambda: path.parent.mkdir(parents=True, exist_ok=True))
-        write_output("the fits", lambda: path.write_text(text))
+        text, path = _fits.dumps(result.fits), Path(args.write)
+
+        def save() -> None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+
+        write_output("the fits", save)
         data["written"] = args.write
     if args.plot:
         write_output("the plot", lambda: _report.plot(result.to_dict(), args.plot))

@@ -10,7 +10,7 @@ from .._cost import costs_at
 from .._scenario import NUMERIC_FIELDS, Scenario
 from .._simulate import simulate
 from .._stability import check_stable
-from ._common import finite_float, output_file, positive_float, write_output
+from ._common import add_plot_option, finite_float, positive_float, write_output
 
 
 def register(sub, common) -> None:
@@ -24,12 +24,7 @@ def register(sub, common) -> None:
 
     p = sub.add_parser("simulate", parents=[common], help="step response and Table IV metrics")
     p.add_argument("--k", type=positive_float, required=True, metavar="K", help="N/m")
-    p.add_argument(
-        "--plot",
-        type=output_file("simulate.png"),
-        metavar="FILE.png",
-        help="draw angle and pressure against time (a directory: DIR/simulate.png)",
-    )
+    add_plot_option(p, "simulate.png", "draw angle and pressure against time")
     p.set_defaults(handler=run_simulate)
 
 

@@ -5,7 +5,13 @@ from __future__ import annotations
 from .._distributions import parse_spec
 from .._scenario import MODES, Scenario
 from .._sweep import sweep
-from ._common import add_seed_option, output_file, positive_float, positive_int, write_output
+from ._common import (
+    add_plot_option,
+    add_seed_option,
+    positive_float,
+    positive_int,
+    write_output,
+)
 
 
 def add_dist_arguments(p) -> None:
@@ -69,12 +75,7 @@ def register(sub, common) -> None:
         action="store_false",
         help="streaming statistics only (no quantiles; host memory independent of N)",
     )
-    p.add_argument(
-        "--plot",
-        type=output_file("sweep.png"),
-        metavar="FILE.png",
-        help="histograms of the cost and of K* (a directory: DIR/sweep.png)",
-    )
+    add_plot_option(p, "sweep.png", "histograms of the cost and of K*")
     p.set_defaults(handler=run_sweep)
 
 
