@@ -31,10 +31,10 @@ def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenar
     if model is not None:
         if not isinstance(model, Mapping) or set(model) != set(MUSCLE_FIELDS):
             raise InputError(f"model must give exactly {', '.join(MUSCLE_FIELDS)}")
-        values["model"] = Muscle(**{k: _number("model." + k, v) for k, v in model.items()})
+        values["model"] = Muscle(**{k: as_number("model." + k, v) for k, v in model.items()})
     for name in NUMERIC_FIELDS:
         if name in values:
-            values[name] = _number(name, values[name])
+            values[name] = as_number(name, values[name])
     if base is None:
         missing = sorted(set(NUMERIC_FIELDS) - set(values))
         if missing:
@@ -43,7 +43,9 @@ def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenar
     return dataclasses.replace(base, **values).validate()
 
 
-def _number(name: str, value: Any) -> float:
+def as_number(name: str, value: Any) -> float:
+    """A number read from TOML as a float; `InputError` naming `name` for anything else (a bool,
+    a string, an integer past float64's range)."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(f"{name} must be a number, got {value!r}")
     try:

@@ -284,7 +284,7 @@ def _validate_static(scenario: Scenario) -> None:
             raise InputError(f"{name} must be a string, got {value!r}")
         if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
             raise InputError(f"{name} must be an integer, got {value!r}")
-    for name in ("T", "horizon", "smoothing", "g_min"):
+    for name in ("T", "horizon", "smoothing", "g_min", "valve_tau"):
         if not all(math.isfinite(v) for v in _flat(getattr(scenario, name))):
             raise InputError(f"{name} must be finite, got {_shown(getattr(scenario, name))}")
     if scenario.T <= 0:
@@ -349,8 +349,8 @@ def _validate_readings(scenario: Scenario) -> None:
         raise InputError(f"e_dot must be one of {E_DOT_READINGS}, got {scenario.e_dot!r}")
     if scenario.sign_of not in SIGN_READINGS:
         raise InputError(f"sign_of must be one of {SIGN_READINGS}, got {scenario.sign_of!r}")
-    if not (math.isfinite(scenario.valve_tau) and scenario.valve_tau >= 0):
-        raise InputError(f"valve_tau must be a finite number >= 0, got {scenario.valve_tau!r}")
+    if scenario.valve_tau < 0:  # finite: checked with the other float fields
+        raise InputError(f"valve_tau must be >= 0, got {scenario.valve_tau!r}")
 
 
 def _is_real(value: Any) -> bool:

@@ -113,6 +113,11 @@ _GOOD = (
         (_GOOD.replace("[a.meta]\n", "").replace("loss = 0.1\n", ""), "incomplete"),
         ("[a\n", "cannot read"),
         ("a = 1\n", "is not a table"),
+        # integers past float64, and past Python's 4300-digit limit for reading one
+        (_GOOD.replace("C1 = 1.0", "C1 = 1" + "0" * 400), "C1 must be finite"),
+        (_GOOD.replace("loss = 0.1", "loss = 1" + "0" * 400), "meta.loss must be finite"),
+        (_GOOD.replace("ks = [60.0]", "ks = [1" + "0" * 400 + "]"), "meta.ks must be finite"),
+        (_GOOD.replace("C1 = 1.0", "C1 = 1" + "0" * 5000), "cannot read"),
     ],
 )
 def test_bad_fits_files_are_named(tmp_path, text, message):

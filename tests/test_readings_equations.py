@@ -182,6 +182,7 @@ def test_difference_in_the_rollout(s):
         ({"sign_of": "x"}, "sign_of must be one of"),
         ({"valve_tau": -0.01}, "valve_tau must be"),
         ({"valve_tau": float("nan")}, "valve_tau must be"),
+        ({"valve_tau": 10**400}, "valve_tau must be finite, got an integer of 400 digits"),
         ({"valve_tau": "20ms"}, "valve_tau must be a number"),
         ({"damping": "both"}, "damping must be one of"),
     ],

@@ -20,6 +20,7 @@ from typing import Any
 
 from .. import InputError, Scenario, calibrate, calibration_record, preset
 from .._calibrate import CalibrationResult
+from .._config import as_number
 from ._registry import Reading
 
 FITS_FILE = "readings.toml"
@@ -138,7 +139,7 @@ def load_fits(path: str | Path | None = None) -> dict[str, Fit]:
         data = tomllib.loads(text)
     except FileNotFoundError:
         raise InputError(f"fits file not found: {path}") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # not UTF-8, TOMLDecodeError, an integer of > 4300 digits
         raise InputError(f"cannot read fits file {path}: {exc}") from None
     fits = {"paper": paper_fit()}
     for name, table in data.items():
@@ -157,6 +158,12 @@ def _checked(name: str, table: Any) -> Fit:
     def bad(what: str) -> InputError:
         return InputError(f"fits file: reading {name!r}: {what}")
 
+    def number(key: str, value: Any) -> float:
+        try:
+            return as_number(key, value)  # a TOML integer past float64's range is refused
+        except InputError as exc:
+            raise bad(str(exc)) from None
+
     if not isinstance(table, Mapping):
         raise bad("is not a table")
     missing = [k for k in (*FITTED, "meta") if k not in table]
@@ -167,7 +174,7 @@ def _checked(name: str, table: Any) -> Fit:
         v = table[key]
         if isinstance(v, bool) or not isinstance(v, int | float) or not 0 < v < float("inf"):
             raise bad(f"{key} must be a finite number > 0, got {v!r}")
-        values[key] = float(v)
+        values[key] = number(key, v)
     if values["horizon"] > MAX_HORIZON:
         raise bad(f"horizon must be at most {MAX_HORIZON:g} s, got {values['horizon']!r}")
     meta = table["meta"]
@@ -182,11 +189,13 @@ def _checked(name: str, table: Any) -> Fit:
             isinstance(x, int | float) and not isinstance(x, bool) for x in items
         ):
             raise bad(f"meta.{key} must be numbers, got {meta[key]!r}")
+        for x in items:
+            number(f"meta.{key}", x)
     if not len(meta["ks"]) == len(meta["targets"]) == len(meta["fitted"]) > 0:
         raise bad("meta.ks, targets and fitted must have the same, non-zero length")
     if len(meta["horizons"]) != len(meta["horizon_losses"]):
         raise bad("meta.horizons and horizon_losses must have the same length")
-    return Fit(**values, meta={**meta, "loss": float(meta["loss"])})
+    return Fit(**values, meta={**meta, "loss": number("meta.loss", meta["loss"])})
 
 
 _HEADER = """\
