@@ -68,6 +68,6 @@ def run_readings(args, scenario: Scenario):
         write_output("the fits", save)
         data["written"] = args.write
     if args.plot:
-        write_output("the plot", lambda: _report.plot(result.to_dict(), args.plot))
+        write_output("the plot", lambda: _report.plot(data, args.plot))
         data["plot"] = args.plot
     return data, _report.text(data)

@@ -11,6 +11,7 @@ measured on Tables III, IV, VI and VII.
     print(pr.markdown(result.to_dict()))
 """
 
+from . import _fits
 from ._evaluate import Evaluation as Evaluation
 from ._evaluate import evaluate as evaluate
 from ._evidence import critical_spring as critical_spring
@@ -32,6 +33,4 @@ from ._study import study as study
 
 def reading_scenario(name: str, fits=None):
     """The fitted scenario of reading `name` (stored fits unless `fits` is given)."""
-    from . import _fits
-
     return _fits.scenario(get(name), _fits.load_fits() if fits is None else fits)

@@ -35,7 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _paper_values as pv
-from .._cost import total_cost
+from .._cost import costs_at
 from .._metrics import step_metrics
 from .._rollout import rollout
 from .._scenario import MODES, Scenario
@@ -115,7 +115,7 @@ def _measure(scenario, batch, axes, grids, starts, keys, n_fine, max_iter):
     return (
         jax.vmap(refined_optimum, in_axes=(axes, 0, None))(batch, grids, n_fine),
         jax.vmap(gdm, in_axes=(axes,))(batch),
-        jax.vmap(total_cost, in_axes=(0, None))(ks, scenario),
+        costs_at(ks, scenario),
         jax.vmap(lambda k: rollout(k, scenario).angle)(ks),
     )
 

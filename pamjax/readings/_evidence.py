@@ -24,7 +24,7 @@ import numpy as np
 from .. import _paper_values as pv
 from .._calibrate import GAIN_BOX
 from .._config import paper_scenario
-from .._cost import total_cost
+from .._cost import costs_at
 from .._metrics import step_metrics
 from .._plant import State, damping, drift_and_gain, euler_step
 from .._rollout import rollout
@@ -124,7 +124,7 @@ def _angles_and_totals(k, scenario, gains):
 
     def one(c):
         s = dataclasses.replace(scenario, C1=c[0], C2=c[1], C3=c[2])
-        return rollout(k, s).angle, jax.vmap(total_cost, (0, None))(ks, s)
+        return rollout(k, s).angle, costs_at(ks, s)
 
     return jax.vmap(one)(gains)
 
@@ -214,8 +214,8 @@ def mean_times(t: float = 0.035) -> list[dict]:
 def collect(result, samples: int = 20000) -> dict:
     """The measurements behind docs/readings.md's findings, for a `StudyResult`.
 
-    Euler stability of the held plant for each distinct plant (mass, damping law, sub-steps)
-    among the readings, the critical spring of each, the settling/delay search at K = 300 N/m
+    Euler stability of the held plant for each distinct (mass, sub-steps) among the readings,
+    the critical spring of each, the settling/delay search at K = 300 N/m
     for the `paper` reading and the reading closest to each table, and Table V as mean times.
     """
     from . import _fits, _registry
@@ -223,16 +223,15 @@ def collect(result, samples: int = 20000) -> dict:
     scenarios = {
         e["name"]: _fits.scenario(_registry.get(e["name"]), result.fits) for e in result.readings
     }
-    plants, stability = {}, {}
+    stability = {}
     for name, s in scenarios.items():
         key = f"m={float(s.m):g}, substeps={s.substeps}"
-        if key not in plants:
-            plants[key] = name
+        if key not in stability:
             stability[key] = {
                 "rows": euler_stability(s),
                 "critical_k": critical_spring(s),
                 "reading": name,
             }
-    searched = {"paper", *result.closest.values()} & set(scenarios)
+    searched = dict.fromkeys(n for n in ("paper", *result.closest.values()) if n in scenarios)
     search = {name: settling_delay_search(scenarios[name], samples=samples) for name in searched}
     return {"euler_stability": stability, "settling_delay": search, "mean_times": mean_times()}

@@ -22,14 +22,16 @@ def section_readings(scenario: Scenario, preset_name: str | None, quick: bool, o
     """The study's JSON object (`pamjax readings --json`) and its figure, or why it is missing."""
     from .. import readings
 
-    if preset_name != "paper" or scenario != readings.reading_scenario("paper"):
+    fits = readings.load_fits()
+    if preset_name != "paper" or scenario != readings.reading_scenario("paper", fits):
         return {
             "available": False,
             "reason": "the readings are fitted on the paper preset, and this report's scenario "
             "is another one",
         }
     names = QUICK_READINGS if quick else readings.NAMES
-    result = readings.study([readings.get(n) for n in names], **(QUICK_OPTIONS if quick else {}))
+    options = QUICK_OPTIONS if quick else {}
+    result = readings.study([readings.get(n) for n in names], fits, **options)
     data: dict[str, Any] = result.to_dict()
     readings.plot(data, out / FIGURE)
     data["figures"] = [FIGURE]
