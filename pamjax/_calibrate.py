@@ -143,7 +143,8 @@ def calibrate(
         raise InputError("ks and targets must have the same, non-zero length")
     if not horizons or any(not h >= scenario.T for h in horizons):
         raise InputError(f"every horizon must be >= T = {scenario.T} s (and one at least)")
-    horizon_steps = [scenario.replace(horizon=float(h)).n_steps for h in horizons]
+    by_horizon = [scenario.replace(horizon=float(h)) for h in horizons]  # each validated once
+    horizon_steps = [s.n_steps for s in by_horizon]
     limits.check(
         limits.calibrate_work(samples, min(refine, samples), steps, len(ks), horizon_steps, chunk)
     )
@@ -159,8 +160,7 @@ def calibrate(
     per_horizon = {}
     total = len(horizons) * (-(-samples // chunk) + 1)
     bar = Progress(total, "calibrate", enabled=show_progress)
-    for horizon in horizons:
-        s = dataclasses.replace(scenario, horizon=float(horizon))
+    for horizon, s in zip(horizons, by_horizon, strict=True):
         losses = []
         for start in range(0, samples, chunk):
             losses.append(np.asarray(_batched_loss(draws[start : start + chunk], s, ks_arr, t_arr)))

@@ -36,9 +36,7 @@ def model_drift_and_gain(state: State, k, scenario: Scenario):
     """The controller's f(x), g(x) (eqs 8-9, inflation damping), less the `model_omits` terms."""
     s = scenario
     muscle = s.controller_muscle()
-    omits = s.omitted_terms
-    if not omits:
-        return drift_and_gain(state, k, s, muscle, muscle.B0, muscle.B1)
+    omits = s.omitted_terms  # empty for the paper's reading: eqs 8-9 as printed
     zero = {t: 0.0 for t in ("K0", "K1") if t in omits}
     muscle = dataclasses.replace(muscle, **zero)
     b_a = 0.0 if "B0" in omits else muscle.B0

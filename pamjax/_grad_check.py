@@ -133,12 +133,13 @@ def grad_check(
     """
     if ks is None:
         n = limits.check_count(n, "n")
-        limits.check(limits.grad_check_work(n, scenario.n_steps))
+        limits.check(limits.grad_check_work(n, scenario.n_steps))  # before the grid exists
         ks = np.geomspace(*K_RANGE, n)
-    ks = np.asarray(ks, dtype=float)
-    if ks.ndim != 1 or ks.size == 0 or not np.all(ks > 0):
-        raise InputError("grad_check needs a non-empty 1-D array of K > 0")
-    limits.check(limits.grad_check_work(ks.size, scenario.n_steps))
+    else:
+        ks = np.asarray(ks, dtype=float)
+        if ks.ndim != 1 or ks.size == 0 or not np.all(ks > 0):
+            raise InputError("grad_check needs a non-empty 1-D array of K > 0")
+        limits.check(limits.grad_check_work(ks.size, scenario.n_steps))
     auto, fdm, h, value, changed = (
         np.asarray(a)
         for a in jax.vmap(_check_point, in_axes=(0, None, None))(

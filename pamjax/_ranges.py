@@ -78,9 +78,8 @@ def hard_violations(values: Mapping[str, float], k: float | None = None) -> list
         hard = RANGES[name].hard
         if hard is not None and _outside(value, *hard):
             lo, hi, strict = hard
-            bound = f"> {lo:g}" if hi == INF else f"< {hi:g}" if strict else f"<= {hi:g}"
-            if hi == INF and not strict:
-                bound = f">= {lo:g}"
+            eq = "" if strict else "="
+            bound = f">{eq} {lo:g}" if hi == INF else f"<{eq} {hi:g}"
             out.append(f"{name} must be {bound} ({RANGES[name].why}), got {value:g}")
     return out
 

@@ -194,7 +194,7 @@ class Scenario:
     @property
     def omitted_terms(self) -> frozenset[str]:
         """The terms of `MODEL_TERMS` that the controller's f, g leave out (`model_omits`)."""
-        return frozenset(t.strip() for t in self.model_omits.split(",") if t.strip())
+        return frozenset(_terms(self.model_omits))
 
     def reading_changes(self) -> dict[str, Any]:
         """The model-reading fields (`READING_FIELDS`) that differ from the paper's equations as
@@ -332,9 +332,14 @@ def _shown(value: Any) -> str:
     return repr(value)
 
 
+def _terms(model_omits: str) -> list[str]:
+    """The terms named in `model_omits` ("K1, B1" -> ["K1", "B1"]), repeats kept."""
+    return [t.strip() for t in model_omits.split(",") if t.strip()]
+
+
 def _validate_readings(scenario: Scenario) -> None:
     """The model-reading fields (docs/readings.md)."""
-    terms = [t.strip() for t in scenario.model_omits.split(",") if t.strip()]
+    terms = _terms(scenario.model_omits)
     bad = sorted(set(terms) - set(MODEL_TERMS))
     if bad or len(set(terms)) != len(terms):
         raise InputError(

@@ -4,17 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 
-import jax
 import numpy as np
 
 from . import _limits as limits
 from ._errors import InputError
 from ._metrics import step_metrics
-from ._rollout import Trajectory, is_stable, rollout
+from ._rollout import Trajectory, is_stable
 from ._scenario import Scenario
-from ._stability import explain_unstable
-
-_rollout = jax.jit(rollout)
+from ._stability import explain_unstable, jit_rollout
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,7 +60,7 @@ def simulate(k: float, scenario: Scenario) -> Simulation:
     n = scenario.n_steps
     memory = (n + 1) * limits.STACKED_SAMPLE_BYTES
     limits.check(limits.Work("simulate", n, memory, f"{n} steps", n, "one rollout"))
-    traj = Trajectory(*(np.asarray(a) for a in _rollout(k, scenario)))
+    traj = Trajectory(*(np.asarray(a) for a in jit_rollout(k, scenario)))
     # total_cost's test (final angle in the region, finite eq 20 sum): NaN anywhere reaches the end
     with np.errstate(over="ignore", invalid="ignore"):
         cost = np.sum(np.abs(traj.angle - float(scenario.xd)))

@@ -21,7 +21,8 @@ from ._errors import InputError
 from ._rollout import escape_radius, rollout
 from ._scenario import Scenario
 
-_rollout = jax.jit(rollout)
+#: The jitted full rollout, shared with `simulate` (one compiled program for both).
+jit_rollout = jax.jit(rollout)
 _costs = jax.jit(costs_at)
 
 
@@ -50,7 +51,7 @@ def stable_limit(scenario: Scenario, k_unstable: float, points: int = 65) -> flo
 
 def explain_unstable(k: float, scenario: Scenario) -> str:
     """One line: why the cost at `k` is not finite, and the bound (for `InputError`)."""
-    tr = _rollout(float(k), scenario)
+    tr = jit_rollout(float(k), scenario)
     angle = np.asarray(tr.angle)
     radius = float(escape_radius(scenario))
     outside = ~(np.abs(angle) <= radius)

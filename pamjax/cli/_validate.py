@@ -24,7 +24,6 @@ bad value, a used `--out`), one line on stderr, before the rig is touched.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -32,7 +31,7 @@ import time
 from pathlib import Path
 
 from .._errors import InputError, RunFailed
-from .._output import jsonable
+from .._output import jsonable, to_json
 from .._simulate import simulate
 from ..hardware import _protocol as P
 from ..hardware._compare import markdown, run_entry, summary
@@ -268,7 +267,7 @@ def _write_outputs(out: RunDir, report: dict, runs, run_sims, k, scenario, signa
             _plot(runs, run_sims, k, scenario, out.path / "rig_vs_sim.png")
         report = jsonable({**report, "signals": list(signals.received)})
         out.write("report.md", markdown(report, k))
-        out.write("validate.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
+        out.write("validate.json", to_json(report, indent=2) + "\n")
         return report
     except OSError as exc:
         raise RunFailed(
@@ -334,7 +333,7 @@ def main(argv=None) -> int:
             print(_abort_message(report, args.out, signals), file=sys.stderr)
         try:
             if args.json:
-                print(json.dumps(report, allow_nan=False))
+                print(to_json(report))
             elif code == 0:
                 print((Path(args.out) / "report.md").read_text())
         except BrokenPipeError:  # `validate ... | head`: the files are written; nothing to add
