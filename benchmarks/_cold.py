@@ -75,9 +75,6 @@ def _cases(n: int):
         s = pamjax.paper_scenario()
         return lambda: pamjax.sensitivity_table(s, mode="matched", method="grid")
 
-    def cost_b():
-        return cost(True)
-
     return {
         "cost": (f"jit(vmap(total_cost)), {n:,} K", lambda: cost(False)),
         "cost_blocked": (

@@ -174,13 +174,6 @@ def cost_function(scenario) -> Callable[[float], float]:
     return cost
 
 
-def cost_rollout(k: float, scenario) -> float:
-    """Sum of eq 20 over x(0) ... x(S), S = scenario.n_steps, for spring constant k > 0 (N/m)."""
-    c = _constants(scenario)
-    rollout = _exact_rollout if c["eps"] == 0 else _smoothed_rollout
-    return rollout(float(k), c, scenario.n_steps, scenario.damping == "switching")
-
-
 def total_cost(k: float, scenario) -> float:
     """Eq 21: the rollout's summed error for K > 0, and 10e10 + |K| for K <= 0."""
     return cost_function(scenario)(k)

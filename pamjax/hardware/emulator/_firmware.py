@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -328,7 +327,3 @@ def _config_ok(c: P.Config) -> bool:
         and c.n_samples >= 1
         and c.mode in (0, 1)
     )
-
-
-def describe_rig(rig: RigParams) -> dict[str, Any]:
-    return {name: float(getattr(rig, name)) for name in RigParams._fields}
