@@ -268,7 +268,7 @@ def start_keys(seed: int, n: int):
 
 def walk_signs_at(key, iteration: int, max_walk_length: int = DEFAULT_CONFIG.max_walk_length):
     """The walk signs a start keyed by `key` draws when stuck at `iteration` (for ports/tests)."""
-    return rw.walk_signs(jax.random.fold_in(key, iteration), max_walk_length)
+    return rw.walk_signs_at(key, iteration, max_walk_length)
 
 
 @functools.partial(jax.jit, static_argnames="config")

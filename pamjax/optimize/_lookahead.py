@@ -39,7 +39,7 @@ from . import _random_walk as rw
 
 def _signs(keys, it, n: int, length: int):
     """Walk signs of iterations it ... it + n - 1 of every start: shape (starts, n, length, 2)."""
-    draw = jax.vmap(lambda key, i: rw.walk_signs(jax.random.fold_in(key, i), length))
+    draw = jax.vmap(lambda key, i: rw.walk_signs_at(key, i, length))
     if n == 1:
         return draw(keys, it)[:, None]
     its = it[:, None] + jnp.arange(n, dtype=it.dtype)

@@ -48,6 +48,12 @@ def walk_signs(key, max_walk_length: int):
     return jnp.where(jax.random.bernoulli(key, 0.5, (max_walk_length, 2)), 1.0, -1.0)
 
 
+def walk_signs_at(key, iteration, max_walk_length: int):
+    """The walk signs a start keyed by `key` draws when stuck at `iteration`: one key per
+    iteration, folded in, so any iteration's draw can be made on its own (the lookahead, ports)."""
+    return walk_signs(jax.random.fold_in(key, iteration), max_walk_length)
+
+
 def n_stages_long(max_walk_length: int) -> int:
     """Number of lengthening stages: walks of 1, 2, 4, ..., max_walk_length pairs."""
     n = 1
