@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import shlex
-import sys
 from pathlib import Path
 
 from .._calibrate import HORIZONS, CalibrationResult, calibrate
@@ -12,6 +10,7 @@ from .._scenario import Scenario
 from ._common import (
     add_seed_option,
     add_values_option,
+    command_line,
     output_file,
     positive_float,
     positive_int,
@@ -81,7 +80,7 @@ def run(args, scenario: Scenario):
             f"{p['k']:>8g} {p['target']:>9.3f} {p['fitted']:>9.3f} {p['relative_residual']:>9.2%}"
         )
     if args.write:
-        command = "pamjax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+        command = command_line()
         path = Path(args.write)
         text = preset_text(fitted, result, command, path.stem)
         write_output(str(path), lambda: path.write_text(text))

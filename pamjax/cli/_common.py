@@ -28,6 +28,7 @@ import argparse
 import contextlib
 import math
 import os
+import shlex
 import signal
 import sys
 import tempfile
@@ -285,6 +286,11 @@ def output_file(default_name: str | None = None, formats: tuple[str, ...] | None
         return str(path)
 
     return parse
+
+
+def command_line() -> str:
+    """The command as typed (`pamjax ARGS...`, shell-quoted): what a written record names."""
+    return "pamjax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
 def add_plot_option(parser, default_name: str, what: str) -> None:

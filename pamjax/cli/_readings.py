@@ -5,13 +5,11 @@ See docs/readings.md.
 
 from __future__ import annotations
 
-import shlex
-import sys
 from pathlib import Path
 
 from .._errors import InputError
 from .._scenario import Scenario
-from ._common import add_plot_option, output_file, write_output
+from ._common import add_plot_option, command_line, output_file, write_output
 
 
 def register(sub, common) -> None:
@@ -51,7 +49,7 @@ def run_readings(args, scenario: Scenario):
         )
     readings = [_registry.get(n) for n in args.only] if args.only else list(_registry.READINGS)
     fits = _fits.load_fits(args.fits)
-    command = "pamjax " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+    command = command_line()
     result = _study.study(readings, fits, refit=args.refit, command=command)
     data = result.to_dict()
     if args.evidence:
