@@ -21,6 +21,7 @@ from . import _limits as limits
 from ._cost import total_cost
 from ._errors import InputError
 from ._gradients import FDM_REL_STEP, fdm_step
+from ._output import jsonable
 from ._rollout import rollout
 from ._scenario import Scenario
 from .optimize._grid import K_RANGE
@@ -96,11 +97,11 @@ class GradCheck:
         return [
             {
                 "k": float(self.k[i]),
-                "autodiff": _number(self.autodiff[i]),
-                "fdm": _number(self.fdm[i]),
-                "rel_diff": _number(self.rel_diff[i]),
+                "autodiff": jsonable(self.autodiff[i]),
+                "fdm": jsonable(self.fdm[i]),
+                "rel_diff": jsonable(self.rel_diff[i]),
                 "dk": float(self.dk[i]),
-                "cost": _number(self.cost[i]),
+                "cost": jsonable(self.cost[i]),
                 "kink": bool(self.kink[i]),
                 "plateau": bool(self.plateau[i]),
                 "events": list(self.events[i]),
@@ -112,10 +113,6 @@ class GradCheck:
     def to_dict(self) -> dict:
         """The `pamjax grad-check --json` object: `points` and `summary`."""
         return {"points": self.points, "summary": dict(self.summary)}
-
-
-def _number(x) -> float | None:
-    return float(x) if np.isfinite(x) else None
 
 
 def grad_check(

@@ -23,7 +23,7 @@ from . import _distributions as dist
 from . import _limits as limits
 from ._cost import costs_at, total_cost
 from ._errors import InputError
-from ._output import fields_of
+from ._output import fields_of, jsonable
 from ._scenario import Scenario
 from ._sharding import map_chunks, sample_mesh
 from .optimize._grid import k_grid, nominal_optimum
@@ -60,8 +60,7 @@ class RobustResult:
         data["spec"] = dist.spec_to_list(self.spec)
         # A K where some sample's rollout is unstable has no objective (inf): null, and counted.
         finite = np.isfinite(self.objectives)
-        objective = [float(v) if f else None for v, f in zip(self.objectives, finite, strict=True)]
-        data["landscape"] = {"k": self.ks.tolist(), "objective": objective}
+        data["landscape"] = {"k": self.ks.tolist(), "objective": jsonable(self.objectives)}
         data["unstable_k"] = int(np.sum(~finite))
         return data
 

@@ -20,7 +20,7 @@ from .. import _limits as limits
 from .._cost import total_cost
 from .._errors import InputError
 from .._scenario import NUMERIC_FIELDS, Scenario
-from ._optax import LOG_K_BOUNDS, make_optimizer, optax_minimize, smoothed
+from ._optax import LOG_K_BOUNDS, checked_starts, make_optimizer, optax_minimize, smoothed
 
 #: log of every other design variable stays within this many e-folds of its starting value.
 LOG_SPAN = float(np.log(100.0))
@@ -106,9 +106,7 @@ def design_optimize(
     """
     names = parse_design(design)
     make_optimizer(optimizer)
-    starts = np.atleast_1d(np.asarray(starts, float))
-    if starts.ndim != 1 or starts.size == 0 or not np.all(starts > 0):
-        raise InputError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    starts = checked_starts(starts)
     steps = limits.check_count(steps, "steps")
     limits.check(limits.optax_work(starts.size, steps, scenario.n_steps, len(names)))
     params0 = {}

@@ -72,6 +72,15 @@ class OptaxResult:
         return {f.name: getattr(self, f.name).tolist() for f in dataclasses.fields(self)}
 
 
+def checked_starts(starts) -> np.ndarray:
+    """`starts` (N/m) as a 1-D float64 host array, checked there (XLA flushes 1e-320 to 0):
+    non-empty, every K > 0; `InputError` otherwise."""
+    host = np.atleast_1d(np.asarray(starts, float))
+    if host.ndim != 1 or host.size == 0 or not np.all(host > 0):
+        raise InputError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    return host
+
+
 def make_optimizer(name: str, learning_rate: float | None = None):
     """An optax GradientTransformation: "adam", or "sgd" with momentum 0.9 (the paper's beta)."""
     if name not in OPTIMIZERS:
@@ -151,16 +160,14 @@ def optax_optimize(
     `DEFAULT_SMOOTHING` if it is exact); the reported K is the iterate with the lowest *exact*
     cost of the scenario as given. One jitted call, vmapped over starts.
     """
-    host = np.atleast_1d(np.asarray(starts, float))  # on the host: XLA flushes 1e-320 to 0
-    if host.ndim != 1 or host.size == 0 or not np.all(host > 0):
-        raise InputError("starts must be a non-empty 1-D sequence of spring constants > 0")
+    host = checked_starts(starts)
     starts = jnp.asarray(host)
     make_optimizer(optimizer)  # validate the name before tracing
     steps = limits.check_count(steps, "steps")
     limits.check(limits.optax_work(starts.size, steps, scenario.n_steps))
     run = _optimize_k(scenario, starts, optimizer, learning_rate, int(steps), smoothing)
     return OptaxResult(
-        np.asarray(starts),
+        host,
         np.exp(np.asarray(run.params_opt["log_k"])),
         np.asarray(run.cost),
         np.asarray(run.smoothed_cost),
