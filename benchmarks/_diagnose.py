@@ -200,7 +200,7 @@ def _interleaved(variants, repeats: int) -> list[dict[str, Any]]:
 def _sweep_kernel(mismatch):
     """pamjax's sweep per-sample function (sampling + rollout) jitted over an index vector."""
     try:
-        from pamjax._distributions import DEFAULT_SPEC, sample_scenario
+        from pamjax.analysis._distributions import DEFAULT_SPEC, sample_scenario
     except ImportError:
         return None
     key = jax.random.key(0)

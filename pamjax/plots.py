@@ -21,11 +21,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
-from ._scenario import Scenario
+from .model._scenario import Scenario
 
 if TYPE_CHECKING:
-    from ._robust import RobustResult
-    from ._sweep import SweepResult
+    from .analysis._robust import RobustResult
+    from .analysis._sweep import SweepResult
 
 DPI = 120
 #: Costs at or above this are eq 21's K <= 0 penalty (10e10 + |K|), not a step-response error.

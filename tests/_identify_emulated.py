@@ -18,13 +18,13 @@ import functools
 import jax
 import numpy as np
 
-from pamjax._controller import smc
-from pamjax._metrics import step_metrics
-from pamjax._plant import State
-from pamjax._scenario import MUSCLE_FIELDS
-from pamjax._simulate import simulate
 from pamjax.hardware._log import CSV_COLUMNS, Runs
 from pamjax.hardware.emulator._physics import initial_state, measure, rig_step
+from pamjax.model._controller import smc
+from pamjax.model._metrics import step_metrics
+from pamjax.model._plant import State
+from pamjax.model._scenario import MUSCLE_FIELDS
+from pamjax.model._simulate import simulate
 
 
 @functools.partial(jax.jit, static_argnames=("n", "rest"))

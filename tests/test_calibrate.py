@@ -9,7 +9,7 @@ import pytest
 
 import pamjax
 from pamjax import _paper_values as pv
-from pamjax._calibrate import _batched_loss, calibrate, calibration_record
+from pamjax.analysis._calibrate import _batched_loss, calibrate, calibration_record
 from pamjax.cli import main
 
 

@@ -23,8 +23,8 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from pamjax._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, STATIC_FIELDS
 from pamjax.cli import main
+from pamjax.model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, STATIC_FIELDS
 
 #: Seconds one command may take (a first compile of a new static setting included).
 TIME_BOUND = 90.0
@@ -105,7 +105,7 @@ def check(argv: list[str]) -> int:
     if code == 2:
         assert out == "", (argv, out)
         # one error line; a value outside its nominal range but physical (an effective F0 < 0)
-        # may have been said before it, on its own warning line (pamjax._ranges)
+        # may have been said before it, on its own warning line (pamjax.model._ranges)
         errors = [line for line in err.splitlines() if not line.startswith("pamjax: warning: ")]
         assert len(errors) == 1 and errors[0].startswith("pamjax: error: "), (argv, err)
         return code

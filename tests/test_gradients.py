@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax._gradients import fdm_step
+from pamjax.model._gradients import fdm_step
 
 
 @pytest.fixture(scope="module")
@@ -82,7 +82,7 @@ def test_field_gradients_reverse_forward_and_fdm(short):
 
 
 def test_field_gradients_compile_once_per_method(short):
-    from pamjax._gradients import _FIELD_DERIVATIVES
+    from pamjax.model._gradients import _FIELD_DERIVATIVES
 
     pamjax.field_gradients(300.0, short)
     compiled = _FIELD_DERIVATIVES["grad"]._cache_size()

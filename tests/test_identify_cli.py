@@ -11,10 +11,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import pamjax
-from pamjax._identify import IDENTIFIABLE
 from pamjax.cli import main
 from pamjax.hardware._log import CSV_COLUMNS
 from pamjax.hardware.emulator._physics import RIG_PRESETS
+from pamjax.identification._identify import IDENTIFIABLE
 
 K = 300.0
 PAPER_RIG = RIG_PRESETS["paper-rig"]

@@ -14,10 +14,10 @@ import pytest
 from _identify_emulated import emulate, to_runs, total_error_gap
 
 import pamjax
-from pamjax import _identifiability as ida
-from pamjax._identify import IDENTIFIABLE, identify
-from pamjax._ranges import hard_violations
 from pamjax.hardware.emulator._physics import IDEAL, RIG_PRESETS, initial_state, rig_step
+from pamjax.identification import _identifiability as ida
+from pamjax.identification._identify import IDENTIFIABLE, identify
+from pamjax.model._ranges import hard_violations
 
 K = 300.0
 FIT_TARGETS = (0.698, 1.047)

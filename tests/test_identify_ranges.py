@@ -1,4 +1,4 @@
-"""`pamjax._ranges`: hard physical ranges rejected, effective values outside the nominal range
+"""`pamjax.model._ranges`: hard physical ranges rejected, effective values outside the nominal range
 warned about with what they stand for."""
 
 import dataclasses
@@ -10,8 +10,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import pamjax
-from pamjax._ranges import RANGES, check_ranges, hard_lower_bound, hard_violations, warning_line
-from pamjax._scenario import MUSCLE_FIELDS
+from pamjax.model._ranges import (
+    RANGES,
+    check_ranges,
+    hard_lower_bound,
+    hard_violations,
+    warning_line,
+)
+from pamjax.model._scenario import MUSCLE_FIELDS
 
 
 @pytest.fixture(scope="module")

@@ -109,7 +109,7 @@ def test_estimates_match_the_measured_memory(paper):
     import jax
     import jax.numpy as jnp
 
-    from pamjax._grad_check import _check_point
+    from pamjax.analysis._grad_check import _check_point
 
     def measured(f, *args):
         m = jax.jit(f).lower(*args).compile().memory_analysis()

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from pamjax import InputError, State, euler_step, rollout, smc
-from pamjax._config import parse_assignment
-from pamjax._plant import sample_step
+from pamjax.model._config import parse_assignment
+from pamjax.model._plant import sample_step
 
 X1, X2, K = 0.5, 1.0, 300.0
 T = 0.035

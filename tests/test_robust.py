@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax._distributions import Dist
+from pamjax.analysis._distributions import Dist
 from pamjax.cli._optimize import add_robust_arguments, run_robust
 
 from helpers import FIXED, fixed_gain

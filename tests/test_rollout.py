@@ -9,7 +9,7 @@ import pytest
 
 import pamjax
 from pamjax import State, cost_rollout, euler_step, rollout, smc, total_cost
-from pamjax._cost import _total_cost
+from pamjax.model._cost import _total_cost
 
 KS = (60.0, 300.0, 2000.0, 8000.0)
 

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 import pamjax
 from pamjax import InputError
-from pamjax._config import dumps_toml, from_dict, load_toml, parse_assignment
-from pamjax._scenario import NUMERIC_FIELDS
+from pamjax.model._config import dumps_toml, from_dict, load_toml, parse_assignment
+from pamjax.model._scenario import NUMERIC_FIELDS
 
 
 def test_presets_load(paper):

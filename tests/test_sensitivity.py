@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax._sensitivity import PARAMS
+from pamjax.analysis._sensitivity import PARAMS
 from pamjax.cli import main
 from pamjax.optimize import k_grid
 from pamjax.optimize._grid import refined_optimum

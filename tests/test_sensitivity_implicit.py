@@ -7,8 +7,8 @@ import jax
 import pytest
 
 import pamjax
-from pamjax._implicit import DEFAULT_SMOOTHING, polish_minimum, resolve_smoothing
-from pamjax._sensitivity import PARAMS
+from pamjax.analysis._implicit import DEFAULT_SMOOTHING, polish_minimum, resolve_smoothing
+from pamjax.analysis._sensitivity import PARAMS
 from pamjax.cli import main
 from pamjax.optimize import grid_search
 

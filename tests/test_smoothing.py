@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax import _smooth
+from pamjax.model import _smooth
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +52,9 @@ def test_smoothed_autodiff_equals_smoothed_fdm_everywhere(short, eps):
     # Where the slope is ~0 (plateaus) the FDM's own round-off, ~eps64 |f| / dK per evaluation,
     # is all that is left of its value: allow 10x that bound on top of the relative tolerance.
     costs = jax.vmap(pamjax.total_cost, (0, None))(ks, smooth)
-    roundoff = 10 * jnp.finfo(jnp.float64).eps * jnp.abs(costs) / pamjax._gradients.fdm_step(ks)
+    roundoff = (
+        10 * jnp.finfo(jnp.float64).eps * jnp.abs(costs) / pamjax.model._gradients.fdm_step(ks)
+    )
     excess = np.asarray(jnp.abs(grad - fdm) / (1e-4 * jnp.abs(grad) + roundoff))
     # No kinks any more: every point agrees, not only the median.
     assert excess.max() < 1.0, (np.asarray(ks)[excess.argmax()], excess.max())

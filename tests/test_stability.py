@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax._rollout import ESCAPE_ANGLE, escape_radius
-from pamjax._stability import check_stable, euler_bound, explain_unstable, stable_limit
+from pamjax.model._rollout import ESCAPE_ANGLE, escape_radius
+from pamjax.model._stability import check_stable, euler_bound, explain_unstable, stable_limit
 
 
 def test_diverging_rollouts_are_flagged_not_priced(paper):
@@ -39,8 +39,8 @@ def test_flag_follows_the_final_state(paper):
 def test_stable_costs_and_gradients_are_unchanged(paper):
     """The flag is a select on the final state: where it passes, the value and the gradient are
     the plain sum's (compared with the scan written out without it)."""
-    from pamjax import _smooth
-    from pamjax._rollout import _advance, _initial
+    from pamjax.model import _smooth
+    from pamjax.model._rollout import _advance, _initial
 
     def plain(k, s):
         carry, _ = jax.lax.scan(lambda c, _: (_advance(c, k, s)[0], None), _initial(s, k), None,

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax._distributions import (
+from pamjax.analysis._distributions import (
     DEFAULT_SPEC,
     Dist,
     parse_dist,
@@ -210,7 +210,7 @@ def test_new_values_reuse_the_compiled_program(short):
     # another K with another seed and wider tolerances runs the program already compiled for
     # these settings and chunk shape.
     from pamjax._sharding import _compiled, sample_mesh
-    from pamjax._sweep import _one_sample
+    from pamjax.analysis._sweep import _one_sample
 
     pamjax.sweep(short, 64, 1, k=400.0, chunk=64)
     static = (("spec", structure(DEFAULT_SPEC)), ("optimum", False), ("n_fine", 21))

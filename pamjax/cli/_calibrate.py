@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .._calibrate import HORIZONS, CalibrationResult, calibrate
-from .._config import dumps_toml
-from .._scenario import Scenario
+from ..analysis._calibrate import HORIZONS, CalibrationResult, calibrate
+from ..model._config import dumps_toml
+from ..model._scenario import Scenario
 from ._common import (
     add_seed_option,
     add_values_option,

@@ -38,11 +38,11 @@ from pathlib import Path
 from typing import Any
 
 from .. import _limits as limits
-from .._config import PRESETS, load_toml, parse_assignment, parse_number, preset
 from .._errors import InputError, RunFailed
 from .._output import to_json as to_json
-from .._ranges import check_ranges, warning_line
-from .._scenario import Scenario
+from ..model._config import PRESETS, load_toml, parse_assignment, parse_number, preset
+from ..model._ranges import check_ranges, warning_line
+from ..model._scenario import Scenario
 
 
 class Parser(argparse.ArgumentParser):

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from .._grad_check import grad_check
-from .._gradients import FDM_REL_STEP
-from .._scenario import Scenario
-from .._stability import check_stable
+from ..analysis._grad_check import grad_check
+from ..model._gradients import FDM_REL_STEP
+from ..model._scenario import Scenario
+from ..model._stability import check_stable
 from ._common import positive_float, positive_int
 
 

@@ -11,13 +11,19 @@ import math
 import sys
 from pathlib import Path
 
-from .._config import dumps_toml
 from .._errors import InputError
-from .._identify import IDENTIFIABLE, SUGGESTION, Identified, NotIdentifiable, identify
-from .._identify_log import check_runs, controller_spring, recorded_k
-from .._ranges import RANGES
-from .._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario
 from ..hardware._log import read_csv, runs_from_log
+from ..identification._identify import (
+    IDENTIFIABLE,
+    SUGGESTION,
+    Identified,
+    NotIdentifiable,
+    identify,
+)
+from ..identification._log import check_runs, controller_spring, recorded_k
+from ..model._config import dumps_toml
+from ..model._ranges import RANGES
+from ..model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario
 from ._common import output_file, positive_float, positive_int
 
 #: Scenario fields the fit takes as known: a log recorded with other values cannot be fitted.

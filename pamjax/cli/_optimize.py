@@ -14,7 +14,6 @@ import time
 import jax.numpy as jnp
 
 from .. import _limits as limits
-from .._cost import costs_at
 from .._errors import InputError
 from .._paper_values import (
     TABLE_III_COST,
@@ -22,9 +21,10 @@ from .._paper_values import (
     TABLE_III_MAX_ITERATIONS,
     TABLE_III_STARTS,
 )
-from .._robust import robust_optimum
-from .._scenario import Scenario
-from .._stability import check_stable
+from ..analysis._robust import robust_optimum
+from ..model._cost import costs_at
+from ..model._scenario import Scenario
+from ..model._stability import check_stable
 from ._common import (
     add_plot_option,
     add_seed_option,

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .._errors import InputError
-from .._scenario import Scenario
+from ..model._scenario import Scenario
 from ._common import add_plot_option, command_line, output_file, write_output
 
 

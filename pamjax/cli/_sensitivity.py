@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from .._errors import InputError
-from .._implicit import implicit_sensitivity
 from .._paper_values import TABLE_VI_DELTAS
-from .._scenario import MODES, Scenario
-from .._sensitivity import METHODS, PARAMS, sensitivity_table
+from ..analysis._implicit import implicit_sensitivity
+from ..analysis._sensitivity import METHODS, PARAMS, sensitivity_table
+from ..model._scenario import MODES, Scenario
 from ..optimize._grid import k_grid
 from ._common import add_seed_option, add_values_option, finite_float, positive_int
 

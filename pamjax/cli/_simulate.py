@@ -5,11 +5,11 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .. import _limits as limits
-from .._config import dumps_toml
-from .._cost import costs_at
-from .._scenario import NUMERIC_FIELDS, Scenario
-from .._simulate import simulate
-from .._stability import check_stable
+from ..model._config import dumps_toml
+from ..model._cost import costs_at
+from ..model._scenario import NUMERIC_FIELDS, Scenario
+from ..model._simulate import simulate
+from ..model._stability import check_stable
 from ._common import add_plot_option, finite_float, positive_float, write_output
 
 

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from .._distributions import parse_spec
-from .._scenario import MODES, Scenario
-from .._sweep import sweep
+from ..analysis._distributions import parse_spec
+from ..analysis._sweep import sweep
+from ..model._scenario import MODES, Scenario
 from ._common import (
     add_plot_option,
     add_seed_option,

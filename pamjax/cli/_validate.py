@@ -32,12 +32,12 @@ from pathlib import Path
 
 from .._errors import InputError, RunFailed
 from .._output import jsonable, to_json
-from .._simulate import simulate
 from ..hardware import _protocol as P
 from ..hardware._compare import markdown, run_entry, summary
 from ..hardware._experiment import Experiment, Interrupted, Signals, Timeouts, config_message
 from ..hardware._link import open_link
 from ..hardware._log import RunDir, timing_stats
+from ..model._simulate import simulate
 from ._common import (
     Parser,
     add_scenario_options,

@@ -3,7 +3,7 @@
 Input: the `RunLog`s of a validation and, for each, the `Simulation` from the run's own start
 state (where the joint rested: friction stops a real joint short of where the last step began);
 output: the `runs` and `summary` entries of `validate.json` and `report.md` (Table IV / V style).
-Metrics are those of `pamjax._metrics.step_metrics`; a run without them (cut short, or with
+Metrics are those of `model._metrics.step_metrics`; a run without them (cut short, or with
 samples that give none) gets `null` and a note saying why.
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._metrics import step_metrics
+from ..model._metrics import step_metrics
 
 METRIC_ROWS = (
     ("overshoot_rad", "Overshoot (rad)", 1.0, "{:.3f}"),

@@ -28,10 +28,10 @@ from collections.abc import Callable
 import jax
 import numpy as np
 
-from .._controller import smc
 from .._errors import InputError, RunFailed
-from .._plant import State
-from .._scenario import Scenario
+from ..model._controller import smc
+from ..model._plant import State
+from ..model._scenario import Scenario
 from . import _protocol as P
 from ._link import Link
 from ._log import Recording, RunLog

@@ -11,7 +11,7 @@ held up to it (the wire format fills it so; see docs/hardware.md).
 `read_csv` finds the columns by name (a later layout, or another tool's log with `RUN_COLUMNS`,
 reads too) and refuses anything that is not a whole table of finite numbers; `runs_from_log`
 splits it into whole runs (`Runs`). What identification needs of the runs beyond that (enough
-samples, a moving joint, the spring they were recorded with) is `pamjax._identify_log`'s.
+samples, a moving joint, the spring they were recorded with) is `identification._log`'s.
 """
 
 from __future__ import annotations

@@ -44,7 +44,6 @@ import threading
 from pathlib import Path
 
 from .._errors import InputError
-from .._scenario import Scenario
 from ..cli._common import (
     Parser,
     add_scenario_options,
@@ -53,6 +52,7 @@ from ..cli._common import (
     scenario_from_args,
     seed,
 )
+from ..model._scenario import Scenario
 from .emulator._physics import RIG_PRESETS, RigParams
 
 QEMU = "qemu-system-arm"

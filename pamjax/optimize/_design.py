@@ -17,9 +17,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _limits as limits
-from .._cost import total_cost
 from .._errors import InputError
-from .._scenario import NUMERIC_FIELDS, Scenario
+from ..model._cost import total_cost
+from ..model._scenario import NUMERIC_FIELDS, Scenario
 from ._optax import LOG_K_BOUNDS, checked_starts, make_optimizer, optax_minimize, smoothed
 
 #: log of every other design variable stays within this many e-folds of its starting value.

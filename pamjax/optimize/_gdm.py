@@ -39,10 +39,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _limits as limits
-from .._cost import total_cost
 from .._errors import InputError
-from .._gradients import FDM_REL_STEP, fdm_step
-from .._scenario import Scenario
+from ..model._cost import total_cost
+from ..model._gradients import FDM_REL_STEP, fdm_step
+from ..model._scenario import Scenario
 from . import _lookahead
 from . import _random_walk as rw
 

@@ -17,10 +17,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _limits as limits
-from .._cost import costs_at
 from .._errors import InputError
 from .._output import fields_of
-from .._scenario import Scenario
+from ..model._cost import costs_at
+from ..model._scenario import Scenario
 
 #: The grids' design range, N/m. The paper searches 0 - 10000 N/m (Section V-A); a log grid
 #: cannot start at 0, so it starts at 10 N/m, the smallest of Table III's starts.

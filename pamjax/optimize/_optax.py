@@ -2,7 +2,7 @@
 
 The exact cost of eq 21 is piecewise smooth with jumps (the discrete sign, the valve's clip, the
 branch of eq 20), so its autodiff gradient says nothing about the jumps. Here the optimiser follows
-the gradient of the *smoothed* cost (`Scenario.smoothing` = eps > 0, see `pamjax._smooth`), and each
+the gradient of the *smoothed* cost (`Scenario.smoothing` = eps > 0, see `model._smooth`), and each
 iterate is also scored by the exact cost; the result is the iterate with the lowest exact cost.
 Optimising log K keeps K > 0 without eq 21's penalty and makes one learning rate fit the whole
 10 ... 10000 N/m range (a step is a relative change of K).
@@ -24,10 +24,10 @@ import numpy as np
 import optax
 
 from .. import _limits as limits
-from .._cost import total_cost
 from .._errors import InputError
 from .._paper_values import GDM_SETTINGS
-from .._scenario import Scenario
+from ..model._cost import total_cost
+from ..model._scenario import Scenario
 
 OPTIMIZERS = ("adam", "sgd")
 

@@ -35,10 +35,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _paper_values as pv
-from .._cost import costs_at
-from .._metrics import step_metrics
-from .._rollout import rollout
-from .._scenario import MODES, Scenario
+from ..model._cost import costs_at
+from ..model._metrics import step_metrics
+from ..model._rollout import rollout
+from ..model._scenario import MODES, Scenario
 from ..optimize import gdm_optimum, k_grid, start_keys
 from ..optimize._grid import refined_optimum
 

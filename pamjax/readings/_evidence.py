@@ -22,13 +22,13 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _paper_values as pv
-from .._calibrate import GAIN_BOX
-from .._config import paper_scenario
-from .._cost import costs_at
-from .._metrics import step_metrics
-from .._plant import State, damping, drift_and_gain, euler_step
-from .._rollout import rollout
-from .._scenario import Scenario
+from ..analysis._calibrate import GAIN_BOX
+from ..model._config import paper_scenario
+from ..model._cost import costs_at
+from ..model._metrics import step_metrics
+from ..model._plant import State, damping, drift_and_gain, euler_step
+from ..model._rollout import rollout
+from ..model._scenario import Scenario
 
 #: Responses counted by `settling_delay_search`: settled within 2 s, Table IV's time scale (its
 #: longest finite settling time is 1560 ms).
@@ -138,7 +138,7 @@ def settling_delay_search(
 ) -> dict:
     """The shortest settling/delay ratio over `samples` gain draws at spring `k` (N/m).
 
-    Gains are drawn log-uniformly from the calibration's box (`pamjax._calibrate.GAIN_BOX`),
+    Gains are drawn log-uniformly from the calibration's box (`analysis._calibrate.GAIN_BOX`),
     PRNG-keyed by `seed`. Only responses that settle within `max_settling_s` count (Table IV's
     time scale; a crawl that enters the band at the end of the horizon says nothing). Also the
     ratio at the scenario's own gains, how many draws come within 10 % of Table IV's delay and

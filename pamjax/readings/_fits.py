@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from .. import InputError, Scenario, calibrate, calibration_record, preset
-from .._calibrate import CalibrationResult
-from .._config import as_number
+from ..analysis._calibrate import CalibrationResult
+from ..model._config import as_number
 from ._registry import Reading
 
 FITS_FILE = "readings.toml"

@@ -22,10 +22,10 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .._config import preset
 from .._errors import InputError
 from .._output import RunDir, jsonable, to_json
-from .._scenario import Scenario
+from ..model._config import preset
+from ..model._scenario import Scenario
 from . import _markdown as markdown
 from . import _readings
 from . import _sections as sections_

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from .._scenario import Scenario
+from ..model._scenario import Scenario
 
 #: The readings and search settings of a quick report: the paper and the closest to Table IV.
 QUICK_READINGS = ("paper", "omit_K1B1")

@@ -19,13 +19,13 @@ import numpy as np
 
 from .. import _paper_values as pv
 from .. import plots
-from .._calibrate import calibration_record
-from .._config import preset
-from .._cost import costs_at
-from .._grad_check import grad_check
-from .._scenario import Scenario
-from .._sensitivity import sensitivity_table
-from .._simulate import simulate
+from ..analysis._calibrate import calibration_record
+from ..analysis._grad_check import grad_check
+from ..analysis._sensitivity import sensitivity_table
+from ..model._config import preset
+from ..model._cost import costs_at
+from ..model._scenario import Scenario
+from ..model._simulate import simulate
 from ..optimize._gdm import gdm_multistart
 from ..optimize._grid import grid_search, k_grid
 

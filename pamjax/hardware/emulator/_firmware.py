@@ -20,9 +20,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..._controller import smc
-from ..._plant import State
-from ..._scenario import Scenario
+from ...model._controller import smc
+from ...model._plant import State
+from ...model._scenario import Scenario
 from .. import _protocol as P
 from ._physics import RigParams, initial_state, measure, pressure_to_pwm, rig_step
 

@@ -32,13 +32,13 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ..._config import preset
-from ..._cost import total_cost
 from ..._errors import InputError
 from ..._paper_values import TABLE_KS as KS
 from ..._paper_values import TABLE_V_PROTOTYPE as PROTOTYPE
-from ..._scenario import Scenario
 from ...cli._common import Parser, add_scenario_options, positive_int, scenario_from_args
+from ...model._config import preset
+from ...model._cost import total_cost
+from ...model._scenario import Scenario
 from ._physics import FITTED, PRESETS_FILE, RigParams, rig_cost
 
 GRID = {

@@ -33,10 +33,10 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..._controller import smc
-from ..._plant import State, euler_step
-from ..._scenario import Scenario
-from ..._smooth import step_error
+from ...model._controller import smc
+from ...model._plant import State, euler_step
+from ...model._scenario import Scenario
+from ...model._smooth import step_error
 
 #: Length of the valve's delay line in periods (dead times up to (DELAY_SLOTS - 1) T).
 DELAY_SLOTS = 24

@@ -24,12 +24,12 @@ from collections.abc import Sequence
 import jax
 import jax.numpy as jnp
 
-from ._cost import total_cost
-from ._errors import InputError
-from ._output import fields_of
-from ._paper_values import TABLE_VII
-from ._scenario import Scenario
-from .optimize._grid import refined_optimum
+from .._errors import InputError
+from .._output import fields_of
+from .._paper_values import TABLE_VII
+from ..model._cost import total_cost
+from ..model._scenario import Scenario
+from ..optimize._grid import refined_optimum
 
 #: Smoothing width used when the scenario's own is 0 (the exact cost): narrow enough that K*
 #: stays near the exact cost's (paper preset: 331.5 against 328.3 N/m; at 0.01 the smoothed

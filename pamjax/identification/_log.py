@@ -18,11 +18,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._controller import smc
-from ._errors import InputError
-from ._plant import State
-from ._scenario import Scenario
-from .hardware._log import Runs
+from .._errors import InputError
+from ..hardware._log import Runs
+from ..model._controller import smc
+from ..model._plant import State
+from ..model._scenario import Scenario
 
 #: Fewest samples a run may have (0.7 s at the paper's 35 ms).
 MIN_SAMPLES = 20

@@ -14,15 +14,16 @@ velocity (output error, which velocity noise does not bias):
    `lax.scan` replay. Each run's start state (x1, x2) is fitted too, starting from its first
    sample: a joint rests where friction left it, and its first reading is as noisy as the rest.
    The coefficients with a hard physical sign stay in range (F1 > 0, B0 >= 0, B1 >= 0, K0 + K > 0,
-   `pamjax._ranges`): the steps are projected on those bounds and a coefficient the data push
+   `model._ranges`): the steps are projected on those bounds and a coefficient the data push
    past one stays on it (active set), reported as "at bound".
 3. Noise: s_a and s_v are the rms residuals of a first fit (angle and velocity weighted 1 : T),
    then the fit is repeated with those weights.
-4. Identifiability (`pamjax._identifiability`): the rank and condition number of the whitened
-   Jacobian and each coefficient's standard error. A coefficient whose standard error exceeds half
-   its size (max(|fitted|, |prior|)), or that the data cannot see at all, is not identifiable: by
-   default it is fixed at its prior value (the scenario's) and the rest refitted, one at a time,
-   worst first; with `fix_unidentifiable=False` `identify` raises `NotIdentifiable` instead. By
+4. Identifiability (`identification._identifiability`): the rank and condition number of the
+   whitened Jacobian and each coefficient's standard error. A coefficient whose standard error
+   exceeds half its size (max(|fitted|, |prior|)), or that the data cannot see at all, is not
+   identifiable: by default it is fixed at its prior value (the scenario's) and the rest
+   refitted, one at a time, worst first; with `fix_unidentifiable=False` `identify` raises
+   `NotIdentifiable` instead. By
    default, steps to a single target are refused outright: one equilibrium cannot separate F0
    from K0, nor F1 from K1.
 
@@ -37,13 +38,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .. import _limits as limits
+from .._errors import InputError
+from ..hardware._log import Runs
+from ..model._ranges import meaning
+from ..model._scenario import Scenario
 from . import _identifiability as ida
-from . import _limits as limits
-from ._errors import InputError
-from ._identify_fit import IDENTIFIABLE, Fit, Problem, equation_error_fit, replay
-from ._ranges import meaning
-from ._scenario import Scenario
-from .hardware._log import Runs
+from ._fit import IDENTIFIABLE, Fit, Problem, equation_error_fit, replay
 
 __all__ = ["IDENTIFIABLE", "Identified", "NotIdentifiable", "identify", "replay"]
 

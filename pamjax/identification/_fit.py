@@ -18,9 +18,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._plant import State, euler_step
-from ._ranges import hard_lower_bound
-from ._scenario import Scenario
+from ..model._plant import State, euler_step
+from ..model._ranges import hard_lower_bound
+from ..model._scenario import Scenario
 
 IDENTIFIABLE = ("F0", "F1", "K0", "K1", "B0", "B1")
 #: Scale of the fitted start state (rad, rad/s).
@@ -112,7 +112,7 @@ class Problem:
 
     scenario: Scenario
     k: float
-    runs: object  # `pamjax._identify.Runs`
+    runs: object  # `identification._identify.Runs`
     weights: np.ndarray
     scale: np.ndarray  # (6,) the coefficients' prior sizes
 

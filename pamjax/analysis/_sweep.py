@@ -1,6 +1,6 @@
 """Monte Carlo tolerance sweeps: the cost at a fixed K and the optimal K, per sampled muscle.
 
-Sample i draws the fields of a spec (`pamjax._distributions`) from `fold_in(seed key, i)`, rolls
+Sample i draws the fields of a spec (`analysis._distributions`) from `fold_in(seed key, i)`, rolls
 out the cost-only path at K and (optionally) re-finds its own K* on a grid. Samples are evaluated
 in chunks sharded over every device (`pamjax._sharding`); statistics are accumulated on the host
 in a fixed order, so the same seed gives the same numbers on any number of devices.
@@ -19,8 +19,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _limits as limits
-from ._cost import total_cost
+from .. import _limits as limits
+from .._errors import InputError
+from .._sharding import map_chunks, sample_mesh
+from ..model._cost import total_cost
+from ..model._scenario import Scenario
+from ..optimize._grid import k_grid, nominal_optimum, refined_optimum
 from ._distributions import (
     DEFAULT_SPEC,
     Dist,
@@ -30,10 +34,6 @@ from ._distributions import (
     study_base,
     widths,
 )
-from ._errors import InputError
-from ._scenario import Scenario
-from ._sharding import map_chunks, sample_mesh
-from .optimize._grid import k_grid, nominal_optimum, refined_optimum
 
 QUANTILES = (0.05, 0.5, 0.95)
 N_BINS = 50

@@ -5,7 +5,7 @@ its data sheet, so `robust_optimum` instead minimises, over K,
 
     J(K) = E_theta[f(K, theta)]        or        J(K) = Q_q[f(K, theta)]  (the q-quantile),
 
-with theta drawn from a tolerance spec (`pamjax._distributions`, the same samples as `sweep` for
+with theta drawn from a tolerance spec (`analysis._distributions`, the same samples as `sweep` for
 the same seed). J is estimated on the same `samples` draws for every K (common random numbers, so
 differences between Ks are not blurred by sampling noise), first on a log grid over the design
 range, then on a linear grid between the best point's neighbours.
@@ -19,14 +19,14 @@ from collections.abc import Sequence
 import jax
 import numpy as np
 
+from .. import _limits as limits
+from .._errors import InputError
+from .._output import fields_of, jsonable
+from .._sharding import map_chunks, sample_mesh
+from ..model._cost import costs_at, total_cost
+from ..model._scenario import Scenario
+from ..optimize._grid import k_grid, nominal_optimum
 from . import _distributions as dist
-from . import _limits as limits
-from ._cost import costs_at, total_cost
-from ._errors import InputError
-from ._output import fields_of, jsonable
-from ._scenario import Scenario
-from ._sharding import map_chunks, sample_mesh
-from .optimize._grid import k_grid, nominal_optimum
 
 
 @dataclasses.dataclass(frozen=True)

@@ -19,9 +19,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from . import _limits as limits
-from ._errors import InputError
-from ._scenario import NUMERIC_FIELDS, Scenario
+from .. import _limits as limits
+from .._errors import InputError
+from ..model._scenario import NUMERIC_FIELDS, Scenario
 
 KINDS = ("uniform", "normal")
 

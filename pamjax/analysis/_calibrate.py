@@ -29,13 +29,13 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from . import _limits as limits
-from . import _paper_values as _paper
-from ._config import preset_data
-from ._cost import costs_at
-from ._errors import InputError
-from ._output import Progress
-from ._scenario import Scenario
+from .. import _limits as limits
+from .. import _paper_values as _paper
+from .._errors import InputError
+from .._output import Progress
+from ..model._config import preset_data
+from ..model._cost import costs_at
+from ..model._scenario import Scenario
 
 #: log10 bounds of the global search for (C1, C2, C3).
 GAIN_BOX = ((-1.0, 2.0), (-2.0, 4.0), (-2.0, 4.0))

@@ -1,6 +1,6 @@
 """Where the forward-Euler rollout is unstable, said in words: the bound, for error messages.
 
-`total_cost` returns `UNSTABLE_COST` (+inf) where the rollout diverges (`pamjax._rollout`); the
+`total_cost` returns `UNSTABLE_COST` (+inf) where the rollout diverges (`model._rollout`); the
 CLI and the host functions that must not return such a value (`simulate`, the optimisers'
 starts, `cost --k`) refuse it with `explain_unstable`, which names the bound two ways:
 
@@ -16,8 +16,8 @@ from __future__ import annotations
 import jax
 import numpy as np
 
+from .._errors import InputError
 from ._cost import costs_at
-from ._errors import InputError
 from ._rollout import escape_radius, rollout
 from ._scenario import Scenario
 

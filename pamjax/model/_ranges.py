@@ -20,7 +20,7 @@ import math
 from collections.abc import Mapping
 from typing import NamedTuple
 
-from ._errors import InputError
+from .._errors import InputError
 from ._scenario import NUMERIC_FIELDS, UNIT_READINGS
 
 

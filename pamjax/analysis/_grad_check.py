@@ -1,6 +1,6 @@
 """`grad_check`: autodiff against eq 22's central FDM over a K grid, with the events named.
 
-The exact cost is piecewise smooth in K (`pamjax._gradients`): where an event (the sign of Delta
+The exact cost is piecewise smooth in K (`model._gradients`): where an event (the sign of Delta
 flipping, the valve saturating or leaving saturation, eq 20 switching branch, the pressure turning,
 the controller's g(x) going singular) lies inside the FDM stencil, FDM sees the jump and autodiff
 does not. `grad_check` evaluates both at every K of a grid in one vmapped call, compares the event
@@ -17,14 +17,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _limits as limits
-from ._cost import total_cost
-from ._errors import InputError
-from ._gradients import FDM_REL_STEP, fdm_step
-from ._output import jsonable
-from ._rollout import rollout
-from ._scenario import Scenario
-from .optimize._grid import K_RANGE
+from .. import _limits as limits
+from .._errors import InputError
+from .._output import jsonable
+from ..model._cost import total_cost
+from ..model._gradients import FDM_REL_STEP, fdm_step
+from ..model._rollout import rollout
+from ..model._scenario import Scenario
+from ..optimize._grid import K_RANGE
 
 
 def _events(k, scenario: Scenario):

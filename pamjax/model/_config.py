@@ -1,6 +1,6 @@
 """Scenarios from text: the built-in presets, TOML files and the CLI's `--set NAME=VALUE`.
 
-Every reader names fields by the paper's symbols (`pamjax._scenario.NUMERIC_FIELDS`,
+Every reader names fields by the paper's symbols (`model._scenario.NUMERIC_FIELDS`,
 `STATIC_FIELDS`) and returns a validated `Scenario`; `dumps_toml` writes one back so that
 `load_toml` reads an equal scenario. The presets are TOML files shipped in `pamjax/presets/`; a
 preset's `[meta]` table records where its numbers came from (`pamjax.calibration_record`).
@@ -15,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ._errors import InputError
+from .._errors import InputError
 from ._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, STATIC_FIELDS, Muscle, Scenario
 
 PRESETS = ("paper", "si")

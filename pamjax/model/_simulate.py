@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 
-from . import _limits as limits
-from ._errors import InputError
+from .. import _limits as limits
+from .._errors import InputError
 from ._metrics import step_metrics
 from ._rollout import Trajectory, is_stable
 from ._scenario import Scenario
@@ -51,7 +51,7 @@ def simulate(k: float, scenario: Scenario) -> Simulation:
 
     `InputError` (a ValueError) for K <= 0, a zero target (Table IV's levels are shares of it),
     a trajectory beyond the memory budget (`pamjax._limits`), or an unstable rollout (the
-    message names the bound, `pamjax._stability.explain_unstable`).
+    message names the bound, `model._stability.explain_unstable`).
     """
     if not k > 0:
         raise InputError(f"k must be > 0 to simulate, got {k!r}")

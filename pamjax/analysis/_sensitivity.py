@@ -28,13 +28,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import _limits as limits
-from ._errors import InputError
-from ._output import fields_of
-from ._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
-from ._scenario import MUSCLE_FIELDS, Scenario
-from .optimize._gdm import gdm_optimum, start_keys
-from .optimize._grid import k_grid, refined_optimum
+from .. import _limits as limits
+from .._errors import InputError
+from .._output import fields_of
+from .._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
+from ..model._scenario import MUSCLE_FIELDS, Scenario
+from ..optimize._gdm import gdm_optimum, start_keys
+from ..optimize._grid import k_grid, refined_optimum
 
 #: The coefficients of Table VII, in its order.
 PARAMS = tuple(TABLE_VII)

@@ -6,7 +6,7 @@ the pressure switching between rising and falling) every sample is a smooth func
 autodiff returns the derivative of that smooth piece. FDM differences the cost across a stencil of
 width dK; when an event falls inside the stencil, FDM sees the jump (or kink) and autodiff does
 not. Neither is wrong: autodiff is the one-sided truth of the piece, FDM the slope of the secant.
-`grad_check` (`pamjax._grad_check`) compares both over a K grid and flags the points where an
+`grad_check` (`analysis._grad_check`) compares both over a K grid and flags the points where an
 event lies inside the stencil, and the plateaus where the cost does not depend on K at all.
 
 FDM step (eq 22, "dK close to zero"): dK = `FDM_REL_STEP` * max(|K|, 1) N/m. A relative step keeps

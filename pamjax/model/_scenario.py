@@ -6,7 +6,7 @@ structural settings (time step, horizon, damping law, smoothing, unit reading) a
 because they fix the shape of the rollout.
 
 Every field is named after the paper's symbol; those symbols are what the CLI's `--set NAME=VALUE`,
-the TOML files and `pamjax params` use (presets, TOML and `--set` are read in `pamjax._config`).
+the TOML files and `pamjax params` use (presets, TOML and `--set` are read in `model._config`).
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any
 import jax
 import numpy as np
 
-from ._errors import InputError
-from ._limits import rollout_steps
+from .._errors import InputError
+from .._limits import rollout_steps
 
 DAMPING_LAWS = ("inflation", "switching", "velocity")
 UNIT_READINGS = ("paper", "si")
@@ -126,7 +126,7 @@ class Scenario:
     - damping: "inflation" (eq 7: B0 + B1 P always), "switching" (eq 3 while the pressure falls)
       or "velocity" (eq 3 while the angle falls, x2 < 0).
     - smoothing: 0 for the paper's exact cost; eps > 0 replaces sgn, the valve clip and the
-      branch of eq 20 by smooth functions of width eps (see `pamjax._smooth`).
+      branch of eq 20 by smooth functions of width eps (see `model._smooth`).
     - units: "paper" (Table II's numbers used as printed) or "si"; documentation only, no conversion
       is done on the fly.
     - g_min: the controller treats |g(x)| < g_min as singular and saturates instead of dividing.

@@ -24,7 +24,7 @@ def total_cost(k, scenario: Scenario):
     hit the same compiled program. Far above the paper's range (K > ~3.1e4 N/m in the `paper`
     preset, ~9e3 N/m in `si`) the forward-Euler step itself diverges: there the cost is
     `UNSTABLE_COST` (+inf; its gradient is 0, or NaN where the rollout overflowed), see
-    `pamjax._rollout` and `pamjax._stability.explain_unstable` for the bound in words.
+    `model._rollout` and `model._stability.explain_unstable` for the bound in words.
     """
     return _total_cost(jnp.asarray(k, jnp.result_type(k, float)), scenario)
 

@@ -1,0 +1,1 @@
+"""Analyses on the model chain: sensitivity, sweeps, robust K, calibration, grad check."""

@@ -1,0 +1,1 @@
+"""Identification: a rig's muscle coefficients from its logs, with their identifiability."""

@@ -1,0 +1,1 @@
+"""The model chain: scenario, plant, controller, rollout, cost, metrics, gradients (pure JAX)."""
