@@ -8,8 +8,6 @@ small-loop threshold, so that the sequential optimisers' loops compile to single
 """
 
 import os as _os
-from importlib.metadata import PackageNotFoundError as _PackageNotFoundError
-from importlib.metadata import version as _version
 
 import jax as _jax
 
@@ -24,6 +22,7 @@ _os.environ["XLA_FLAGS"] = _xla_flags.flags(_os.environ)
 from . import _paper_values
 from ._errors import InputError as InputError
 from ._errors import RunFailed as RunFailed
+from ._version import __version__ as __version__
 from .analysis._calibrate import calibrate as calibrate
 from .analysis._calibrate import calibration_record as calibration_record
 from .analysis._distributions import Dist as Dist
@@ -64,10 +63,6 @@ from .model._simulate import simulate as simulate
 #: Every number pamjax quotes from the paper, by table and figure (`pamjax._paper_values`).
 paper_values = _paper_values
 
-try:
-    __version__ = _version("pamjax")
-except _PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0"
 
 #: Names served by `pamjax.report`, imported on first use: the report stack loads matplotlib,
 #: which `import pamjax` should not.

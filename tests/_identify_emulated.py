@@ -18,8 +18,9 @@ import functools
 import jax
 import numpy as np
 
-from pamjax.hardware._log import CSV_COLUMNS, Runs
+from pamjax.hardware._log import CSV_COLUMNS
 from pamjax.hardware.emulator._physics import initial_state, measure, rig_step
+from pamjax.identification._runs import Runs
 from pamjax.model._controller import smc
 from pamjax.model._metrics import step_metrics
 from pamjax.model._plant import State

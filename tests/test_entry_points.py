@@ -6,10 +6,10 @@ of them touches a port, a pty or QEMU."""
 import pytest
 
 from pamjax import validate
+from pamjax.cli import _fit_rig
 from pamjax.cli import main as pamjax_main
 from pamjax.hardware import qemu
 from pamjax.hardware.emulator import __main__ as emulator
-from pamjax.hardware.emulator import _fit
 
 
 def _entry_points(tmp_path):
@@ -20,7 +20,7 @@ def _entry_points(tmp_path):
         ("validate", "validate", lambda argv: validate.main([*rig, "--out", "out", *argv])),
         ("emulator", "emulator", emulator.main),
         ("qemu", "qemu", qemu.main),
-        ("fit_rig", "fit_rig", _fit.main),
+        ("fit_rig", "fit_rig", _fit_rig.main),
     ]
 
 

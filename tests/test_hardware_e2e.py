@@ -359,7 +359,7 @@ def _bad(capsys, argv):
 def in_process_emulator():
     """The emulator's own serve loop on a pty, in a thread (for handshake-only tests: no JAX
     start-up cost). Yields a function (rig options, not_a_rig) -> port path."""
-    from pamjax.hardware.emulator import __main__ as emulator
+    from pamjax.hardware.emulator import _server
     from pamjax.hardware.emulator._firmware import EmulatedRig
     from pamjax.hardware.emulator._physics import IDEAL
 
@@ -367,10 +367,10 @@ def in_process_emulator():
 
     def start(not_a_rig=False, **options):
         rig = EmulatedRig(pamjax.paper_scenario(), IDEAL, **options)
-        master, slave, path = emulator._open_pty()
+        master, slave, path = _server.open_pty()
         rng = np.random.default_rng(1)
         args = (rig, master, 0.035, rng, 0, not_a_rig)
-        thread = threading.Thread(target=emulator.serve, args=args, daemon=True)
+        thread = threading.Thread(target=_server.serve, args=args, daemon=True)
         thread.start()
         started.append((rig, thread, master, slave))
         return path

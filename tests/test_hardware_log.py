@@ -8,7 +8,8 @@ import pytest
 from pamjax import InputError
 from pamjax._errors import RunFailed
 from pamjax.cli import main
-from pamjax.hardware._log import CSV_COLUMNS, RUN_FILES, LogWriter, RunDir, read_csv, runs_from_log
+from pamjax.hardware._log import CSV_COLUMNS, RUN_FILES, LogWriter, RunDir
+from pamjax.identification._runs import read_csv, runs_from_log
 
 
 def _row(step, index, angle=0.1, repeat=0):

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax.hardware._log import Runs
 from pamjax.identification import _identifiability as ida
 from pamjax.identification._identify import IDENTIFIABLE, NotIdentifiable, identify
+from pamjax.identification._runs import Runs
 
 TRUE = dict(K0=52.0, K1=2.3, B0=17.0, B1=7.6, F0=16.0, F1=186.0)
 TARGETS = (0.698, 1.047)

@@ -28,9 +28,10 @@ import serial
 import pamjax
 from pamjax import validate
 from pamjax.hardware import _protocol as P
-from pamjax.hardware import qemu
+from pamjax.hardware import _qemu, qemu
 from pamjax.hardware._experiment import config_message
 from pamjax.hardware._link import open_link
+from pamjax.hardware.emulator._physics import RIG_PRESETS
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "hardware" / "firmware"
@@ -254,7 +255,7 @@ def test_fast_mode_keeps_the_rig_clock_and_matches(launchers, tmp_path):
     _within_float32(_column(_rows(tmp_path), "angle_rad"), _sim().trajectory.angle)
     timing = report["timing"]
     assert timing["rig_sample_interval"]["mean_ms"] == pytest.approx(35.0, abs=0.5)
-    fast_ms = 35.0 / qemu.FAST_SCALE
+    fast_ms = 35.0 / _qemu.FAST_SCALE
     assert timing["host_arrival_interval"]["mean_ms"] == pytest.approx(fast_ms, abs=1.5)
 
 
@@ -310,7 +311,7 @@ def _request(link, message, timeout=2.0):
 
 @pytest.mark.parametrize("time_mode", ["real", "fast"])
 def test_a_silent_host_sees_the_firmware_vent_within_three_periods(launchers, time_mode):
-    scale = qemu.TIME_SCALES[time_mode]
+    scale = _qemu.TIME_SCALES[time_mode]
     link = open_link(launchers["watchdog" if time_mode == "real" else "watchdog-fast"].port)
     try:
         link.reset()
@@ -454,9 +455,9 @@ def test_qemu_that_fails_to_start_is_exit_1(tmp_path):
 
 def test_params_block_layout():
     joint = pamjax.paper_scenario().replace(F1=170.0, L=0.5)
-    block = qemu.params_block(qemu.RIG_PRESETS["paper-rig"], joint, 5, 40, 7)
+    block = _qemu.params_block(RIG_PRESETS["paper-rig"], joint, 5, 40, 7)
     assert len(block) == 24 + 8 * (9 + 12) and block[:4] == b"PJQM"
     assert np.frombuffer(block[4:24], "<u4").tolist() == [2, 5, 40, 7, 0]
     fields = np.frombuffer(block[24:], "<f8")
-    assert fields[:9].tolist() == [float(v) for v in qemu.RIG_PRESETS["paper-rig"]]
-    assert fields[9:].tolist() == [float(getattr(joint, n)) for n in qemu.JOINT_FIELDS]
+    assert fields[:9].tolist() == [float(v) for v in RIG_PRESETS["paper-rig"]]
+    assert fields[9:].tolist() == [float(getattr(joint, n)) for n in _qemu.JOINT_FIELDS]

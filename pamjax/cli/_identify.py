@@ -12,7 +12,6 @@ import sys
 from pathlib import Path
 
 from .._errors import InputError
-from ..hardware._log import read_csv, runs_from_log
 from ..identification._identify import (
     IDENTIFIABLE,
     SUGGESTION,
@@ -21,6 +20,7 @@ from ..identification._identify import (
     identify,
 )
 from ..identification._log import check_runs, controller_spring, recorded_k
+from ..identification._runs import read_csv, runs_from_log
 from ..model._config import dumps_toml
 from ..model._ranges import RANGES
 from ..model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario

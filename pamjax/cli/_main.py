@@ -17,6 +17,7 @@ import argparse
 import importlib
 from collections.abc import Sequence
 
+from .._version import __version__
 from ._common import (
     Parser,
     add_json_option,
@@ -54,8 +55,6 @@ def common_options() -> argparse.ArgumentParser:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="pamjax", description="Design PAM + spring antagonistic joints.")
-    from .. import __version__
-
     parser.add_argument("--version", action="version", version=f"pamjax {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=Parser)
     sub.required = True

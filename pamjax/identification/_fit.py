@@ -21,6 +21,7 @@ import numpy as np
 from ..model._plant import State, euler_step
 from ..model._ranges import hard_lower_bound
 from ..model._scenario import Scenario
+from ._runs import Runs
 
 IDENTIFIABLE = ("F0", "F1", "K0", "K1", "B0", "B1")
 #: Scale of the fitted start state (rad, rad/s).
@@ -112,7 +113,7 @@ class Problem:
 
     scenario: Scenario
     k: float
-    runs: object  # `identification._identify.Runs`
+    runs: Runs
     weights: np.ndarray
     scale: np.ndarray  # (6,) the coefficients' prior sizes
 

@@ -40,11 +40,11 @@ import numpy as np
 
 from .. import _limits as limits
 from .._errors import InputError
-from ..hardware._log import Runs
 from ..model._ranges import meaning
 from ..model._scenario import Scenario
 from . import _identifiability as ida
 from ._fit import IDENTIFIABLE, Fit, Problem, equation_error_fit, replay
+from ._runs import Runs
 
 __all__ = ["IDENTIFIABLE", "Identified", "NotIdentifiable", "identify", "replay"]
 

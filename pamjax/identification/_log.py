@@ -1,6 +1,6 @@
-"""What a validate log (`rig.csv`, read by `pamjax.hardware._log`) must hold to identify from.
+"""What a validate log (`rig.csv`) must hold to identify from.
 
-`hardware._log` reads the log and splits it into whole runs (`Runs`); this module judges them as
+`_runs` reads the log and splits it into whole runs (`Runs`); this module judges them as
 data for a fit: long enough, readings a PAM joint can give, the joint moving and the pressure
 changing in every run (`check_runs`); the spring it was recorded with, from validate.json
 (`recorded_k`) and from the logged pressures themselves (`controller_spring`: on the pamjax
@@ -19,10 +19,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import InputError
-from ..hardware._log import Runs
 from ..model._controller import smc
 from ..model._plant import State
 from ..model._scenario import Scenario
+from ._runs import Runs
 
 #: Fewest samples a run may have (0.7 s at the paper's 35 ms).
 MIN_SAMPLES = 20

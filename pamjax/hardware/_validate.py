@@ -1,0 +1,263 @@
+"""The rig workflow of `python -m pamjax.validate`: replay a spring on the rig and compare each
+run with the simulation.
+
+`validate(scenario, request)` checks everything it can before the rig is touched (the targets, a
+number of samples within `request.max_samples`, a used `--out`, a simulation that is finite and
+stays within the rig's angle range, the rig's period and CONFIG limits after the handshake), then
+runs one step response per target and repeat (`_experiment.Experiment` on `_link`), streams every
+SAMPLE to `OUT/rig.csv` (`_log`), and writes `OUT/validate.json` (scenario, versions, link and
+timing statistics, per-run metrics, rig and simulation side by side), `OUT/report.md` (Table IV /
+V style, `_compare`) and `OUT/rig_vs_sim.png` (Fig 6 style, `pamjax.plots`). A run that fails or
+is interrupted vents the valve and still writes its files, saying why. The command line is
+`pamjax.cli._validate`'s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+from .._errors import InputError, RunFailed
+from .._output import jsonable, to_json
+from .._version import __version__
+from ..model._scenario import Scenario
+from ..model._simulate import simulate
+from . import _protocol as P
+from ._compare import markdown, run_entry, summary
+from ._experiment import Experiment, Interrupted, Signals, Timeouts, config_message
+from ._link import open_link
+from ._log import RunDir, timing_stats
+from ._rig_scenario import check_rig_reading
+
+#: Samples one validation may ask for, all runs together, unless --max-samples says otherwise:
+#: 2e6 samples are 19 h of rig time at 35 ms, a 200 MB CSV, and what the host keeps in memory.
+MAX_SAMPLES = 2_000_000
+
+
+@dataclasses.dataclass(frozen=True)
+class Request:
+    """What one validation runs: the spring `k` (N/m) on the rig at `port` (any pyserial URL),
+    `repeats` step responses per target (`targets`; empty: the scenario's xd), the SMC on the rig
+    or on the host (`mode` "rig" or "host"), the files into `out` (`overwrite` replaces an
+    earlier run's), the link's `baud` and `timeouts`, the samples it may lose (`max_lost`) and
+    take (`max_samples`)."""
+
+    port: str
+    k: float
+    out: str
+    targets: tuple[float, ...] = ()
+    repeats: int = 1
+    mode: str = "rig"
+    overwrite: bool = False
+    baud: int = 115200
+    timeouts: Timeouts = dataclasses.field(default_factory=Timeouts)
+    max_lost: int = 0
+    max_samples: int = MAX_SAMPLES
+
+
+def _check_work(scenario, xds, repeats: int, limit: int) -> None:
+    """Targets the step response can have, and a number of samples that fits the budget."""
+    for xd in xds:
+        if not xd > 0:
+            raise InputError(
+                f"target xd = {xd:g} rad: a step response goes up from rest, so xd must be > 0 "
+                "(the rig's upper limit is checked after the handshake)"
+            )
+    steps = scenario.horizon / scenario.T
+    per_run = steps + 1 if math.isfinite(steps) else math.inf
+    total = per_run * len(xds) * repeats
+    if total > limit:
+        raise InputError(
+            f"the validation asks for {per_run:.4g} samples per run (horizon {scenario.horizon:g}"
+            f" s / T = {scenario.T:g} s) x {len(xds) * repeats} run(s) = {total:.3g} samples, "
+            f"{_duration(total * scenario.T)} of rig time; the limit is {limit:.3g} samples "
+            f"({_duration(limit * scenario.T)}): shorten the horizon or raise --max-samples"
+        )
+
+
+def _duration(seconds: float) -> str:
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def _simulate(k: float, scenario):
+    """The simulation the rig is compared with; bad input if it has no finite answer."""
+    try:
+        return simulate(k, scenario)
+    except ValueError:
+        raise InputError(
+            f"the simulation at K = {k:g} N/m, xd = {float(scenario.xd):g} rad is not finite "
+            f"(with T = {scenario.T:g} s the forward-Euler rollout is unstable past a certain K, "
+            "and extreme gains overflow it): there is nothing to compare the rig with"
+        ) from None
+
+
+def _check_in_range(sim, info) -> None:
+    """A simulated response outside the rig's angle range is not one to compare the rig with."""
+    low, high = sim.trajectory.angle.min(), sim.trajectory.angle.max()
+    if low < info.angle_min or high > info.angle_max:
+        raise InputError(
+            f"the simulation at K = {sim.k:g} N/m spans [{low:.3g}, {high:.3g}] rad, "
+            f"outside the rig's range [{info.angle_min:g}, {info.angle_max:g}] rad, where the rig "
+            "would fault (a K past the forward-Euler stability bound for this T does this)"
+        )
+
+
+class NotStarted(RunFailed):
+    """Stopped by a signal before the rig was driven: nothing was written."""
+
+
+def validate(scenario: Scenario, request: Request, signals: Signals | None = None):
+    """The whole validation of `request.k` in `scenario` on the rig at `request.port`; returns
+    (exit code, the validate.json object): 0 done, 1 the run failed or was aborted (its files
+    written, `report["reason"]` says why).
+
+    Raises InputError for bad input (nothing driven, nothing left in `request.out`) and
+    NotStarted for a signal before the run started.
+    """
+    signals = signals or Signals()
+    k = float(request.k)
+    scenario = check_rig_reading(scenario, "the rig's firmware")
+    xds = list(request.targets) if request.targets else [float(scenario.xd)]
+    _check_work(scenario, xds, request.repeats, request.max_samples)
+    out = RunDir(request.out, request.overwrite)
+    out.check()
+    mode = P.Mode.HOST if request.mode == "host" else P.Mode.RIG
+    # Simulate first: a K with no finite simulation is bad input, and the jit compile must not
+    # stall the rig's 35 ms loop later.
+    sims = {xd: _simulate(k, scenario.replace(xd=xd)) for xd in xds}
+    if signals.first():
+        raise NotStarted(f"interrupted ({signals.first()}) before the run started")
+    link = open_link(request.port, request.baud)
+    exp = Experiment(link, request.timeouts, max_lost=request.max_lost, interrupted=signals.first)
+    try:
+        if signals.first():
+            raise Interrupted(f"interrupted ({signals.first()})")
+        info = exp.handshake()
+        if abs(info.period_us * 1e-6 - scenario.T) > 1e-9:
+            raise InputError(
+                f"the rig samples every {info.period_us} us but the scenario has T = {scenario.T} s"
+            )
+        for xd, sim in sims.items():  # the rig's limits, for every target, before the first step
+            config_message(scenario.replace(xd=xd), k, 1, mode, info)
+            _check_in_range(sim, info)
+        log = out.claim()
+    except BaseException as exc:
+        if exp.info is not None:
+            exp.vent()
+        link.close()
+        if isinstance(exc, Interrupted):
+            raise NotStarted(f"{exc} before the run started") from None
+        raise
+    report: dict = {
+        "status": "running",
+        "port": request.port,
+        "k": k,
+        "mode": request.mode,
+        "targets": xds,
+        "repeats": request.repeats,
+        "scenario": scenario.to_dict(),
+        "versions": {
+            "pamjax": __version__,
+            "protocol_host": P.PROTOCOL_VERSION,
+            "protocol_rig": exp.rig_version,
+            "firmware": f"{info.fw_major}.{info.fw_minor}.{info.fw_patch}",
+        },
+        "rig": P.describe(info),
+    }
+    code, reason, bad_input = 0, None, None
+    started = time.monotonic()
+    try:
+        for step, xd in enumerate(xds):
+            for repeat in range(request.repeats):
+                exp.run_step(scenario.replace(xd=xd), k, log.write, step, repeat, mode)
+    except (RunFailed, KeyboardInterrupt) as exc:
+        code, reason = 1, "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
+    except InputError as exc:  # the rig rejected a CONFIG
+        code, reason, bad_input = 1, f"{exc} (after {log.rows} samples were logged)", exc
+    finally:
+        exp.vent()  # signals that arrive from here on are recorded, not acted on
+        log.close()
+        link.close()
+    if bad_input is not None and not log.rows:  # nothing happened: leave --out as it was
+        log.path.unlink()
+        raise bad_input
+    runs = [r.log() for r in exp.records]
+    if code and runs and not runs[-1].complete:
+        last = runs[-1]
+        reason += (
+            f"; stopped in step {last.step}, repeat {last.repeat}, after {len(last.t)} of "
+            f"{last.n_expected} samples"
+        )
+    report["status"] = "ok" if code == 0 else "aborted"
+    report["reason"] = reason
+    report["vent"] = {
+        "attempted": exp.vent_attempted,
+        "sent": exp.vent_sent,
+        "acknowledged": exp.vent_acked,
+    }
+    report["link"] = {
+        **link.stats(),
+        "lost_samples": exp.lost_samples,
+        "last_error": link.last_error,
+    }
+    report["timing"] = {
+        "wall_s": time.monotonic() - started,
+        "rig_sample_interval": timing_stats([r.rig_dt_ms for r in runs]),
+        "host_arrival_interval": timing_stats([r.host_dt_ms for r in runs]),
+        "host_late_samples": int(sum(r.host_late for r in runs)),
+    }
+    # Each run against the simulation from its own start (the rig is vented: no loop to stall).
+    run_sims = [_from_start(k, scenario, r) for r in runs]
+    alpha = float(scenario.alpha)
+    report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
+    report["summary"] = summary(report["runs"], xds)
+    return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
+
+
+def _from_start(k: float, scenario, r):
+    """The simulation of run `r`'s target from its start state; None without one."""
+    if r.start is None:
+        return None
+    x1_0, x2_0 = r.start
+    try:
+        return simulate(k, scenario.replace(xd=r.xd, x1_0=x1_0, x2_0=x2_0))
+    except (ValueError, InputError):
+        return None
+
+
+def _write_outputs(out: RunDir, report: dict, runs, run_sims, k, scenario, signals) -> dict:
+    """The plot, then report.md and validate.json, which name every signal received until then
+    (one that arrives during these writes is only named on stderr)."""
+    try:
+        if any(len(r.t) for r in runs):
+            _plot(runs, run_sims, k, scenario, out.path / "rig_vs_sim.png")
+        report = jsonable({**report, "signals": list(signals.received)})
+        out.write("report.md", markdown(report, k))
+        out.write("validate.json", to_json(report, indent=2) + "\n")
+        return report
+    except OSError as exc:
+        raise RunFailed(
+            f"cannot write the results to {out.path}: {exc.strerror or exc} (rig.csv keeps the "
+            "samples)"
+        ) from None
+
+
+def _plot(runs, run_sims, k: float, scenario, path) -> None:
+    """Fig 6 style: each run (solid) and its simulation from the same start (dashed), one colour
+    per target; angle and pressure (the rig's logged command against the simulated one)."""
+    from .. import plots  # matplotlib: loaded when a figure is drawn
+
+    colors = {xd: f"C{i}" for i, xd in enumerate(dict.fromkeys(r.xd for r in runs))}
+    curves = []
+    for r, sim in zip(runs, run_sims, strict=True):
+        first, color = r.repeat == 0, colors[r.xd]
+        if sim is not None:
+            label = f"simulation, xd = {r.xd:g}" if first else None
+            curves.append((label, sim.trajectory, {"color": color, "ls": "--"}))
+        curves.append((f"rig, xd = {r.xd:g}" if first else None, r, {"color": color}))
+    title = f"Rig vs simulation, K = {k:g} N/m"
+    plots.plot_step_responses(curves, scenario, path, title=title, targets=list(colors))
