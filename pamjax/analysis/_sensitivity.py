@@ -93,6 +93,17 @@ class SensitivityResult:
         return "\n".join(lines)
 
 
+def eq23(k_shifts: Sequence[float], deltas: Sequence[float]) -> float:
+    """Eq 23's S: the mean of |dK*_m / d_m| over one coefficient's perturbations m."""
+    return float(np.mean([abs(dk / d) for dk, d in zip(k_shifts, deltas, strict=True)]))
+
+
+def grid_shift(param: str | None, delta: float) -> float:
+    """How far the K grid of a perturbation is moved down: by `delta` for K0 (K0 and the spring
+    K enter eq 8 only as K0 + K, so the grid is laid in K0 + K), 0 otherwise."""
+    return delta if param == "K0" else 0.0
+
+
 def _stack(scenarios: Sequence[Scenario]) -> Scenario:
     # On the host (NumPy): small jnp ops outside the batched call would each be a program to
     # trace and compile (or load from the CLI's compile cache) on every call.
@@ -154,7 +165,7 @@ def sensitivity_table(
         options = gdm_options or {}
         n_runs = len(scenarios) * len(options.get("starts", TABLE_III_STARTS))
         limits.check(limits.gdm_work(n_runs, options.get("max_iter", 3000), base.n_steps))
-    shifts = [0.0] + [d if (p == "K0" and shift_k0) else 0.0 for p, d in steps]
+    shifts = [0.0] + [grid_shift(p, d) if shift_k0 else 0.0 for p, d in steps]
     grids = np.stack([np.asarray(ks) - s for s in shifts])
 
     if method == "grid":
@@ -173,8 +184,7 @@ def sensitivity_table(
         block = slice(r * len(deltas), (r + 1) * len(deltas))
         absolute = [d for _, d in steps[block]]
         k_shift = [float(k - k0) for k in k_opts[1:][block]]
-        s = float(np.mean([abs(dk / d) for dk, d in zip(k_shift, absolute, strict=True)]))
-        rows.append(SensitivityRow(p, deltas, tuple(k_shift), s))
+        rows.append(SensitivityRow(p, deltas, tuple(k_shift), eq23(k_shift, absolute)))
     return SensitivityResult(mode, method, k0, float(costs[0]), relative, tuple(rows))
 
 

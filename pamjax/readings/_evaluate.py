@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _paper_values as pv
+from ..analysis._sensitivity import METHODS, PARAMS, eq23, grid_shift
 from ..model._cost import costs_at
 from ..model._metrics import step_metrics
 from ..model._rollout import rollout
@@ -42,9 +43,7 @@ from ..model._scenario import MODES, Scenario
 from ..optimize import gdm_optimum, k_grid, start_keys
 from ..optimize._grid import refined_optimum
 
-PARAMS = tuple(pv.TABLE_VII)  # K0 K1 B0 B1 F0 F1, Table VII's order
 DELTAS = pv.TABLE_VI_DELTAS
-METHODS = ("grid", "gdm")
 #: Floor of S in Table VII's log distance: below the grid's resolution of K* (about 1e-4 K* over
 #: a mean |delta| of 15) a zero and a tiny S are the same measurement.
 S_FLOOR = 1e-3
@@ -72,8 +71,7 @@ def perturbed_batch(scenario: Scenario):
     for mode in MODES:
         scenarios += [_perturb(base, p, d, mode == "matched") for p, d in steps]
         labels += [(mode, p, d) for p, d in steps]
-    # K0 and K enter eq 8 only as K0 + K: lay the K0 rows' grid in K0 + K (docs/sensitivity.md).
-    shifts = [d if p == "K0" else 0.0 for _, p, d in labels]
+    shifts = [grid_shift(p, d) for _, p, d in labels]
 
     def column(get):
         return jnp.asarray([float(get(s)) for s in scenarios])
@@ -130,7 +128,7 @@ def _sensitivities(k_opts: np.ndarray, labels) -> dict:
             idx = [i for i in rows if labels[i][1] == p]
             shifts = [float(k_opts[i] - k_opts[0]) for i in idx]
             deltas = [labels[i][2] for i in idx]
-            s_of[p] = float(np.mean([abs(dk / d) for dk, d in zip(shifts, deltas, strict=True)]))
+            s_of[p] = eq23(shifts, deltas)
             if p == "B0":
                 b0 = shifts
         out[mode] = {"S": s_of, "b0_shifts": b0}
