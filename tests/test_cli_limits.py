@@ -159,7 +159,7 @@ def test_reproduce_keeps_one_report_per_directory(capsys, tmp_path, monkeypatch)
 
 def test_reproduce_interrupted_keeps_a_report_saying_so(capsys, tmp_path, monkeypatch):
     from pamjax import report
-    from pamjax.cli._common import Interrupted
+    from pamjax._signals import Interrupted
 
     def section(name, *_args):
         if name == "grid":

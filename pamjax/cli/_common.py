@@ -25,14 +25,11 @@ the Python API.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
 import shlex
-import signal
 import sys
 import tempfile
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -40,6 +37,7 @@ from typing import Any
 from .. import _limits as limits
 from .._errors import InputError, RunFailed
 from .._output import to_json as to_json
+from .._signals import interrupts as interrupts
 from ..model._config import PRESETS, load_toml, parse_assignment, parse_number, preset
 from ..model._ranges import check_ranges, warning_line
 from ..model._scenario import Scenario
@@ -104,38 +102,6 @@ def scenario_from_args(
     if line:
         emit(f"pamjax: {line}", sys.stderr)
     return scenario
-
-
-class Interrupted(KeyboardInterrupt):
-    """Ctrl-C, SIGTERM or SIGHUP during a command (`interrupts`); str() names the signal."""
-
-
-_SIGNALS = {"SIGINT": "Ctrl-C", "SIGTERM": "SIGTERM", "SIGHUP": "SIGHUP"}
-
-
-@contextlib.contextmanager
-def interrupts():
-    """Within: the first SIGINT, SIGTERM or SIGHUP raises `Interrupted` (so `exit_code` ends the
-    command with exit 1 and one line, and what catches KeyboardInterrupt can keep its data, as
-    `pamjax reproduce` does); every later one is ignored, so that cleanup finishes. The previous
-    handlers come back on exit. Outside the main thread it does nothing."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    seen: list[int] = []
-    names = {getattr(signal, n): label for n, label in _SIGNALS.items() if hasattr(signal, n)}
-
-    def handler(signum, _frame):
-        seen.append(signum)
-        if len(seen) == 1:
-            raise Interrupted(names[signum])
-
-    previous = {signum: signal.signal(signum, handler) for signum in names}
-    try:
-        yield
-    finally:
-        for signum, old in previous.items():
-            signal.signal(signum, old)
 
 
 def emit(text: str, stream=None) -> None:

@@ -6,7 +6,8 @@ from __future__ import annotations
 import os
 
 from .._errors import InputError, RunFailed
-from ._common import Interrupted, add_json_option
+from .._signals import Interrupted
+from ._common import add_json_option
 
 
 def register(sub, common) -> None:

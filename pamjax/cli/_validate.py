@@ -30,7 +30,8 @@ from pathlib import Path
 
 from .._errors import InputError, RunFailed
 from .._output import to_json
-from ..hardware._experiment import Signals, Timeouts
+from .._signals import Signals
+from ..hardware._experiment import Timeouts
 from ..hardware._validate import MAX_SAMPLES, NotStarted, Request, validate
 from ._common import (
     Parser,

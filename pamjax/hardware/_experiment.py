@@ -9,8 +9,8 @@
    SAMPLE/HEARTBEAT with a HEARTBEAT (rig mode) or that sample's PRESSURE (host-in-the-loop, the
    jitted `pamjax.smc` step), which feeds the rig's watchdog on the rig's own clock.
 3. `vent()`: VENT -> ACK, on every exit path: `RunFailed` (a FAULT, a lost sample, a timeout, a
-   lost link, or `Interrupted` by a signal) propagates after every sample that arrived is logged
-   (and in `records`, complete or not).
+   lost link) or `Interrupted` (a signal, `pamjax._signals`) propagates after every sample that
+   arrived is logged (and in `records`, complete or not).
 
 Every frame is used once, in order: a read that returns an ACK and the SAMPLEs after it (a loaded
 host reads late and gets both at once) keeps the SAMPLEs for the step that follows.
@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import signal
-import threading
 import time
 from collections.abc import Callable
 
@@ -29,6 +27,7 @@ import jax
 import numpy as np
 
 from .._errors import InputError, RunFailed
+from .._signals import Interrupted
 from ..model._controller import smc
 from ..model._plant import State
 from ..model._scenario import Scenario
@@ -36,17 +35,11 @@ from . import _protocol as P
 from ._link import Link
 from ._log import Recording, RunLog
 
-SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP"}
-
 #: Heartbeats in a row that make "at rest" (0.35 s at 35 ms): long enough that the turning
 #: point of an oscillation is not taken for rest.
 REST_PERIODS = 10
 
 _host_smc = jax.jit(lambda x1, x2, k, s: smc(State(x1, x2), k, s).u)
-
-
-class Interrupted(RunFailed):
-    """A signal (Ctrl-C, SIGTERM, SIGHUP) asked the run to stop; raised where frames are read."""
 
 
 @dataclasses.dataclass
@@ -130,7 +123,7 @@ class Experiment:
     def _check_interrupt(self) -> None:
         reason = self.interrupted()
         if reason is not None:
-            raise Interrupted(f"interrupted ({reason})")
+            raise Interrupted(reason)
 
     def _frames(self, timeout: float) -> list[P.Frame]:
         """The frames not yet used, in arrival order: those a command left over first, else what
@@ -362,33 +355,3 @@ class Experiment:
                     return
         except RunFailed:
             pass
-
-
-class Signals:
-    """SIGINT, SIGTERM and SIGHUP as requests to stop the run, never as exceptions.
-
-    The first one stops the runner where it next reads frames (between two samples); every one is
-    recorded in `received` and none is acted on again, so the VENT and the files always finish and
-    the message can name what arrived. Outside the main thread (no handlers possible) Ctrl-C
-    stays a KeyboardInterrupt.
-    """
-
-    def __init__(self):
-        self.received: list[str] = []
-        self._old: dict = {}
-
-    def first(self) -> str | None:
-        return self.received[0] if self.received else None
-
-    def _handle(self, signum, _frame) -> None:
-        self.received.append(SIGNAL_NAMES.get(signum, f"signal {signum}"))
-
-    def __enter__(self) -> Signals:
-        if threading.current_thread() is threading.main_thread():
-            for signum in SIGNAL_NAMES:
-                self._old[signum] = signal.signal(signum, self._handle)
-        return self
-
-    def __exit__(self, *exc) -> None:
-        for signum, old in self._old.items():
-            signal.signal(signum, old)

@@ -20,12 +20,13 @@ import time
 
 from .._errors import InputError, RunFailed
 from .._output import jsonable, to_json
+from .._signals import Interrupted, Signals
 from .._version import __version__
 from ..model._scenario import Scenario
 from ..model._simulate import simulate
 from . import _protocol as P
 from ._compare import markdown, run_entry, summary
-from ._experiment import Experiment, Interrupted, Signals, Timeouts, config_message
+from ._experiment import Experiment, Timeouts, config_message
 from ._link import open_link
 from ._log import RunDir, timing_stats
 from ._rig_scenario import check_rig_reading
@@ -135,7 +136,7 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     exp = Experiment(link, request.timeouts, max_lost=request.max_lost, interrupted=signals.first)
     try:
         if signals.first():
-            raise Interrupted(f"interrupted ({signals.first()})")
+            raise Interrupted(signals.first())
         info = exp.handshake()
         if abs(info.period_us * 1e-6 - scenario.T) > 1e-9:
             raise InputError(
@@ -150,7 +151,7 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
             exp.vent()
         link.close()
         if isinstance(exc, Interrupted):
-            raise NotStarted(f"{exc} before the run started") from None
+            raise NotStarted(f"interrupted ({exc}) before the run started") from None
         raise
     report: dict = {
         "status": "running",
@@ -175,7 +176,10 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
             for repeat in range(request.repeats):
                 exp.run_step(scenario.replace(xd=xd), k, log.write, step, repeat, mode)
     except (RunFailed, KeyboardInterrupt) as exc:
-        code, reason = 1, "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
+        code, reason = (
+            1,
+            str(exc) if isinstance(exc, RunFailed) else f"interrupted ({exc or 'Ctrl-C'})",
+        )
     except InputError as exc:  # the rig rejected a CONFIG
         code, reason, bad_input = 1, f"{exc} (after {log.rows} samples were logged)", exc
     finally:

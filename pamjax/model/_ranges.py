@@ -21,7 +21,6 @@ from collections.abc import Mapping
 from typing import NamedTuple
 
 from .._errors import InputError
-from ._scenario import NUMERIC_FIELDS, UNIT_READINGS
 
 
 class Range(NamedTuple):
@@ -93,7 +92,7 @@ def meaning(name: str, value: float, scenario) -> str:
     if name == "F0":
         parts = [f"Coulomb friction of {-value * 2.0 / (m * r):.3g} rad/s^2"]
         if f1 > 0:
-            unit = NUMERIC_FIELDS["u_max"][UNIT_READINGS.index(scenario.units)]
+            unit = scenario.unit("u_max")
             parts.insert(0, f"an effective valve dead zone of {-value / f1:.3g} {unit}")
         return (
             f"F0 = {value:.4g} < 0 stands for " + " or ".join(parts) + " (or both: on a rising "

@@ -20,6 +20,7 @@ import numpy as np
 
 from .._errors import InputError
 from .._limits import rollout_steps
+from ._ranges import check_ranges
 
 DAMPING_LAWS = ("inflation", "switching", "velocity")
 UNIT_READINGS = ("paper", "si")
@@ -191,6 +192,10 @@ class Scenario:
             raise InputError(f"unknown scenario field(s): {', '.join(unknown)}")
         return dataclasses.replace(self, **changes).validate()
 
+    def unit(self, name: str) -> str:
+        """The unit of numeric field `name` in this scenario's unit reading (`units`)."""
+        return NUMERIC_FIELDS[name][UNIT_READINGS.index(self.units)]
+
     @property
     def omitted_terms(self) -> frozenset[str]:
         """The terms of `MODEL_TERMS` that the controller's f, g leave out (`model_omits`)."""
@@ -250,8 +255,6 @@ class Scenario:
             if name not in traced and any(v <= 0 for v in _flat(getattr(self, name))):
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)!r}")
         _validate_static(self)
-        from ._ranges import check_ranges  # deferred: _ranges reads this module's field tables
-
         check_ranges(self)  # the muscle's hard physical signs, plant and model (F1 > 0, B0 >= 0...)
         return self
 

@@ -29,6 +29,7 @@ from ..model._metrics import step_metrics
 from ..model._plant import State, damping, drift_and_gain, euler_step
 from ..model._rollout import rollout
 from ..model._scenario import Scenario
+from . import _fits, _registry
 
 #: Responses counted by `settling_delay_search`: settled within 2 s, Table IV's time scale (its
 #: longest finite settling time is 1560 ms).
@@ -218,8 +219,6 @@ def collect(result, samples: int = 20000) -> dict:
     the critical spring of each, the settling/delay search at K = 300 N/m
     for the `paper` reading and the reading closest to each table, and Table V as mean times.
     """
-    from . import _fits, _registry
-
     scenarios = {
         e["name"]: _fits.scenario(_registry.get(e["name"]), result.fits) for e in result.readings
     }

@@ -18,9 +18,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .. import InputError, Scenario, calibrate, calibration_record, preset
-from ..analysis._calibrate import CalibrationResult
-from ..model._config import as_number
+from .._errors import InputError
+from ..analysis._calibrate import CalibrationResult, calibrate, calibration_record
+from ..model._config import as_number, preset
+from ..model._scenario import Scenario
 from ._registry import Reading
 
 FITS_FILE = "readings.toml"

@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 
-from .. import InputError
+from .._errors import InputError
 from . import _evaluate, _fits
 from ._registry import READINGS, Reading
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from .. import readings
 from ..model._scenario import Scenario
 
 #: The readings and search settings of a quick report: the paper and the closest to Table IV.
@@ -20,8 +21,6 @@ FIGURE = "readings.png"
 
 def section_readings(scenario: Scenario, preset_name: str | None, quick: bool, out: Path):
     """The study's JSON object (`pamjax readings --json`) and its figure, or why it is missing."""
-    from .. import readings
-
     fits = readings.load_fits()
     if preset_name != "paper" or scenario != readings.reading_scenario("paper", fits):
         return {
@@ -40,6 +39,4 @@ def section_readings(scenario: Scenario, preset_name: str | None, quick: bool, o
 
 def render(data: dict[str, Any]) -> list[str]:
     """The section's markdown lines (the heading is the report's)."""
-    from ..readings import markdown
-
-    return markdown(data).splitlines()
+    return readings.markdown(data).splitlines()
