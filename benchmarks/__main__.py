@@ -37,20 +37,6 @@ from ._timing import Config, load_average, machine_info, machine_name
 from .baselines import python_loop
 from .report import RESULTS, update_readme
 
-SECTION_NAMES = (
-    "cold",
-    "rollouts",
-    "floor",
-    "gradients",
-    "optimise",
-    "sensitivity",
-    "sweep",
-    "compile",
-    "steps",
-    "cli",
-    "diagnose",
-)
-
 
 def _python_per_rollout(sections, scenario) -> float:
     rollouts = sections.get("rollouts", {})
@@ -61,30 +47,27 @@ def _python_per_rollout(sections, scenario) -> float:
     return (time.perf_counter() - t0) / 20
 
 
-def _run_section(name: str, cfg: Config, scenario, sections: dict, info: dict):
-    if name == "cold":
-        return _cold.run(cfg)
-    if name == "steps":
-        return _steps.run(cfg)
-    if name == "cli":
-        return _cli.run(cfg)
-    if name == "rollouts":
-        return _rollouts.run(cfg, scenario)
-    if name == "floor":
-        return _floor.estimate(scenario, info["cpu"], max(cfg.batches))
-    if name == "gradients":
-        return _gradients.run(cfg, scenario)
-    if name == "optimise":
-        return _optimise.run(cfg, scenario, _python_per_rollout(sections, scenario))
-    if name == "sensitivity":
-        return _sensitivity.run(cfg, scenario, _python_per_rollout(sections, scenario))
-    if name == "sweep":
-        return _sweep.run(cfg)
-    if name == "compile":
-        return _compile.run(cfg, scenario, sections)
-    if name == "diagnose":
-        return _diagnose.run(cfg, scenario, sections)
-    raise ValueError(name)
+#: Every section, in the order a full run runs them: name -> run(cfg, scenario, sections done so
+#: far, machine info) -> its record.
+SECTIONS = {
+    "cold": lambda cfg, scenario, sections, info: _cold.run(cfg),
+    "rollouts": lambda cfg, scenario, sections, info: _rollouts.run(cfg, scenario),
+    "floor": lambda cfg, scenario, sections, info: _floor.estimate(
+        scenario, info["cpu"], max(cfg.batches)
+    ),
+    "gradients": lambda cfg, scenario, sections, info: _gradients.run(cfg, scenario),
+    "optimise": lambda cfg, scenario, sections, info: _optimise.run(
+        cfg, scenario, _python_per_rollout(sections, scenario)
+    ),
+    "sensitivity": lambda cfg, scenario, sections, info: _sensitivity.run(
+        cfg, scenario, _python_per_rollout(sections, scenario)
+    ),
+    "sweep": lambda cfg, scenario, sections, info: _sweep.run(cfg),
+    "compile": lambda cfg, scenario, sections, info: _compile.run(cfg, scenario, sections),
+    "steps": lambda cfg, scenario, sections, info: _steps.run(cfg),
+    "cli": lambda cfg, scenario, sections, info: _cli.run(cfg),
+    "diagnose": lambda cfg, scenario, sections, info: _diagnose.run(cfg, scenario, sections),
+}
 
 
 def main(argv=None) -> int:
@@ -92,7 +75,9 @@ def main(argv=None) -> int:
         prog="python -m benchmarks", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--quick", action="store_true", help="small smoke run (< 1-2 min)")
-    parser.add_argument("--only", nargs="+", choices=SECTION_NAMES, help="run these sections only")
+    parser.add_argument(
+        "--only", nargs="+", choices=tuple(SECTIONS), help="run these sections only"
+    )
     parser.add_argument("--repeats", type=int, help="timed repeats per case (default 7, quick 3)")
     parser.add_argument("--out", type=Path, help="results json (default results/<machine>.json)")
     parser.add_argument("--machine", help="name for the results file (default: from the CPU)")
@@ -124,11 +109,11 @@ def main(argv=None) -> int:
         "sections": {},
     }
     t_start = time.perf_counter()
-    for section in args.only or SECTION_NAMES:
+    for section in args.only or tuple(SECTIONS):
         t0 = time.perf_counter()
         print(f"[bench] {section} ...", file=sys.stderr, flush=True)
         try:
-            result = _run_section(section, cfg, scenario, data["sections"], info)
+            result = SECTIONS[section](cfg, scenario, data["sections"], info)
         except Exception as exc:  # one broken section must not lose the others' numbers
             traceback.print_exc(file=sys.stderr)
             result = {"skipped": f"error: {type(exc).__name__}: {exc}"}

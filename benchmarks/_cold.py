@@ -15,12 +15,8 @@ import sys
 import time
 from typing import Any
 
+from ._cases import BLOCK, STARTS, replayed_signs
 from ._timing import Config, load_average, run_child
-
-#: Table III's initial spring constants (N/m).
-STARTS = (10.0, 100.0, 2000.0, 5000.0, 10000.0)
-#: Rollouts per block of pamjax's blocked cost path (`lax.map(batch_size=...)`).
-BLOCK = 4096
 
 
 def _cases(n: int):
@@ -63,7 +59,6 @@ def _cases(n: int):
     def python_gdm():
         import pamjax
 
-        from ._optimise import replayed_signs
         from .baselines import python_gdm
 
         s, replay = pamjax.paper_scenario(), replayed_signs(0, len(STARTS))

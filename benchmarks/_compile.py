@@ -17,6 +17,7 @@ import pamjax
 import pamjax.optimize
 
 from . import _gradients, _optimise, _rollouts
+from ._cases import spring_constants
 from ._timing import Config, time_compile
 
 
@@ -28,7 +29,7 @@ def _jitted(fn):
 def run(cfg: Config, scenario: pamjax.Scenario, sections: dict[str, Any]) -> dict[str, Any]:
     """AOT compile times, plus the first-call overheads measured by the other sections."""
     k = jnp.asarray(300.0)
-    ks = jnp.asarray(_rollouts.spring_constants(1000))
+    ks = jnp.asarray(spring_constants(1000))
     grid = pamjax.optimize.k_grid(cfg.grid_n)
     aot = {
         "total_cost (scalar)": time_compile(_jitted(pamjax.total_cost), k, scenario),

@@ -23,7 +23,8 @@ import numpy as np
 
 import pamjax
 
-from ._rollouts import batched_cost, cast_scenario, spring_constants
+from ._cases import spring_constants
+from ._rollouts import batched_cost, cast_scenario
 from ._timing import Config, load_average
 
 SPEC = ("K0", "K1", "B0", "B1", "F0", "F1")

@@ -17,7 +17,7 @@ import numpy as np
 
 import pamjax
 
-from ._rollouts import spring_constants
+from ._cases import spring_constants
 from ._timing import Config, load_average, time_call
 from .baselines import numpy_vec, python_loop
 

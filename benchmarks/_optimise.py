@@ -16,14 +16,13 @@ from __future__ import annotations
 from typing import Any
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 import pamjax
 import pamjax.optimize
 
-from ._cold import STARTS, child
-from ._rollouts import spring_constants
+from ._cases import STARTS, replayed_signs, spring_constants
+from ._cold import child
 from ._timing import Config, load_average, time_call
 from .baselines import numpy_vec
 
@@ -43,23 +42,6 @@ def _gdm(cfg: Config, scenario, grad: str, **options) -> dict[str, Any]:
     res["cost"] = [float(c) for c in result.cost]
     res["iterations"] = [int(i) for i in result.iterations]
     return res
-
-
-def replayed_signs(seed: int, n_starts: int, max_iter: int = 3000):
-    """A `sign_source` for the Python port that replays pamjax's PRNG walk draws.
-
-    Every start's draws for every iteration are made up front (through JAX, untimed) and kept as
-    plain lists, so the port does the same iterations as pamjax without paying for JAX calls.
-    """
-    keys = pamjax.optimize.start_keys(seed, n_starts)
-    length = pamjax.optimize.GdmConfig().max_walk_length
-    its = jnp.arange(max_iter)
-    draws = jax.jit(
-        jax.vmap(jax.vmap(pamjax.optimize.walk_signs_at, (None, 0, None)), (0, None, None)),
-        static_argnums=2,
-    )(keys, its, length)
-    table = np.asarray(draws).tolist()
-    return lambda i, it: table[i][it]
 
 
 def _python_gdm(cfg: Config, scenario) -> dict[str, Any]:

@@ -20,7 +20,7 @@ import numpy as np
 
 import pamjax
 
-from ._cold import BLOCK
+from ._cases import BLOCK, spring_constants
 from ._timing import Config, load_average, time_call
 from .baselines import numpy_vec, python_loop
 
@@ -33,11 +33,6 @@ DTYPES = {"float64": (jnp.float64, np.float64), "float32": (jnp.float32, np.floa
 def cast_scenario(scenario: pamjax.Scenario, dtype) -> pamjax.Scenario:
     """The scenario with every numeric leaf as a `dtype` array (static settings untouched)."""
     return jax.tree.map(lambda x: jnp.asarray(x, dtype), scenario)
-
-
-def spring_constants(n: int, dtype=np.float64) -> np.ndarray:
-    """`n` log-spaced K over the paper's range 10 ... 10000 N/m (the grid every sweep uses)."""
-    return np.geomspace(10.0, 10000.0, n).astype(dtype)
 
 
 _batched_cost = jax.jit(jax.vmap(pamjax.total_cost, in_axes=(0, None)))

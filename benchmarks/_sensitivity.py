@@ -16,7 +16,7 @@ import numpy as np
 
 import pamjax
 
-from ._rollouts import spring_constants
+from ._cases import spring_constants
 from ._timing import Config, load_average, skipped, time_call
 from .baselines import numpy_vec
 

@@ -190,7 +190,11 @@ class Config:
         # An accelerator also sweeps 1e8 samples, in chunks of 2^20 (a CPU: 1e6 in 8192s).
         self.sweep_big = 100_000_000 if self.accelerator and not quick else None
         self.sweep_chunk = 1 << 20 if self.accelerator else 8192
-        self.grid_n = 501 if quick else 4001
+        # Imported here, not at the top: the cold-start children import this module and must
+        # import pamjax themselves, inside the timing.
+        from pamjax._limits import GRID_POINTS
+
+        self.grid_n = 501 if quick else GRID_POINTS
 
 
 def skipped(reason: str) -> dict[str, str]:

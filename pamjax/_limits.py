@@ -31,6 +31,9 @@ from ._errors import InputError
 
 SEED_MAX = 2**32 - 1  # the emulator's, numpy's legacy seeds', and what JAX's keys take in x32
 COUNT_MAX = 2**63 - 1  # a count is a 64-bit integer everywhere it goes
+#: The K grid's size, by default everywhere a grid finds K*: 4001 log-spaced points over the
+#: design range 10 ... 10000 N/m, 0.17 % apart.
+GRID_POINTS = 4001
 
 ENV_SERIAL = "PAMJAX_MAX_SERIAL_STEPS"
 ENV_STEPS = "PAMJAX_MAX_STEPS"

@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from pamjax import InputError
 from pamjax.optimize import GdmConfig, _gdm, gdm_multistart, start_keys, walk_signs_at
 from pamjax.optimize._gdm import LITERAL_WALK
 
@@ -106,5 +107,5 @@ def test_lookahead_matches_the_python_port(short):
 
 @pytest.mark.parametrize("bad", [0, -2, 1.5, True])
 def test_lookahead_must_be_a_positive_integer(short, bad):
-    with pytest.raises(ValueError, match="lookahead"):
+    with pytest.raises(InputError, match="lookahead"):
         gdm_multistart(short, [300.0], lookahead=bad, max_iter=5)

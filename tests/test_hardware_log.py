@@ -7,8 +7,9 @@ import pytest
 
 from pamjax import InputError
 from pamjax._errors import RunFailed
+from pamjax._output import RunDir
 from pamjax.cli import main
-from pamjax.hardware._log import CSV_COLUMNS, RUN_FILES, LogWriter, RunDir
+from pamjax.hardware._log import CSV_COLUMNS, RUN_FILES, LogWriter, claim_log
 from pamjax.identification._runs import read_csv, runs_from_log
 
 
@@ -92,19 +93,15 @@ def test_identify_on_a_log_with_a_nan_row_is_bad_input(tmp_path, capsys):
 
 
 def test_a_run_directory_holds_one_run(tmp_path):
-    out = RunDir(str(tmp_path), overwrite=False)
-    out.check()
-    log = out.claim()
+    log = claim_log(RunDir(str(tmp_path), RUN_FILES, overwrite=False).check())
     with pytest.raises(InputError, match=r"another run is writing rig\.csv there"):
-        RunDir(str(tmp_path), overwrite=False).claim()
+        claim_log(RunDir(str(tmp_path), RUN_FILES, overwrite=False))
     log.close()
     with pytest.raises(InputError, match="already holds a run"):
-        RunDir(str(tmp_path), overwrite=False).check()
+        RunDir(str(tmp_path), RUN_FILES, overwrite=False).check()
     for name in RUN_FILES:
         (tmp_path / name).write_text("old")
-    again = RunDir(str(tmp_path), overwrite=True)
-    again.check()
-    again.claim().close()
+    claim_log(RunDir(str(tmp_path), RUN_FILES, overwrite=True).check()).close()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rig.csv"]
     assert (tmp_path / "rig.csv").read_text().startswith("step,")
 

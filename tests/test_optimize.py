@@ -5,6 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from pamjax import InputError
 from pamjax.optimize import (
     GdmConfig,
     gdm_minimize,
@@ -145,9 +146,9 @@ def test_gdm_optimum_vmaps_over_traced_scenarios(paper):
 
 
 def test_bad_options():
-    with pytest.raises(ValueError, match="grad"):
+    with pytest.raises(InputError, match="grad"):
         gdm_minimize(_quadratic, 1.0, KEY, GdmConfig(grad="bfgs"))
-    with pytest.raises(TypeError, match="unknown"):
+    with pytest.raises(InputError, match="unknown"):
         gdm_optimum(None, 1.0, KEY, stepsize=2)
 
 

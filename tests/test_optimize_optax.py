@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import pamjax
+from pamjax import InputError
 from pamjax.optimize import design_optimize, optax_optimize
 from pamjax.optimize._design import parse_design
 from pamjax.optimize._optax import make_optimizer, optax_minimize
@@ -57,14 +58,14 @@ def test_parse_design():
     assert parse_design("k,FL") == ("k", "FL")
     assert parse_design(" k , C2 ") == ("k", "C2")
     for bad in ("FL", "k,nope", "k,k", "k,,FL"):
-        with pytest.raises(ValueError):
+        with pytest.raises(InputError):
             parse_design(bad)
 
 
 def test_bad_optax_input(short):
-    with pytest.raises(ValueError):
+    with pytest.raises(InputError):
         optax_optimize(short, [0.0])
-    with pytest.raises(ValueError):
+    with pytest.raises(InputError):
         optax_optimize(short, [10.0], optimizer="lbfgs")
     with pytest.raises(ValueError, match="> 0"):
         design_optimize(short.replace(FL=0.0), "k,FL", [10.0])

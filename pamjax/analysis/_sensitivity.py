@@ -10,11 +10,12 @@ Two readings of "perturb the model" (`Scenario.with_mode`; docs/sensitivity.md):
 - `mismatch`: the controller keeps the nominal model and only the plant moves (robustness to a
   muscle that differs from its model).
 
-Re-finding K* by `method="grid"`: the cost at every K of a log grid (4001 points, 10 ... 10000
-N/m), then a linear grid of `n_fine` points between the best point's neighbours, so K* is
-resolved to about 1e-4 of itself instead of the coarse step (0.17 %). For the K0 row the grid is
-laid in K0 + K (it moves by -dK0): K0 and the spring K enter eq 8 only as their sum, so in
-matched mode K*(K0 + d) = K*(K0) - d holds on that grid to rounding, and the row reads 1.
+Re-finding K* by `method="grid"`: the cost at every K of a log grid (`_limits.GRID_POINTS`, 4001
+points, 10 ... 10000 N/m), then a linear grid of `n_fine` points between the best point's
+neighbours, so K* is resolved to about 1e-4 of itself instead of the coarse step (0.17 %). For
+the K0 row the grid is laid in K0 + K (it moves by -dK0): K0 and the spring K enter eq 8 only
+as their sum, so in matched mode K*(K0 + d) = K*(K0) - d holds on that grid to rounding, and the
+row reads 1.
 """
 
 from __future__ import annotations
@@ -132,7 +133,7 @@ def sensitivity_table(
 
     `deltas` are in each coefficient's unit (the paper's +20, +10, -10, -20), or in % of its
     nominal value with `relative=True`. `mode` is "matched" or "mismatch" (module docstring).
-    `method="grid"` re-finds K* on `ks` (default `k_grid(4001)`, N/m) refined by `n_fine`
+    `method="grid"` re-finds K* on `ks` (default `k_grid()`, N/m) refined by `n_fine`
     points; `method="gdm"` runs the paper's GDM + random walk from Table III's five starts and
     keeps the best (`gdm_options`: `starts`, `seed`, and `pamjax.optimize.gdm_optimum`'s
     keywords). All re-optimisations run in one batched call. S is in N/m per unit of the
@@ -149,7 +150,7 @@ def sensitivity_table(
     if any(d == 0 for d in deltas):
         raise InputError("deltas must be non-zero (eq 23 divides by them)")
     base = scenario.with_mode(mode)
-    ks = k_grid(4001) if ks is None else jnp.asarray(ks, float)
+    ks = k_grid() if ks is None else jnp.asarray(ks, float)
 
     steps = []  # (param, absolute delta), in row-major order of the table
     for p in params:

@@ -53,7 +53,9 @@ def register(sub, common) -> None:
         help="gdm's random walk: pamjax's schedule (default) or the paper's read literally",
     )
     p.add_argument("--steps", type=positive_int, default=300, help="adam/sgd iterations")
-    p.add_argument("--grid-points", type=positive_int, default=4001, help="grid size (log K)")
+    p.add_argument(
+        "--grid-points", type=positive_int, default=limits.GRID_POINTS, help="grid size (log K)"
+    )
     p.add_argument(
         "--design",
         default="k",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from .. import _limits as limits
 from .._errors import InputError
 from .._paper_values import TABLE_VI_DELTAS
 from ..analysis._implicit import implicit_sensitivity
@@ -25,9 +26,9 @@ def register(sub, common) -> None:
     p.add_argument(
         "--grid-points",
         type=positive_int,
-        default=4001,
+        default=limits.GRID_POINTS,
         metavar="N",
-        help="log grid over 10..10000 N/m for method grid (default 4001)",
+        help=f"log grid over 10..10000 N/m for method grid (default {limits.GRID_POINTS})",
     )
     p.add_argument(
         "--implicit",

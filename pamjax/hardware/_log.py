@@ -1,5 +1,5 @@
 """A validate run's record as it is written: the log (`rig.csv`) and its writer, the runs as the
-rig reported them, the run directory.
+rig reported them, claiming the run directory (`claim_log`).
 
 One row per SAMPLE, written and flushed as it arrives, so that a run that fails keeps every sample
 that made it across. Columns (`CSV_COLUMNS`): step, xd_rad, repeat (which run), index, t_s (index
@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import _output
 from .._errors import InputError, RunFailed
+from .._output import RunDir
 from . import _protocol as P
 
 #: The files of one run; a directory holds one run's, never a mix of two.
@@ -174,22 +174,16 @@ def timing_stats(values: list[np.ndarray]) -> dict[str, float | None]:
     }
 
 
-class RunDir(_output.RunDir):
-    """`--out` of a validate run (`pamjax._output.RunDir` for `RUN_FILES`); `claim()`, just
-    before the rig is driven, deletes the old run's files with `overwrite` and creates `rig.csv`
-    exclusively, so that a second validate writing to the same directory right now is refused
-    too."""
-
-    def __init__(self, path: str, overwrite: bool):
-        super().__init__(path, RUN_FILES, overwrite)
-
-    def claim(self) -> LogWriter:
-        self.clear()
-        try:
-            return LogWriter(self.path / "rig.csv")
-        except FileExistsError:
-            raise InputError(
-                f"--out {self.path}: another run is writing rig.csv there right now"
-            ) from None
-        except OSError as exc:
-            raise InputError(f"cannot write to --out {self.path}: {exc.strerror or exc}") from None
+def claim_log(out: RunDir) -> LogWriter:
+    """Just before the rig is driven: delete the old run's files in `out` (a `RunDir` of
+    `RUN_FILES`; with its `overwrite`) and create `rig.csv` exclusively, so that a second
+    validate writing to the same directory right now is refused too."""
+    out.clear()
+    try:
+        return LogWriter(out.path / "rig.csv")
+    except FileExistsError:
+        raise InputError(
+            f"--out {out.path}: another run is writing rig.csv there right now"
+        ) from None
+    except OSError as exc:
+        raise InputError(f"cannot write to --out {out.path}: {exc.strerror or exc}") from None

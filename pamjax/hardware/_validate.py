@@ -19,7 +19,7 @@ import math
 import time
 
 from .._errors import InputError, RunFailed
-from .._output import jsonable, to_json
+from .._output import RunDir, jsonable, to_json
 from .._signals import Interrupted, Signals
 from .._version import __version__
 from ..model._scenario import Scenario
@@ -28,7 +28,7 @@ from . import _protocol as P
 from ._compare import markdown, run_entry, summary
 from ._experiment import Experiment, Timeouts, config_message
 from ._link import open_link
-from ._log import RunDir, timing_stats
+from ._log import RUN_FILES, claim_log, timing_stats
 from ._rig_scenario import check_rig_reading
 
 #: Samples one validation may ask for, all runs together, unless --max-samples says otherwise:
@@ -124,8 +124,7 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     scenario = check_rig_reading(scenario, "the rig's firmware")
     xds = list(request.targets) if request.targets else [float(scenario.xd)]
     _check_work(scenario, xds, request.repeats, request.max_samples)
-    out = RunDir(request.out, request.overwrite)
-    out.check()
+    out = RunDir(request.out, RUN_FILES, request.overwrite).check()
     mode = P.Mode.HOST if request.mode == "host" else P.Mode.RIG
     # Simulate first: a K with no finite simulation is bad input, and the jit compile must not
     # stall the rig's 35 ms loop later.
@@ -145,7 +144,7 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
         for xd, sim in sims.items():  # the rig's limits, for every target, before the first step
             config_message(scenario.replace(xd=xd), k, 1, mode, info)
             _check_in_range(sim, info)
-        log = out.claim()
+        log = claim_log(out)
     except BaseException as exc:
         if exp.info is not None:
             exp.vent()

@@ -53,14 +53,14 @@ def parse_design(text: str | tuple[str, ...]) -> tuple[str, ...]:
     """("k", "FL", ...) from "k,FL,..."; K must be one of them, the others numeric fields."""
     names = tuple(n.strip() for n in text.split(",")) if isinstance(text, str) else tuple(text)
     if not names or any(not n for n in names):
-        raise ValueError(f"empty design variable in {text!r}")
+        raise InputError(f"empty design variable in {text!r}")
     if "k" not in names:
-        raise ValueError("the design must include k (the spring constant)")
+        raise InputError("the design must include k (the spring constant)")
     unknown = [n for n in names if n != "k" and n not in NUMERIC_FIELDS]
     if unknown:
-        raise ValueError(f"unknown design variable(s): {', '.join(unknown)}")
+        raise InputError(f"unknown design variable(s): {', '.join(unknown)}")
     if len(set(names)) != len(names):
-        raise ValueError(f"repeated design variable in {text!r}")
+        raise InputError(f"repeated design variable in {text!r}")
     return names
 
 

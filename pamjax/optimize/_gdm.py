@@ -205,10 +205,10 @@ def value_and_gradient(fun: Callable, ks, config: GdmConfig):
 def _run(fun: Callable, k_starts, keys, config: GdmConfig) -> GdmRun:
     """GDM (+ walk) from every K of the 1-D `k_starts` at once; `fun` is the scalar cost."""
     if config.grad not in GRADS:
-        raise ValueError(f"grad must be one of {GRADS}, got {config.grad!r}")
+        raise InputError(f"grad must be one of {GRADS}, got {config.grad!r}")
     lookahead = config.lookahead
     if isinstance(lookahead, bool) or not isinstance(lookahead, int) or lookahead < 1:
-        raise ValueError(f"lookahead must be an integer >= 1, got {config.lookahead!r}")
+        raise InputError(f"lookahead must be an integer >= 1, got {config.lookahead!r}")
     state, hist_k, hist_c = _lookahead.drive(
         jax.vmap(init)(k_starts),
         lambda ks: value_and_gradient(fun, ks, config),
@@ -237,7 +237,7 @@ LITERAL_WALK = {"max_walk_length": 1, "max_sideways": 0, "refine": False, "tries
 def _config(grad, max_iter, random_walk, options) -> GdmConfig:
     unknown = sorted(set(options) - set(GdmConfig._fields))
     if unknown:
-        raise TypeError(f"unknown GDM option(s): {', '.join(unknown)}")
+        raise InputError(f"unknown GDM option(s): {', '.join(unknown)}")
     return GdmConfig(grad=grad, max_iter=int(max_iter), random_walk=bool(random_walk), **options)
 
 

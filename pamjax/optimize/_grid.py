@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import _limits as limits
 from .._errors import InputError
+from .._limits import GRID_POINTS
 from .._output import fields_of
 from ..model._cost import costs_at
 from ..model._scenario import Scenario
@@ -40,7 +41,9 @@ class GridResult:
         return {**fields_of(self), "ks": self.ks.tolist(), "costs": self.costs.tolist()}
 
 
-def k_grid(n: int = 4001, k_min: float = K_RANGE[0], k_max: float = K_RANGE[1]) -> jnp.ndarray:
+def k_grid(
+    n: int = GRID_POINTS, k_min: float = K_RANGE[0], k_max: float = K_RANGE[1]
+) -> jnp.ndarray:
     """`n` log-spaced spring constants in [k_min, k_max] (N/m)."""
     return jnp.geomspace(k_min, k_max, n)
 
@@ -80,9 +83,9 @@ def _refined_optimum(scenario: Scenario, ks: jnp.ndarray, n_fine: int):
 
 def nominal_optimum(scenario: Scenario, ks: jnp.ndarray | None = None, n_fine: int = 101):
     """The K* (N/m) of `scenario` and its cost (rad) as floats: `refined_optimum` on `ks`
-    (default `k_grid(4001)`), jitted. The nominal optimum of the sweeps and the robust design;
-    `InputError` when no K of the grid has a stable rollout."""
-    ks = k_grid(4001) if ks is None else ks
+    (default `k_grid()`: `GRID_POINTS` K), jitted. The nominal optimum of the sweeps and the
+    robust design; `InputError` when no K of the grid has a stable rollout."""
+    ks = k_grid() if ks is None else ks
     k, c = _refined_optimum(scenario, ks, n_fine)
     _check_some_stable(c, ks)
     return float(k), float(c)
@@ -100,7 +103,7 @@ _landscape = jax.jit(costs_at)
 
 
 def grid_search(
-    scenario: Scenario, n: int = 4001, k_min: float = K_RANGE[0], k_max: float = K_RANGE[1]
+    scenario: Scenario, n: int = GRID_POINTS, k_min: float = K_RANGE[0], k_max: float = K_RANGE[1]
 ) -> GridResult:
     """The minimum of eq 21 over `n` log-spaced K in [k_min, k_max], with the landscape."""
     if not 0 < k_min < k_max:

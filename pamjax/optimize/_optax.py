@@ -84,7 +84,7 @@ def checked_starts(starts) -> np.ndarray:
 def make_optimizer(name: str, learning_rate: float | None = None):
     """An optax GradientTransformation: "adam", or "sgd" with momentum 0.9 (the paper's beta)."""
     if name not in OPTIMIZERS:
-        raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {name!r}")
+        raise InputError(f"optimizer must be one of {OPTIMIZERS}, got {name!r}")
     lr = DEFAULT_LEARNING_RATE[name] if learning_rate is None else learning_rate
     if name == "adam":
         return optax.adam(lr)

@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _paper_values as pv
+from .._limits import GRID_POINTS
 from ..analysis._sensitivity import METHODS, PARAMS, eq23, grid_shift
 from ..model._cost import costs_at
 from ..model._metrics import step_metrics
@@ -48,7 +49,7 @@ DELTAS = pv.TABLE_VI_DELTAS
 #: a mean |delta| of 15) a zero and a tiny S are the same measurement.
 S_FLOOR = 1e-3
 #: The grid's size and refinement, as `pamjax sensitivity` uses them.
-GRID_N, N_FINE = 4001, 101
+GRID_N, N_FINE = GRID_POINTS, 101
 #: Paper's Table III mean optimum (N/m), the grid optimum's reference.
 K_OPT_PAPER = float(np.mean(pv.TABLE_III_K_OPT))
 IV_TIMES = ("delay_time_ms", "settling_time_ms")

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import _paper_values as pv
 from .. import plots
+from .._limits import GRID_POINTS
 from ..analysis._calibrate import calibration_record
 from ..analysis._grad_check import grad_check
 from ..analysis._sensitivity import sensitivity_table
@@ -34,12 +35,12 @@ from ..optimize._grid import grid_search, k_grid
 class ReportOptions:
     """How fine the report's searches are. `quick` (for tests) coarsens every grid."""
 
-    grid_n: int = 4001
+    grid_n: int = GRID_POINTS
     quick: bool = False
 
     @classmethod
     def make(cls, quick: bool = False) -> ReportOptions:
-        return cls(grid_n=301 if quick else 4001, quick=quick)
+        return cls(grid_n=301 if quick else GRID_POINTS, quick=quick)
 
 
 def diff(ours: float | None, paper: float | None) -> float | None:
