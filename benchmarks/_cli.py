@@ -2,7 +2,7 @@
 
 Every call is a fresh process, as a user's shell runs it. Each command gets a fresh compile-cache
 directory (`PAMJAX_COMPILE_CACHE`, see `pamjax/_compile_cache.py`): its first call compiles and
-fills the cache, the later ones load from it. The figure the issue asks for is the second call
+fills the cache, the later ones load from it. The headline figure is the second call
 minus the bare import (the target: within 0.6 s). Best of `cfg.cold_runs` calls for each figure.
 """
 

@@ -2,7 +2,7 @@
 
 Three estimates, each a rollouts/s ceiling for a batch of B float64 rollouts of S steps:
 
-1. **Peak-FLOP ceiling** (the one the issue asks for). The work per element-step is counted from
+1. **Peak-FLOP ceiling** (the headline one). The work per element-step is counted from
    the compiled program itself: the XLA HLO of the loop body of `vmap(total_cost)` is parsed and
    its element-wise ops on the batch axis are counted by kind (it is eqs 8-9 twice, eq 14, eq 19
    and eq 20, after XLA's simplification). Each arithmetic op counts 1 flop, `sine` counts

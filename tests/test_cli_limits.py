@@ -139,7 +139,7 @@ def test_plot_into_a_directory_reports_the_file_written(capsys, tmp_path):
 def test_reproduce_keeps_one_report_per_directory(capsys, tmp_path, monkeypatch):
     """A used --out is refused before any work; --overwrite deletes the earlier report's files
     (and only those); a directory named like a report file is never deleted."""
-    from pamjax import report
+    from pamjax.report import _reproduce as report
 
     monkeypatch.setattr(report, "_run_section", lambda *a: {"available": False, "reason": "t"})
     out = tmp_path / "r"
@@ -158,8 +158,8 @@ def test_reproduce_keeps_one_report_per_directory(capsys, tmp_path, monkeypatch)
 
 
 def test_reproduce_interrupted_keeps_a_report_saying_so(capsys, tmp_path, monkeypatch):
-    from pamjax import report
     from pamjax._signals import Interrupted
+    from pamjax.report import _reproduce as report
 
     def section(name, *_args):
         if name == "grid":

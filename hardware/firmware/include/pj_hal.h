@@ -1,5 +1,7 @@
-/* The hardware the rig firmware touches, behind five functions. port/stm32/ implements them on
- * the STM32 (TIM PWM to the ITV0030, I2C to the MPU6050, USART); port/host/ fakes them for tests. */
+/* The hardware the rig firmware touches, behind five functions. port/stm32f405/ implements them
+ * on the STM32 (TIM PWM to the ITV0030, I2C to the MPU6050, USART; port/stm32f4/ is the main loop
+ * it shares with port/qemu/, QEMU's board with the joint simulated on the MCU); port/host/ fakes
+ * them for tests. */
 #ifndef PJ_HAL_H
 #define PJ_HAL_H
 
