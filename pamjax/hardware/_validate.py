@@ -131,43 +131,8 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     sims = {xd: _simulate(k, scenario.replace(xd=xd)) for xd in xds}
     if signals.first():
         raise NotStarted(f"interrupted ({signals.first()}) before the run started")
-    link = open_link(request.port, request.baud)
-    exp = Experiment(link, request.timeouts, max_lost=request.max_lost, interrupted=signals.first)
-    try:
-        if signals.first():
-            raise Interrupted(signals.first())
-        info = exp.handshake()
-        if abs(info.period_us * 1e-6 - scenario.T) > 1e-9:
-            raise InputError(
-                f"the rig samples every {info.period_us} us but the scenario has T = {scenario.T} s"
-            )
-        for xd, sim in sims.items():  # the rig's limits, for every target, before the first step
-            config_message(scenario.replace(xd=xd), k, 1, mode, info)
-            _check_in_range(sim, info)
-        log = claim_log(out)
-    except BaseException as exc:
-        if exp.info is not None:
-            exp.vent()
-        link.close()
-        if isinstance(exc, Interrupted):
-            raise NotStarted(f"interrupted ({exc}) before the run started") from None
-        raise
-    report: dict = {
-        "status": "running",
-        "port": request.port,
-        "k": k,
-        "mode": request.mode,
-        "targets": xds,
-        "repeats": request.repeats,
-        "scenario": scenario.to_dict(),
-        "versions": {
-            "pamjax": __version__,
-            "protocol_host": P.PROTOCOL_VERSION,
-            "protocol_rig": exp.rig_version,
-            "firmware": f"{info.fw_major}.{info.fw_minor}.{info.fw_patch}",
-        },
-        "rig": P.describe(info),
-    }
+    link, exp, log = _connect(request, scenario, sims, mode, out, signals)
+    report = _header(request, scenario, xds, exp)
     code, reason, bad_input = 0, None, None
     started = time.monotonic()
     try:
@@ -175,10 +140,8 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
             for repeat in range(request.repeats):
                 exp.run_step(scenario.replace(xd=xd), k, log.write, step, repeat, mode)
     except (RunFailed, KeyboardInterrupt) as exc:
-        code, reason = (
-            1,
-            str(exc) if isinstance(exc, RunFailed) else f"interrupted ({exc or 'Ctrl-C'})",
-        )
+        code = 1
+        reason = str(exc) if isinstance(exc, RunFailed) else f"interrupted ({exc or 'Ctrl-C'})"
     except InputError as exc:  # the rig rejected a CONFIG
         code, reason, bad_input = 1, f"{exc} (after {log.rows} samples were logged)", exc
     finally:
@@ -197,28 +160,79 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
         )
     report["status"] = "ok" if code == 0 else "aborted"
     report["reason"] = reason
-    report["vent"] = {
-        "attempted": exp.vent_attempted,
-        "sent": exp.vent_sent,
-        "acknowledged": exp.vent_acked,
-    }
-    report["link"] = {
-        **link.stats(),
-        "lost_samples": exp.lost_samples,
-        "last_error": link.last_error,
-    }
-    report["timing"] = {
-        "wall_s": time.monotonic() - started,
-        "rig_sample_interval": timing_stats([r.rig_dt_ms for r in runs]),
-        "host_arrival_interval": timing_stats([r.host_dt_ms for r in runs]),
-        "host_late_samples": int(sum(r.host_late for r in runs)),
-    }
+    report.update(_link_record(exp, link, runs, time.monotonic() - started))
     # Each run against the simulation from its own start (the rig is vented: no loop to stall).
     run_sims = [_from_start(k, scenario, r) for r in runs]
     alpha = float(scenario.alpha)
     report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
     report["summary"] = summary(report["runs"], xds)
     return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
+
+
+def _connect(request: Request, scenario: Scenario, sims: dict, mode: P.Mode, out: RunDir, signals):
+    """Open the link, shake hands and check the rig against every target's CONFIG and simulated
+    range, then claim `out`: (link, experiment, the log writer). On any failure the valve is
+    vented (if the rig answered) and the link closed; a signal is `NotStarted`."""
+    link = open_link(request.port, request.baud)
+    exp = Experiment(link, request.timeouts, max_lost=request.max_lost, interrupted=signals.first)
+    try:
+        if signals.first():
+            raise Interrupted(signals.first())
+        info = exp.handshake()
+        if abs(info.period_us * 1e-6 - scenario.T) > 1e-9:
+            raise InputError(
+                f"the rig samples every {info.period_us} us but the scenario has T = {scenario.T} s"
+            )
+        for xd, sim in sims.items():  # the rig's limits, for every target, before the first step
+            config_message(scenario.replace(xd=xd), float(request.k), 1, mode, info)
+            _check_in_range(sim, info)
+        return link, exp, claim_log(out)
+    except BaseException as exc:
+        if exp.info is not None:
+            exp.vent()
+        link.close()
+        if isinstance(exc, Interrupted):
+            raise NotStarted(f"interrupted ({exc}) before the run started") from None
+        raise
+
+
+def _header(request: Request, scenario: Scenario, xds: list, exp: Experiment) -> dict:
+    """validate.json's first keys: what runs, on which rig, with which versions."""
+    info = exp.info
+    return {
+        "status": "running",
+        "port": request.port,
+        "k": float(request.k),
+        "mode": request.mode,
+        "targets": xds,
+        "repeats": request.repeats,
+        "scenario": scenario.to_dict(),
+        "versions": {
+            "pamjax": __version__,
+            "protocol_host": P.PROTOCOL_VERSION,
+            "protocol_rig": exp.rig_version,
+            "firmware": f"{info.fw_major}.{info.fw_minor}.{info.fw_patch}",
+        },
+        "rig": P.describe(info),
+    }
+
+
+def _link_record(exp: Experiment, link, runs: list, wall_s: float) -> dict:
+    """validate.json's vent, link and timing records of a finished (or aborted) run."""
+    return {
+        "vent": {
+            "attempted": exp.vent_attempted,
+            "sent": exp.vent_sent,
+            "acknowledged": exp.vent_acked,
+        },
+        "link": {**link.stats(), "lost_samples": exp.lost_samples, "last_error": link.last_error},
+        "timing": {
+            "wall_s": wall_s,
+            "rig_sample_interval": timing_stats([r.rig_dt_ms for r in runs]),
+            "host_arrival_interval": timing_stats([r.host_dt_ms for r in runs]),
+            "host_late_samples": int(sum(r.host_late for r in runs)),
+        },
+    }
 
 
 def _from_start(k: float, scenario, r):

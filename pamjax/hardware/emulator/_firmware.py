@@ -2,7 +2,7 @@
 
 `EmulatedRig.feed(bytes)` handles host frames, `EmulatedRig.tick()` runs one period (watchdog,
 sensor, limits, the SMC step, the valve and the plant of `_physics`), and both append wire bytes
-to `EmulatedRig.outbox`. No I/O here: `__main__.py` moves the bytes through a pseudo-terminal.
+to `EmulatedRig.outbox`. No I/O here: `_server.py` moves the bytes through a pseudo-terminal.
 
 Faults are injected through `Faults` (sample counts are over the emulator's whole life, 0-based):
 drop one byte of SAMPLE n, corrupt one byte of SAMPLE n, stall (stop talking and listening) after
