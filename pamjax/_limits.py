@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 from typing import Any
-
-import numpy as np
 
 from ._errors import InputError
 
@@ -149,7 +148,7 @@ def check_rollouts(what: str, n: float, n_steps: int, bytes_per=COST_LANE_BYTES,
 
 def check_seed(seed: Any, what: str = "seed") -> int:
     """`seed` as an int in [0, SEED_MAX], or `InputError` naming it."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise InputError(f"{what} must be an integer in [0, {SEED_MAX}], got {seed!r}")
     if not 0 <= seed <= SEED_MAX:
         raise InputError(f"{what} must be in [0, {SEED_MAX}] (2^32 - 1), got {seed}")
@@ -158,7 +157,7 @@ def check_seed(seed: Any, what: str = "seed") -> int:
 
 def check_count(value: Any, what: str, minimum: int = 1) -> int:
     """`value` as an int in [minimum, COUNT_MAX], or `InputError` naming it."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise InputError(f"{what} must be an integer >= {minimum}, got {value!r}")
     if not minimum <= value <= COUNT_MAX:
         raise InputError(f"{what} must be in [{minimum}, {COUNT_MAX:.3g}], got {value}")

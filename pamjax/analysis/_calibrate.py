@@ -31,6 +31,7 @@ import optax
 
 from .. import _limits as limits
 from .. import _paper_values as _paper
+from .._defaults import CALIBRATION_HORIZONS
 from .._errors import InputError
 from .._output import Progress
 from ..model._config import preset_data
@@ -39,7 +40,7 @@ from ..model._scenario import Scenario
 
 #: log10 bounds of the global search for (C1, C2, C3).
 GAIN_BOX = ((-1.0, 2.0), (-2.0, 4.0), (-2.0, 4.0))
-HORIZONS = (2.0, 3.0, 4.0, 5.0, 6.0)  # s
+HORIZONS = CALIBRATION_HORIZONS  # s
 
 
 @dataclasses.dataclass(frozen=True)

@@ -29,6 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import _limits as limits
+from .._defaults import SENSITIVITY_METHODS
 from .._errors import InputError
 from .._output import fields_of
 from .._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
@@ -38,7 +39,7 @@ from ..optimize._grid import k_grid, refined_optimum
 
 #: The coefficients of Table VII, in its order.
 PARAMS = tuple(TABLE_VII)
-METHODS = ("grid", "gdm")
+METHODS = SENSITIVITY_METHODS
 
 
 @dataclasses.dataclass(frozen=True)

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ..analysis._calibrate import HORIZONS, CalibrationResult, calibrate
+from .._defaults import CALIBRATION_HORIZONS
 from ..model._config import dumps_toml
 from ..model._scenario import Scenario
 from ._common import (
@@ -16,6 +17,9 @@ from ._common import (
     positive_int,
     write_output,
 )
+
+if TYPE_CHECKING:
+    from ..analysis._calibrate import CalibrationResult
 
 _HEADER = """\
 # The `{name}` preset: Table II read as printed (m = 15 g, r = 5 mm, L = 1 cm, u in kPa) -- see
@@ -32,7 +36,7 @@ def register(sub, common) -> None:
         p,
         "--horizons",
         positive_float,
-        HORIZONS,
+        CALIBRATION_HORIZONS,
         "S",
         "candidate horizons, s (default %(default)s)",
     )
@@ -66,6 +70,8 @@ def preset_text(scenario: Scenario, result: CalibrationResult, command: str, nam
 
 
 def run(args, scenario: Scenario):
+    from ..analysis._calibrate import calibrate
+
     options = {name: getattr(args, name) for name in ("horizons", "samples", "refine", "steps")}
     result = calibrate(scenario, **options, seed=args.seed, show_progress=not args.json)
     fitted = result.apply(scenario)

@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-from ..analysis._grad_check import grad_check
-from ..model._gradients import FDM_REL_STEP
+from .._defaults import FDM_REL_STEP
 from ..model._scenario import Scenario
-from ..model._stability import check_stable
 from ._common import positive_float, positive_int
 
 
@@ -22,6 +20,9 @@ def register(sub, common) -> None:
 
 
 def run_grad_check(args, scenario: Scenario):
+    from ..analysis._grad_check import grad_check
+    from ..model._stability import check_stable
+
     result = grad_check(scenario, ks=args.k, n=args.n, rel_step=args.rel_step)
     if result.nonfinite.all():  # nothing to report: say why, with the bound
         check_stable(result.k, result.cost, scenario, "every point is unstable: ")

@@ -10,21 +10,17 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from .._defaults import IDENTIFIABLE
 from .._errors import InputError
-from ..hardware._log import read_csv, runs_from_log
-from ..identification._identify import (
-    IDENTIFIABLE,
-    SUGGESTION,
-    Identified,
-    NotIdentifiable,
-    identify,
-)
-from ..identification._log import check_runs, controller_spring, recorded_k
 from ..model._config import dumps_toml
 from ..model._ranges import RANGES
 from ..model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario
 from ._common import output_file, positive_float, positive_int
+
+if TYPE_CHECKING:
+    from ..identification._identify import Identified
 
 #: Scenario fields the fit takes as known: a log recorded with other values cannot be fitted.
 KNOWN_FIELDS = ("m", "r", "FL", "M", "L", "g0", "T", "damping", "u_max", "C1", "C2", "C3")
@@ -113,6 +109,10 @@ def _params(args) -> tuple[tuple[str, ...], bool]:
 
 
 def run_identify(args, scenario: Scenario):
+    from ..hardware._log import read_csv, runs_from_log
+    from ..identification._identify import SUGGESTION, NotIdentifiable, identify
+    from ..identification._log import check_runs, controller_spring, recorded_k
+
     columns = read_csv(args.log)
     log_k, recorded = recorded_k(args.log)
     k = _spring_k(args, log_k)

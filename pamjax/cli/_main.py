@@ -3,8 +3,15 @@
 Each subcommand module has `register(subparsers, common)`, which adds its parser (built on the
 `common` parent: the scenario options and `--json`, see `_common`) and sets `handler=run`, where
 `run(args, scenario) -> (data, text)`: `data` is what `--json` prints (one JSON object), `text`
-what a person reads. A subcommand whose parser does not take `common` gets `scenario=None`.
-To add a subcommand, write its module and add its name to `COMMAND_MODULES`.
+what a person reads. A subcommand whose parser does not take `common` gets `scenario=None`; one
+that runs on its own terms (`validate`: its exit codes, its files) sets `entry=run(args) -> code`
+instead of a handler. To add a subcommand, write its module and add its name to `COMMAND_MODULES`.
+
+Start-up: a subcommand module imports at its top only what parsing needs and what loads without
+JAX (`_common`, `pamjax._defaults`, `pamjax._paper_values`, `model._scenario`, `model._config`);
+its handlers import the computation. So `--help`, every bad option and bad scenario value, and
+`pamjax params` answer before JAX is imported (tests/test_cli_startup.py checks it in a fresh
+interpreter). The compile cache (`pamjax._compile_cache`) is switched on when JAX is imported.
 
 Exit codes (`_common.exit_code`): 0 done; 1 a run that failed or was aborted (`RunFailed`, an
 interrupt); 2 bad input or usage (`InputError`, argparse errors): one line on stderr naming the bad
@@ -40,6 +47,7 @@ COMMAND_MODULES = (
     "_sweep",
     "_identify",
     "_readings",
+    "_validate_command",
 )
 
 
@@ -54,29 +62,41 @@ def common_options() -> argparse.ArgumentParser:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="pamjax", description="Design PAM + spring antagonistic joints.")
-    from .. import __version__
-
-    parser.add_argument("--version", action="version", version=f"pamjax {__version__}")
+    parser.add_argument("--version", action=_Version, help="print pamjax's version and exit")
     sub = parser.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=Parser)
     sub.required = True
     common = common_options()
     for name in COMMAND_MODULES:
         importlib.import_module(f"{__package__}.{name}").register(sub, common)
+    for name, subparser in sub.choices.items():
+        subparser.command = name
     return parser
+
+
+class _Version(argparse._VersionAction):
+    """`--version`, reading the installed version only when asked (importlib.metadata is slow)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from .. import __version__
+
+        self.version = f"pamjax {__version__}"
+        super().__call__(parser, namespace, values, option_string)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `pamjax` with `argv` (default: sys.argv[1:]); returns the exit code. Ctrl-C, SIGTERM
     and SIGHUP end it with exit 1 and one line (`_common.interrupts`)."""
-    from .._compile_cache import enable  # compiled programs kept between calls (see module)
+    from .. import _compile_cache, _jax_setup
 
-    enable()
+    _jax_setup.on_import(lambda _jax: _compile_cache.enable())  # programs kept between calls
     with interrupts():
         return exit_code("pamjax", lambda: _run(argv))
 
 
 def _run(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
+    if getattr(args, "entry", None):
+        return args.entry(args)
     scenario = scenario_from_args(args) if hasattr(args, "preset") else None
     data, text = args.handler(args, scenario)
     check_finite(data)

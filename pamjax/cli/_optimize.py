@@ -11,8 +11,6 @@ from __future__ import annotations
 import sys
 import time
 
-import jax.numpy as jnp
-
 from .. import _limits as limits
 from .._errors import InputError
 from .._paper_values import (
@@ -21,10 +19,7 @@ from .._paper_values import (
     TABLE_III_MAX_ITERATIONS,
     TABLE_III_STARTS,
 )
-from ..analysis._robust import robust_optimum
-from ..model._cost import costs_at
 from ..model._scenario import Scenario
-from ..model._stability import check_stable
 from ._common import (
     add_plot_option,
     add_seed_option,
@@ -118,6 +113,11 @@ def run_optimize(args, scenario: Scenario):
 def _check_request(args, scenario: Scenario, design) -> None:
     """Before the run: the work fits the budget, and every start has a stable rollout (a start
     past the forward-Euler bound would be returned as K* with no cost)."""
+    import jax.numpy as jnp
+
+    from ..model._cost import costs_at
+    from ..model._stability import check_stable
+
     n = scenario.n_steps
     if args.method == "grid":
         limits.check(limits.grid_work(args.grid_points, n))
@@ -272,6 +272,8 @@ def run_robust(args, scenario: Scenario):
     `cost` there is the objective (mean or quantile of eq 21 over the samples, rad)."""
     if args.quantile is not None and not 0 < args.quantile < 1:
         raise InputError(f"--quantile must be in (0, 1), got {args.quantile}")
+    from ..analysis._robust import robust_optimum
+
     options = dist_options(args)
     result = robust_optimum(scenario, args.samples, args.seed, args.quantile, **options)
     run = {

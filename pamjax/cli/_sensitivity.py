@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
+from .._defaults import SENSITIVITY_METHODS
 from .._errors import InputError
-from .._paper_values import TABLE_VI_DELTAS
-from ..analysis._implicit import implicit_sensitivity
-from ..analysis._sensitivity import METHODS, PARAMS, sensitivity_table
+from .._paper_values import TABLE_VI_DELTAS, TABLE_VII
 from ..model._scenario import MODES, Scenario
-from ..optimize._grid import k_grid
 from ._common import add_seed_option, add_values_option, finite_float, positive_int
 
 
@@ -16,12 +14,15 @@ def register(sub, common) -> None:
     p = sub.add_parser("sensitivity", parents=[common], help=what)
     mode = "the controller's model moves with the plant (matched, default) or stays nominal"
     p.add_argument("--mode", choices=MODES, default="matched", help=mode)
-    p.add_argument("--method", choices=METHODS, default="grid", help="how K* is re-found")
-    params = f"coefficients to perturb (default {' '.join(PARAMS)})"
-    add_values_option(p, "--params", str, PARAMS, "NAME", params)
+    p.add_argument(
+        "--method", choices=SENSITIVITY_METHODS, default="grid", help="how K* is re-found"
+    )
+    names = tuple(TABLE_VII)  # the coefficients of Table VII, in its order
+    params = f"coefficients to perturb (default {' '.join(names)})"
+    add_values_option(p, "--params", str, names, "NAME", params)
     deltas = "perturbations in the coefficient's unit (default 20 10 -10 -20)"
     add_values_option(p, "--deltas", finite_float, TABLE_VI_DELTAS, "D", deltas)
-    p.add_argument("--relative", action="store_true", help="read --deltas as % of nominal")
+    p.add_argument("--relative", action="store_true", help="read --deltas as %% of nominal")
     p.add_argument(
         "--grid-points",
         type=positive_int,
@@ -46,6 +47,10 @@ def register(sub, common) -> None:
 
 
 def run_sensitivity(args, scenario: Scenario):
+    from ..analysis._implicit import implicit_sensitivity
+    from ..analysis._sensitivity import sensitivity_table
+    from ..optimize._grid import k_grid
+
     if args.grid_points < 3:
         raise InputError(f"--grid-points must be >= 3, got {args.grid_points}")
     result = sensitivity_table(

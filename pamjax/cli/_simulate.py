@@ -2,14 +2,9 @@
 
 from __future__ import annotations
 
-import jax.numpy as jnp
-
 from .. import _limits as limits
 from ..model._config import dumps_toml
-from ..model._cost import costs_at
-from ..model._scenario import NUMERIC_FIELDS, Scenario
-from ..model._simulate import simulate
-from ..model._stability import check_stable
+from ..model._scenario import NUMERIC_FIELDS, STATIC_UNITS, UNIT_READINGS, Scenario
 from ._common import add_plot_option, finite_float, positive_float, write_output
 
 
@@ -29,18 +24,25 @@ def register(sub, common) -> None:
 
 
 def run_params(args, scenario: Scenario):
+    """Every field, its value and its unit in aligned columns (no JAX: nothing is computed)."""
     data = scenario.to_dict()
     if args.toml:
         return data, dumps_toml(scenario).rstrip()
-    units = 0 if scenario.units == "paper" else 1
-    lines = [
-        f"{name:>8} = {data[name]!r:<12} {NUMERIC_FIELDS[name][units]}" for name in NUMERIC_FIELDS
-    ]
-    lines += [f"{name:>8} = {data[name]!r}" for name in data if name not in NUMERIC_FIELDS]
+    reading = UNIT_READINGS.index(scenario.units)
+    units = {**NUMERIC_FIELDS, **STATIC_UNITS}
+    rows = [(name, repr(data[name]), units[name][reading]) for name in units]
+    rows += [(name, repr(data[name]), "") for name in data if name not in units]  # model
+    names, values = (max(len(row[i]) for row in rows) for i in (0, 1))
+    lines = [f"{n:>{names}} = {v:<{values}} {u}".rstrip() for n, v, u in rows]
     return data, "\n".join(lines)
 
 
 def run_cost(args, scenario: Scenario):
+    import jax.numpy as jnp
+
+    from ..model._cost import costs_at
+    from ..model._stability import check_stable
+
     limits.check_rollouts("cost", len(args.k), scenario.n_steps)
     ks = jnp.asarray(args.k, dtype=float)
     costs = costs_at(ks, scenario)
@@ -51,6 +53,8 @@ def run_cost(args, scenario: Scenario):
 
 
 def run_simulate(args, scenario: Scenario):
+    from ..model._simulate import simulate
+
     sim = simulate(args.k, scenario)
     data = sim.to_dict()
     if args.plot:

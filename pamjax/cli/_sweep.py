@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from ..analysis._distributions import parse_spec
-from ..analysis._sweep import sweep
 from ..model._scenario import MODES, Scenario
 from ._common import (
     add_plot_option,
@@ -35,6 +33,8 @@ def add_dist_arguments(p) -> None:
 
 def dist_options(args) -> dict:
     """The keywords that `add_dist_arguments`' options give `sweep` and `robust_optimum`."""
+    from ..analysis._distributions import parse_spec
+
     return {"spec": parse_spec(args.dist), "mode": args.tolerance_mode, "progress": True}
 
 
@@ -80,6 +80,8 @@ def register(sub, common) -> None:
 
 
 def run_sweep(args, scenario: Scenario):
+    from ..analysis._sweep import sweep
+
     result = sweep(
         scenario,
         args.samples,

@@ -17,18 +17,16 @@ Ctrl-C, SIGTERM, SIGHUP): the valve is vented, `rig.csv` keeps every sample that
 `validate.json` and `report.md` say why; 2 bad input (missing/busy/forbidden port, version mismatch,
 bad value, a used `--out`), one line on stderr, before the rig is touched.
 
-`pamjax/validate.py` is the shim that keeps the module path; `rig_vs_sim.png` is drawn by
+`cli._validate_command` holds the options, the entry points and their messages (loaded without the
+rig code, so that `--help` and bad options answer at once); `pamjax/validate.py` is the shim that
+keeps the module path; `rig_vs_sim.png` is drawn by
 `pamjax.plots.plot_step_responses` (the rig's runs against their simulations).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import os
-import sys
 import time
-from pathlib import Path
 
 from .._errors import InputError, RunFailed
 from .._output import jsonable, to_json
@@ -39,51 +37,9 @@ from ..hardware._link import open_link
 from ..hardware._log import RunDir, timing_stats
 from ..model._simulate import simulate
 from ._common import (
-    Parser,
-    add_scenario_options,
     check_rig_reading,
-    finite_float,
-    non_negative_float,
-    non_negative_int,
-    positive_float,
-    positive_int,
     scenario_from_args,
 )
-
-#: Samples one validation may ask for, all runs together, unless --max-samples says otherwise:
-#: 2e6 samples are 19 h of rig time at 35 ms, a 200 MB CSV, and what the host keeps in memory.
-MAX_SAMPLES = 2_000_000
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = Parser(prog="python -m pamjax.validate", description=__doc__.split("\n")[0])
-    p.add_argument("--port", required=True, help="serial port or pyserial URL")
-    p.add_argument("--spring-k", type=positive_float, required=True, metavar="K", help="N/m")
-    p.add_argument(
-        "--xd", type=finite_float, nargs="+", metavar="RAD", help="targets (default: scenario's)"
-    )
-    p.add_argument("--load-kg", type=non_negative_float, metavar="M", help="load M at arm L (kg)")
-    p.add_argument("--repeats", type=positive_int, default=1, metavar="N")
-    p.add_argument("--mode", choices=("rig", "host"), default="rig", help="who runs the SMC")
-    p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
-    add_scenario_options(p)
-    p.add_argument("--baud", type=positive_int, default=115200)
-    p.add_argument("--handshake-timeout", type=positive_float, default=3.0, metavar="S")
-    p.add_argument("--sample-timeout", type=positive_float, default=1.0, metavar="S")
-    p.add_argument("--rest-timeout", type=positive_float, default=20.0, metavar="S")
-    p.add_argument(
-        "--max-lost", type=non_negative_int, default=0, metavar="N", help="lost samples tolerated"
-    )
-    p.add_argument(
-        "--max-samples",
-        type=positive_int,
-        default=MAX_SAMPLES,
-        metavar="N",
-        help=f"samples all runs together may take (default {MAX_SAMPLES:.0e})",
-    )
-    p.add_argument("--json", action="store_true", help="print validate.json to stdout too")
-    return p
 
 
 def _check_work(scenario, xds, repeats: int, limit: int) -> None:
@@ -297,49 +253,3 @@ def _plot(runs, run_sims, k: float, scenario, path) -> None:
         curves.append((f"rig, xd = {r.xd:g}" if first else None, r, {"color": color}))
     title = f"Rig vs simulation, K = {k:g} N/m"
     plots.plot_step_responses(curves, scenario, path, title=title, targets=list(colors))
-
-
-def _abort_message(report: dict, out: str, signals: Signals) -> str:
-    text = f"validate: run aborted: {report['reason']}"
-    stopped_by_signal = report["reason"].startswith("interrupted")
-    later = signals.received[1:] if stopped_by_signal else signals.received
-    if later:
-        text += (
-            f"; then {', '.join(later)} during the shutdown, held until the valve was vented "
-            "and the files were written"
-        )
-    vent = report["vent"]
-    text += f"; valve vented: {vent['sent']} (acknowledged: {vent['acknowledged']})"
-    return text + f"; partial log in {Path(out) / 'rig.csv'}, why in validate.json"
-
-
-def main(argv=None) -> int:
-    """Entry point; returns the exit code (0 ok, 1 run failed/aborted, 2 bad input)."""
-    with Signals() as signals:
-        try:
-            args = build_parser().parse_args(argv)
-            code, report = run(args, signals)
-        except InputError as exc:
-            print(f"validate: error: {exc}", file=sys.stderr)
-            return 2
-        except (NotStarted, KeyboardInterrupt) as exc:
-            why = str(exc) if isinstance(exc, NotStarted) else "interrupted before the run started"
-            print(f"validate: {why}; nothing was written", file=sys.stderr)
-            return 1
-        except RunFailed as exc:  # the results could not be written
-            print(f"validate: run failed: {exc}", file=sys.stderr)
-            return 1
-        if code:
-            print(_abort_message(report, args.out, signals), file=sys.stderr)
-        try:
-            if args.json:
-                print(to_json(report))
-            elif code == 0:
-                print((Path(args.out) / "report.md").read_text())
-        except BrokenPipeError:  # `validate ... | head`: the files are written; nothing to add
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return code
-
-
-if __name__ == "__main__":
-    sys.exit(main())

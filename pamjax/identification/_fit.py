@@ -18,11 +18,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._defaults import IDENTIFIABLE as IDENTIFIABLE
 from ..model._plant import State, euler_step
 from ..model._ranges import hard_lower_bound
 from ..model._scenario import Scenario
 
-IDENTIFIABLE = ("F0", "F1", "K0", "K1", "B0", "B1")
 #: Scale of the fitted start state (rad, rad/s).
 X0_SCALE = np.array([0.01, 0.1])
 

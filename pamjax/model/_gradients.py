@@ -22,11 +22,9 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from .._defaults import FDM_REL_STEP as FDM_REL_STEP  # dK = FDM_REL_STEP * max(|K|, 1)
 from ._cost import total_cost
 from ._scenario import NUMERIC_FIELDS, Scenario
-
-#: Relative FDM step: dK = FDM_REL_STEP * max(|K|, 1) (see the module docstring).
-FDM_REL_STEP = 1e-6
 
 METHODS = ("fdm", "jvp", "grad")
 

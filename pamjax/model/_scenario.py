@@ -13,10 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from typing import Any
-
-import jax
-import numpy as np
 
 from .._errors import InputError
 from .._limits import rollout_steps
@@ -78,6 +76,22 @@ STATIC_FIELDS: dict[str, type] = {
     "substeps": int,
 }
 
+#: The static fields' units in each reading, as `NUMERIC_FIELDS` gives them ("" for a word).
+STATIC_UNITS: dict[str, tuple[str, str]] = {
+    "T": ("s", "s"),
+    "horizon": ("s", "s"),
+    "damping": ("", ""),
+    "smoothing": ("- (in each smoothed quantity's unit)",) * 2,
+    "units": ("", ""),
+    "g_min": ("as g(x) of eq 14",) * 2,
+    "model_omits": ("", ""),
+    "ctrl_delay": ("samples", "samples"),
+    "e_dot": ("", ""),
+    "sign_of": ("", ""),
+    "valve_tau": ("s", "s"),
+    "substeps": ("per sample T", "per sample T"),
+}
+
 #: The static fields that choose a model reading (docs/readings.md); their defaults are the
 #: paper's equations as written.
 READING_FIELDS = ("model_omits", "ctrl_delay", "e_dot", "sign_of", "valve_tau", "substeps")
@@ -85,7 +99,6 @@ READING_FIELDS = ("model_omits", "ctrl_delay", "e_dot", "sign_of", "valve_tau", 
 MUSCLE_FIELDS = ("F0", "F1", "K0", "K1", "B0", "B1", "B2", "B3")
 
 
-@jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Muscle:
     """The PAM coefficients of eqs 1-4, as the controller's model of the muscle (eq 14).
@@ -104,7 +117,6 @@ class Muscle:
     B3: Any  # N s/m per unit of P
 
 
-@jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
 class Scenario:
     """One PAM-spring joint, its controller and its step-response experiment.
@@ -240,7 +252,7 @@ class Scenario:
         A numeric field that is traced (inside jit/vmap/grad) cannot be checked and is skipped;
         the static fields are always checked.
         """
-        traced = {n for n in NUMERIC_FIELDS if isinstance(getattr(self, n), jax.core.Tracer)}
+        traced = {n for n in NUMERIC_FIELDS if _is_traced(getattr(self, n))}
         for name in NUMERIC_FIELDS:
             if name not in traced:
                 _check_real(name, getattr(self, name))
@@ -265,6 +277,21 @@ class Scenario:
 
 
 _ALL_FIELDS = (*NUMERIC_FIELDS, *STATIC_FIELDS, "model")
+
+
+def register_pytrees(jax) -> None:
+    """Make `Muscle` and `Scenario` JAX pytrees (numeric fields leaves, static ones metadata).
+
+    Called by `pamjax._jax_setup` as soon as JAX is imported: this module does not import JAX
+    itself, so the command line can build and check a scenario before JAX is loaded."""
+    jax.tree_util.register_dataclass(Muscle)
+    jax.tree_util.register_dataclass(Scenario)
+
+
+def _is_traced(value: Any) -> bool:
+    """A value traced by jit/vmap/grad (without JAX loaded, nothing is)."""
+    jax = sys.modules.get("jax")
+    return jax is not None and isinstance(value, jax.core.Tracer)
 
 
 def _as_float(value: Any) -> Any:
@@ -308,7 +335,7 @@ def _validate_static(scenario: Scenario) -> None:
 
 def _check_real(name: str, value: Any) -> None:
     """A numeric field's check: real (a number or a numeric array) and finite everywhere."""
-    if isinstance(value, jax.core.Tracer):
+    if _is_traced(value):
         return
     if isinstance(value, bool) or not _is_real(value):
         raise InputError(f"{name} must be a real number, got {value!r}")
@@ -371,6 +398,8 @@ def _flat(value: Any) -> list[float]:
         return [math.inf if value > 0 else -math.inf]
     if isinstance(value, int | float):
         return [float(value)]
+    import numpy as np  # an array was given, so numpy is loaded already
+
     arr = np.asarray(value)
     if arr.dtype.kind not in "iuf":
         raise TypeError(value)
