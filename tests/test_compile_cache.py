@@ -102,3 +102,60 @@ def test_two_processes_share_one_cache(tmp_path):
     assert all(err == "" for _, err in outs), [err for _, err in outs]  # no cache warnings
     third = _cli(COST, cache)
     assert third.returncode == 0 and third.stdout == outs[0][0] and third.stderr == ""
+
+
+def _entries(cache: Path) -> list[Path]:
+    return sorted(p for p in cache.iterdir() if p.name.endswith("-cache"))
+
+
+def _break(kind: str, path: Path, other: bytes) -> None:
+    entry = path.read_bytes()
+    if kind == "another program's entry":
+        path.write_bytes(other)
+    elif kind == "truncated":
+        path.write_bytes(entry[: len(entry) // 2])
+    elif kind == "one byte flipped":
+        i = len(entry) * 2 // 3
+        path.write_bytes(entry[:i] + bytes([entry[i] ^ 0xFF]) + entry[i + 1 :])
+    elif kind == "empty":
+        path.write_bytes(b"")
+    elif kind == "unsealed (JAX's own format)":
+        path.write_bytes(entry[len(_compile_cache.MAGIC) + _compile_cache.DIGEST_BYTES :])
+
+
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "another program's entry",
+        "truncated",
+        "one byte flipped",
+        "empty",
+        "unsealed (JAX's own format)",
+    ],
+)
+def test_an_entry_that_is_not_the_program_is_never_used_and_replaced_once(tmp_path, kind):
+    """Every entry of the command's cache is broken in one way; the next call prints the right
+    numbers and nothing on stderr, and leaves every entry whole (a third call finds them so)."""
+    cache, elsewhere = tmp_path / "cache", tmp_path / "elsewhere"
+    first = _cli(COST, cache)
+    other = _cli([*COST[:-1], "horizon=0.5"], elsewhere)  # another program, another cost
+    assert first.returncode == other.returncode == 0
+    assert json.loads(other.stdout) != json.loads(first.stdout)
+    foreign = max(_entries(elsewhere), key=lambda p: p.stat().st_size).read_bytes()
+    names = [p.name for p in _entries(cache)]
+    for path in _entries(cache):
+        _break(kind, path, foreign)
+    second = _cli(COST, cache)
+    assert second.returncode == 0 and second.stdout == first.stdout and second.stderr == ""
+    assert [p.name for p in _entries(cache)] == names
+    for path in _entries(cache):
+        key = path.name.removesuffix("-cache")
+        assert _compile_cache.unseal(key, path.read_bytes()) is not None, path.name
+
+
+def test_seal_and_unseal():
+    entry = _compile_cache.seal("key-a", b"program")
+    assert _compile_cache.unseal("key-a", entry) == b"program"
+    assert _compile_cache.unseal("key-b", entry) is None  # the same bytes under another name
+    assert _compile_cache.unseal("key-a", entry[:-1]) is None
+    assert _compile_cache.unseal("key-a", b"program") is None
