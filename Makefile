@@ -4,7 +4,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test lint bench clean
+.PHONY: reproduce test test-fast lint bench clean
+
+# The suite over every core (pytest-xdist); the modules that share an emulator, QEMU or the report
+# through a module fixture each stay on one worker (tests/conftest.py).
+PYTEST := $(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -16,7 +20,11 @@ reproduce: $(STAMP)
 	$(BIN)/pamjax reproduce --out results/paper --overwrite
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
+
+# The edit loop: every test but the end-to-end ones (emulators, QEMU, notebooks, the report).
+test-fast: $(STAMP)
+	$(PYTEST) -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check pamjax tests benchmarks

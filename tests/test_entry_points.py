@@ -66,9 +66,10 @@ def test_a_bad_scenario_gets_the_same_answer_everywhere(tmp_path, monkeypatch, c
     assert not (tmp_path / "out").exists()  # validate refused before it made --out
 
 
-def test_an_effective_value_is_said_the_same_way(tmp_path, capsys):
+def test_an_effective_value_is_said_the_same_way(tmp_path, monkeypatch, capsys):
     """Outside the nominal range but physical: one warning line, the same from pamjax and
     validate (which then stops on its missing port)."""
+    monkeypatch.chdir(tmp_path)  # validate's --out is relative
     lines = []
     for _, _, run in _entry_points(tmp_path)[:2]:
         run(["--set", "F0=-100", "--set", "K1=-0.5"])
