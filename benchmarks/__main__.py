@@ -25,6 +25,7 @@ from . import (
     _cold,
     _compile,
     _diagnose,
+    _first_contact,
     _floor,
     _gradients,
     _optimise,
@@ -48,6 +49,7 @@ SECTION_NAMES = (
     "compile",
     "steps",
     "cli",
+    "first_contact",
     "diagnose",
 )
 
@@ -68,6 +70,8 @@ def _run_section(name: str, cfg: Config, scenario, sections: dict, info: dict):
         return _steps.run(cfg)
     if name == "cli":
         return _cli.run(cfg)
+    if name == "first_contact":
+        return _first_contact.run(cfg, reproduce=cfg.reproduce)
     if name == "rollouts":
         return _rollouts.run(cfg, scenario)
     if name == "floor":
@@ -97,9 +101,14 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, help="results json (default results/<machine>.json)")
     parser.add_argument("--machine", help="name for the results file (default: from the CPU)")
     parser.add_argument("--no-readme", action="store_true", help="do not regenerate README.md")
+    parser.add_argument(
+        "--skip-reproduce",
+        action="store_true",
+        help="first_contact without its `pamjax reproduce` run (minutes)",
+    )
     args = parser.parse_args(argv)
 
-    cfg = Config(quick=args.quick, repeats=args.repeats)
+    cfg = Config(quick=args.quick, repeats=args.repeats, reproduce=not args.skip_reproduce)
     info = machine_info()
     name = args.machine or machine_name(info)
     if args.out is not None:

@@ -1,9 +1,10 @@
-"""CLI latency: a bare `import pamjax`, and each hot command's first and second call.
+"""CLI latency: the import of pamjax's API (JAX included; `import pamjax` alone loads nothing),
+and each hot command's first and second call.
 
 Every call is a fresh process, as a user's shell runs it. Each command gets a fresh compile-cache
 directory (`PAMJAX_COMPILE_CACHE`, see `pamjax/_compile_cache.py`): its first call compiles and
-fills the cache, the later ones load from it. The figure the issue asks for is the second call
-minus the bare import (the target: within 0.6 s). Best of `cfg.cold_runs` calls for each figure.
+fills the cache, the later ones load from it. The figure asked for is the second call minus
+the API import (the target: within 0.3 s). Best of `cfg.cold_runs` calls for each figure.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import tempfile
 import time
 from typing import Any
 
+from ._first_contact import API_IMPORT
 from ._timing import Config, child_env, load_average
 
 COMMANDS = {
@@ -32,7 +34,7 @@ def run(cfg: Config) -> dict[str, Any]:
     """Wall seconds of the import and of each command's first and second call."""
     env = child_env()
     runs = max(cfg.cold_runs, 2)
-    imports = [_time([sys.executable, "-c", "import pamjax"], env) for _ in range(runs)]
+    imports = [_time([sys.executable, "-c", API_IMPORT], env) for _ in range(runs)]
     out: dict[str, Any] = {"load_before": load_average(), "import_s": min(imports), "commands": {}}
     for name, args in COMMANDS.items():
         with tempfile.TemporaryDirectory(prefix="pamjax-bench-cache-") as cache:

@@ -174,8 +174,10 @@ def machine_name(info: dict[str, Any]) -> str:
 class Config:
     """Sizes and repeat counts of one benchmark run (`--quick` shrinks everything)."""
 
-    def __init__(self, quick: bool = False, repeats: int | None = None):
+    def __init__(self, quick: bool = False, repeats: int | None = None, reproduce: bool = True):
         self.quick = quick
+        # first_contact times one `pamjax reproduce` (minutes) unless told not to.
+        self.reproduce = reproduce
         self.repeats = repeats if repeats is not None else (3 if quick else 7)
         # Few repeats for cases that take seconds each (NumPy and pamjax at batch 1e6).
         self.slow_repeats = min(self.repeats, 2 if quick else 3)

@@ -485,7 +485,7 @@ def _steps(sec: dict[str, Any]) -> list[str]:
 
 
 def _cli(sec: dict[str, Any]) -> list[str]:
-    rows = [['`python -c "import pamjax"`', "-", _t(sec["import_s"]), "-"]]
+    rows = [["import pamjax's API (JAX included)", "-", _t(sec["import_s"]), "-"]]
     for name, c in sec["commands"].items():
         rows.append(
             [
@@ -504,6 +504,28 @@ def _cli(sec: dict[str, Any]) -> list[str]:
     ]
 
 
+def _first_contact(sec: dict[str, Any]) -> list[str]:
+    rows = [[f"`{n}`", _t(c["wall_s"]), _t(c["cpu_s"])] for n, c in sec["cases"].items()]
+    rep = sec["repeated"]
+    for which in ("first", "second"):
+        c = rep[which]
+        rows.append([f"`{rep['command']}`, {which} call", _t(c["wall_s"]), _t(c["cpu_s"])])
+    rows.append(["second call minus the API import", _t(rep["second_minus_api_import_s"]), "-"])
+    r = sec["reproduce"]
+    if "skipped" in r:
+        rows.append(["`pamjax reproduce --out DIR`", f"skipped ({r['skipped']})", "-"])
+    else:
+        rows.append([f"`{r['command']}`, fresh compile cache", _t(r["wall_s"]), _t(r["cpu_s"])])
+    load = f"load average {sec['load_before']} before, {sec['load_after']} after"
+    return [
+        "Fresh processes as a shell starts them (`python -m pamjax ...`), best of the runs: wall "
+        "time and the child's CPU time (user + system). Targets: help, params and the bad option "
+        f"<= 0.3 s; the repeated command within 0.3 s of the API import. {load}.",
+        "",
+        *_table(["command", "wall", "CPU"], rows),
+    ]
+
+
 SECTIONS = (
     ("cold", "Headlines, warm and cold", None),
     ("rollouts", "1. Cost rollouts", _rollouts),
@@ -515,6 +537,7 @@ SECTIONS = (
     ("compile", "6. Compile times", _compile),
     ("steps", "Cost per Euler step at small batches", _steps),
     ("cli", "CLI latency with the compile cache", _cli),
+    ("first_contact", "First contact (fresh processes)", _first_contact),
     ("diagnose", "Hot-path diagnosis", _diagnose),
 )
 
