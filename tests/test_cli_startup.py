@@ -150,3 +150,24 @@ def test_every_option_has_help_and_shows_its_default():
             text = parser.formatter_class("x")._get_help_string(action)
             if action.default not in (None, False, []) and action.nargs != 0:
                 assert "default" in text, (name, action.option_strings, text)
+
+
+@pytest.mark.parametrize(
+    ("argv", "default"),
+    [
+        (["sensitivity"], "matched"),
+        (["sweep", "--samples", "10"], "mismatch"),
+        (["optimize", "--robust"], "mismatch"),
+    ],
+)
+def test_one_mode_option_with_its_old_spelling(argv, default):
+    """matched | mismatch is `--mode` everywhere; `--tolerance-mode` is still read."""
+    parser = build_parser()
+    assert parser.parse_args(argv).mode == default
+    other = "matched" if default == "mismatch" else "mismatch"
+    assert parser.parse_args([*argv, "--mode", other]).mode == other
+    assert parser.parse_args([*argv, "--tolerance-mode", other]).mode == other
+    assert (
+        "--tolerance-mode"
+        not in parser._subparsers._group_actions[0].choices[argv[0]].format_help()
+    )

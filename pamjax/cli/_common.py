@@ -98,6 +98,30 @@ def add_scenario_options(parser) -> None:
     )
 
 
+#: What each mode of a study that perturbs the muscle does with the controller (`with_mode`).
+MODE_MEANING = {
+    "matched": "the controller is redesigned for every perturbed or sampled muscle",
+    "mismatch": "the controller keeps the nominal muscle's model, only the plant moves",
+}
+
+
+def add_mode_option(parser, default: str, question: str) -> None:
+    """`--mode matched|mismatch` (`--tolerance-mode`, its older spelling, still read), for every
+    study that perturbs the muscle. The default follows the study's question (`question`, said in
+    the help): one about the design (which K* for the muscle it is built for) is matched, one
+    about tolerances (how a joint designed on the nominal muscle does) is mismatch."""
+    from ..model._scenario import MODES
+
+    meaning = "; ".join(f"{m}: {MODE_MEANING[m]}" for m in MODES)
+    parser.add_argument(
+        "--mode",
+        choices=MODES,
+        default=default,
+        help=f"{meaning} (default {default}: {question})",
+    )
+    parser.add_argument("--tolerance-mode", dest="mode", choices=MODES, help=argparse.SUPPRESS)
+
+
 def add_json_option(parser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object to stdout")
 

@@ -242,7 +242,7 @@ def _text(data, args) -> str:
 
 
 def add_robust_arguments(parser) -> None:
-    """`--robust`, `--samples`, `--quantile`, `--dist` and `--tolerance-mode` (the parser's
+    """`--robust`, `--samples`, `--quantile`, `--dist` and `--mode` (the parser's
     `--seed` seeds the tolerance samples)."""
     group = parser.add_argument_group("robust design (--robust)")
     group.add_argument(

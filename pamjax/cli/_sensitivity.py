@@ -5,15 +5,14 @@ from __future__ import annotations
 from .._defaults import SENSITIVITY_METHODS
 from .._errors import InputError
 from .._paper_values import TABLE_VI_DELTAS, TABLE_VII
-from ..model._scenario import MODES, Scenario
-from ._common import add_seed_option, add_values_option, finite_float, positive_int
+from ..model._scenario import Scenario
+from ._common import add_mode_option, add_seed_option, add_values_option, finite_float, positive_int
 
 
 def register(sub, common) -> None:
     what = "eq 23 / Tables VI-VII: shift of the optimal K per PAM coefficient"
     p = sub.add_parser("sensitivity", parents=[common], help=what)
-    mode = "the controller's model moves with the plant (matched, default) or stays nominal"
-    p.add_argument("--mode", choices=MODES, default="matched", help=mode)
+    add_mode_option(p, "matched", "eq 23 asks how K* moves with the muscle it is designed for")
     p.add_argument(
         "--method", choices=SENSITIVITY_METHODS, default="grid", help="how K* is re-found"
     )

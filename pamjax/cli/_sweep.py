@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from ..model._scenario import MODES, Scenario
+from ..model._scenario import Scenario
 from ._common import (
+    add_mode_option,
     add_plot_option,
     add_seed_option,
     positive_float,
@@ -13,7 +14,8 @@ from ._common import (
 
 
 def add_dist_arguments(p) -> None:
-    """--dist and --mode, shared by `sweep` and `optimize --robust`."""
+    """--dist and --mode (matched or mismatch, default mismatch), shared by `sweep` and
+    `optimize --robust`."""
     p.add_argument(
         "--dist",
         action="append",
@@ -22,20 +24,14 @@ def add_dist_arguments(p) -> None:
         help="vary a field: uniform half-width or normal sigma, in its unit or %% of nominal"
         " (repeatable; default K0 K1 B0 B1 F0 F1 each uniform:10%%)",
     )
-    p.add_argument(
-        "--tolerance-mode",
-        dest="tolerance_mode",
-        choices=MODES,
-        default="mismatch",
-        help="controller keeps the nominal model (mismatch, default) or is redesigned per sample",
-    )
+    add_mode_option(p, "mismatch", "tolerances of a joint whose controller is tuned once")
 
 
 def dist_options(args) -> dict:
     """The keywords that `add_dist_arguments`' options give `sweep` and `robust_optimum`."""
     from ..analysis._distributions import parse_spec
 
-    return {"spec": parse_spec(args.dist), "mode": args.tolerance_mode, "progress": True}
+    return {"spec": parse_spec(args.dist), "mode": args.mode, "progress": True}
 
 
 def register(sub, common) -> None:
