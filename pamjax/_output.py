@@ -31,8 +31,9 @@ from ._errors import InputError
 class Progress:
     """`bar = Progress(total, "label"); bar.update(n); bar.close()`: one line on stderr.
 
-    Silent when `enabled` is false, `total` is 0 or the stream is not a terminal. Redrawn at most
-    five times a second (and at the end), with the count, the elapsed time and the rate.
+    Silent when `enabled` is false, `total` is 0 or the stream is not a terminal. Drawn when made,
+    then at most five times a second (and at the end), with the count, the elapsed time and the
+    rate.
     """
 
     def __init__(self, total: int, label: str, enabled: bool = True, stream=None):
@@ -42,6 +43,7 @@ class Progress:
         self.total, self.label, self.done = total, label, 0
         self.start = time.perf_counter()
         self._last = -1.0
+        self.update(0)  # drawn at once: the first step may be a compile of seconds
 
     def update(self, n: int = 1) -> None:
         self.done = min(self.total, self.done + n)

@@ -66,6 +66,14 @@ def test_simulate_json_and_plot(capsys, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_grad_check_plot(capsys, tmp_path):
+    png = tmp_path / "grad.png"
+    code, out, _ = run(capsys, "grad-check", "--n", "7", "--json", "--plot", str(png))
+    data = json.loads(out)
+    assert code == 0 and data["plot"] == str(png) and len(data["points"]) == 7
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 @pytest.mark.parametrize(
     "argv, named",
     [

@@ -73,3 +73,10 @@ def test_jsonable_makes_strict_plain_data():
     assert type(plain["np"]) is float and type(plain["np_int"]) is int
     assert json.loads(to_json(value)) == plain
     assert "NaN" not in to_json(value) and "Infinity" not in to_json(value)
+
+
+def test_progress_is_drawn_when_made():
+    """The first step may be a compile of seconds: the bar shows 0/N before it."""
+    stream = _Terminal()
+    Progress(10, "work", stream=stream)
+    assert stream.getvalue().split("\r")[-1].startswith("work [" + " " * 30 + "] 0/10")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from .._defaults import FDM_REL_STEP
 from ..model._scenario import Scenario
-from ._common import positive_float, positive_int
+from ._common import add_plot_option, positive_float, positive_int, write_output
 
 
 def register(sub, common) -> None:
@@ -16,6 +16,7 @@ def register(sub, common) -> None:
     p.add_argument(
         "--rel-step", type=positive_float, default=FDM_REL_STEP, help="dK = REL_STEP max(|K|, 1)"
     )
+    add_plot_option(p, "grad_check.png", "draw autodiff and FDM over K and their difference")
     p.set_defaults(handler=run_grad_check)
 
 
@@ -42,4 +43,13 @@ def run_grad_check(args, scenario: Scenario):
         f"stencil, {s['n_plateau']} plateaus, {s['n_nonfinite']} not finite); median rel diff "
         "elsewhere " + ("n/a" if med is None else f"{med:.2e}") + f"; {s['fdm_step']}"
     )
-    return result.to_dict(), "\n".join(lines)
+    data = result.to_dict()
+    if args.plot:
+        from ..plots import plot_grad_check
+
+        def plot():
+            return plot_grad_check(result.k, result.autodiff, result.fdm, result.kink, args.plot)
+
+        data["plot"] = str(write_output("the plot", plot))
+        lines.append(f"plot written to {data['plot']}")
+    return data, "\n".join(lines)

@@ -29,7 +29,7 @@ import math
 import time
 
 from .._errors import InputError, RunFailed
-from .._output import jsonable, to_json
+from .._output import Progress, jsonable, to_json
 from ..hardware import _protocol as P
 from ..hardware._compare import markdown, run_entry, summary
 from ..hardware._experiment import Experiment, Interrupted, Signals, Timeouts, config_message
@@ -156,15 +156,22 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     }
     code, reason, bad_input = 0, None, None
     started = time.monotonic()
+    bar = Progress(len(xds) * args.repeats * (scenario.n_steps + 1), "validate", not args.json)
+
+    def write(row: tuple) -> None:
+        log.write(row)
+        bar.update()
+
     try:
         for step, xd in enumerate(xds):
             for repeat in range(args.repeats):
-                exp.run_step(scenario.replace(xd=xd), k, log.write, step, repeat, mode)
+                exp.run_step(scenario.replace(xd=xd), k, write, step, repeat, mode)
     except (RunFailed, KeyboardInterrupt) as exc:
         code, reason = 1, "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
     except InputError as exc:  # the rig rejected a CONFIG
         code, reason, bad_input = 1, f"{exc} (after {log.rows} samples were logged)", exc
     finally:
+        bar.close()
         exp.vent()  # signals that arrive from here on are recorded, not acted on
         log.close()
         link.close()
