@@ -31,9 +31,10 @@ def run_params(args, scenario: Scenario):
     reading = UNIT_READINGS.index(scenario.units)
     units = {**NUMERIC_FIELDS, **STATIC_UNITS}
     rows = [(name, repr(data[name]), units[name][reading]) for name in units]
-    rows += [(name, repr(data[name]), "") for name in data if name not in units]  # model
     names, values = (max(len(row[i]) for row in rows) for i in (0, 1))
     lines = [f"{n:>{names}} = {v:<{values}} {u}".rstrip() for n, v, u in rows]
+    if "model" in data:  # the controller's model, in the units of the muscle fields above
+        lines.append(f"{'model':>{names}} = {data['model']!r}")
     return data, "\n".join(lines)
 
 
