@@ -3,7 +3,9 @@
 A `Scenario` is an immutable pytree. Its numeric fields (the PAM coefficients, the joint, the gains,
 the target, ...) are leaves, so `total_cost` can be differentiated and vmapped over them; its
 structural settings (time step, horizon, damping law, smoothing, unit reading) are static metadata,
-because they fix the shape of the rollout.
+because they fix the shape of the rollout. This module does not import JAX: the classes become
+pytrees when JAX is imported (`register_pytrees`, called by `pamjax._jax_setup`), so a scenario
+can be read and checked before JAX loads.
 
 Every field is named after the paper's symbol; those symbols are what the CLI's `--set NAME=VALUE`,
 the TOML files and `pamjax params` use (presets, TOML and `--set` are read in `model._config`).
