@@ -46,12 +46,12 @@ def register(sub, common) -> None:
 
 
 def run_sensitivity(args, scenario: Scenario):
+    if args.grid_points < 3:
+        raise InputError(f"--grid-points must be >= 3, got {args.grid_points}")
     from ..analysis._implicit import implicit_sensitivity
     from ..analysis._sensitivity import sensitivity_table
     from ..optimize._grid import k_grid
 
-    if args.grid_points < 3:
-        raise InputError(f"--grid-points must be >= 3, got {args.grid_points}")
     result = sensitivity_table(
         scenario,
         mode=args.mode,
