@@ -21,6 +21,11 @@ def _entry_points(tmp_path):
         ("emulator", "emulator", emulator.main),
         ("qemu", "qemu", qemu.main),
         ("fit_rig", "fit_rig", _fit.main),
+        (
+            "pamjax validate",
+            "validate",
+            lambda argv: pamjax_main(["validate", *rig, "--out", "out", *argv]),
+        ),
     ]
 
 
