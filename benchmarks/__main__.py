@@ -25,6 +25,7 @@ from . import (
     _cold,
     _compile,
     _diagnose,
+    _first_contact,
     _floor,
     _gradients,
     _optimise,
@@ -66,6 +67,9 @@ SECTIONS = {
     "compile": lambda cfg, scenario, sections, info: _compile.run(cfg, scenario, sections),
     "steps": lambda cfg, scenario, sections, info: _steps.run(cfg),
     "cli": lambda cfg, scenario, sections, info: _cli.run(cfg),
+    "first_contact": lambda cfg, scenario, sections, info: _first_contact.run(
+        cfg, reproduce=cfg.reproduce
+    ),
     "diagnose": lambda cfg, scenario, sections, info: _diagnose.run(cfg, scenario, sections),
 }
 
@@ -82,9 +86,14 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, help="results json (default results/<machine>.json)")
     parser.add_argument("--machine", help="name for the results file (default: from the CPU)")
     parser.add_argument("--no-readme", action="store_true", help="do not regenerate README.md")
+    parser.add_argument(
+        "--skip-reproduce",
+        action="store_true",
+        help="first_contact without its `pamjax reproduce` run (minutes)",
+    )
     args = parser.parse_args(argv)
 
-    cfg = Config(quick=args.quick, repeats=args.repeats)
+    cfg = Config(quick=args.quick, repeats=args.repeats, reproduce=not args.skip_reproduce)
     info = machine_info()
     name = args.machine or machine_name(info)
     if args.out is not None:

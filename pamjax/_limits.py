@@ -22,10 +22,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 from typing import Any
-
-import numpy as np
 
 from ._errors import InputError
 
@@ -34,6 +33,10 @@ COUNT_MAX = 2**63 - 1  # a count is a 64-bit integer everywhere it goes
 #: The K grid's size, by default everywhere a grid finds K*: 4001 log-spaced points over the
 #: design range 10 ... 10000 N/m, 0.17 % apart.
 GRID_POINTS = 4001
+
+#: Samples one validation may ask for, all runs together, unless --max-samples says otherwise:
+#: 2e6 samples are 19 h of rig time at 35 ms, a 200 MB CSV, and what the host keeps in memory.
+MAX_SAMPLES = 2_000_000
 
 ENV_SERIAL = "PAMJAX_MAX_SERIAL_STEPS"
 ENV_STEPS = "PAMJAX_MAX_STEPS"
@@ -152,7 +155,7 @@ def check_rollouts(what: str, n: float, n_steps: int, bytes_per=COST_LANE_BYTES,
 
 def check_seed(seed: Any, what: str = "seed") -> int:
     """`seed` as an int in [0, SEED_MAX], or `InputError` naming it."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise InputError(f"{what} must be an integer in [0, {SEED_MAX}], got {seed!r}")
     if not 0 <= seed <= SEED_MAX:
         raise InputError(f"{what} must be in [0, {SEED_MAX}] (2^32 - 1), got {seed}")
@@ -161,7 +164,7 @@ def check_seed(seed: Any, what: str = "seed") -> int:
 
 def check_count(value: Any, what: str, minimum: int = 1) -> int:
     """`value` as an int in [minimum, COUNT_MAX], or `InputError` naming it."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise InputError(f"{what} must be an integer >= {minimum}, got {value!r}")
     if not minimum <= value <= COUNT_MAX:
         raise InputError(f"{what} must be in [{minimum}, {COUNT_MAX:.3g}], got {value}")

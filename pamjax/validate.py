@@ -1,8 +1,7 @@
-"""`python -m pamjax.validate`: replay a spring on the rig (`pamjax.cli._validate`)."""
-
+"""`python -m pamjax.validate` (also `pamjax validate`): the rig check, `cli/_validate_command`."""
 import sys
 
-from .cli._validate import build_parser, main, run  # noqa: F401 (this module's API)
+from .cli._validate_command import build_parser, main  # noqa: F401 (this module's API)
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from ..analysis._grad_check import grad_check
-from ..model._gradients import FDM_REL_STEP
+from .._defaults import FDM_REL_STEP
 from ..model._scenario import Scenario
-from ..model._stability import check_stable
-from ._common import positive_float, positive_int
+from ._common import add_plot_option, positive_float, positive_int, write_output
 
 
 def register(sub, common) -> None:
@@ -18,10 +16,14 @@ def register(sub, common) -> None:
     p.add_argument(
         "--rel-step", type=positive_float, default=FDM_REL_STEP, help="dK = REL_STEP max(|K|, 1)"
     )
+    add_plot_option(p, "grad_check.png", "draw autodiff and FDM over K and their difference")
     p.set_defaults(handler=run_grad_check)
 
 
 def run_grad_check(args, scenario: Scenario):
+    from ..analysis._grad_check import grad_check
+    from ..model._stability import check_stable
+
     result = grad_check(scenario, ks=args.k, n=args.n, rel_step=args.rel_step)
     if result.nonfinite.all():  # nothing to report: say why, with the bound
         check_stable(result.k, result.cost, scenario, "every point is unstable: ")
@@ -41,4 +43,13 @@ def run_grad_check(args, scenario: Scenario):
         f"stencil, {s['n_plateau']} plateaus, {s['n_nonfinite']} not finite); median rel diff "
         "elsewhere " + ("n/a" if med is None else f"{med:.2e}") + f"; {s['fdm_step']}"
     )
-    return result.to_dict(), "\n".join(lines)
+    data = result.to_dict()
+    if args.plot:
+        from ..plots import plot_grad_check
+
+        def plot():
+            return plot_grad_check(result.k, result.autodiff, result.fdm, result.kink, args.plot)
+
+        data["plot"] = str(write_output("the plot", plot))
+        lines.append(f"plot written to {data['plot']}")
+    return data, "\n".join(lines)

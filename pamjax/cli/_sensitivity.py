@@ -3,26 +3,26 @@
 from __future__ import annotations
 
 from .. import _limits as limits
+from .._defaults import SENSITIVITY_METHODS
 from .._errors import InputError
-from .._paper_values import TABLE_VI_DELTAS
-from ..analysis._implicit import implicit_sensitivity
-from ..analysis._sensitivity import METHODS, PARAMS, sensitivity_table
-from ..model._scenario import MODES, Scenario
-from ..optimize._grid import k_grid
-from ._common import add_seed_option, add_values_option, finite_float, positive_int
+from .._paper_values import TABLE_VI_DELTAS, TABLE_VII
+from ..model._scenario import Scenario
+from ._common import add_mode_option, add_seed_option, add_values_option, finite_float, positive_int
 
 
 def register(sub, common) -> None:
     what = "eq 23 / Tables VI-VII: shift of the optimal K per PAM coefficient"
     p = sub.add_parser("sensitivity", parents=[common], help=what)
-    mode = "the controller's model moves with the plant (matched, default) or stays nominal"
-    p.add_argument("--mode", choices=MODES, default="matched", help=mode)
-    p.add_argument("--method", choices=METHODS, default="grid", help="how K* is re-found")
-    params = f"coefficients to perturb (default {' '.join(PARAMS)})"
-    add_values_option(p, "--params", str, PARAMS, "NAME", params)
+    add_mode_option(p, "matched", "eq 23 asks how K* moves with the muscle it is designed for")
+    p.add_argument(
+        "--method", choices=SENSITIVITY_METHODS, default="grid", help="how K* is re-found"
+    )
+    names = tuple(TABLE_VII)  # the coefficients of Table VII, in its order
+    params = f"coefficients to perturb (default {' '.join(names)})"
+    add_values_option(p, "--params", str, names, "NAME", params)
     deltas = "perturbations in the coefficient's unit (default 20 10 -10 -20)"
     add_values_option(p, "--deltas", finite_float, TABLE_VI_DELTAS, "D", deltas)
-    p.add_argument("--relative", action="store_true", help="read --deltas as % of nominal")
+    p.add_argument("--relative", action="store_true", help="read --deltas as %% of nominal")
     p.add_argument(
         "--grid-points",
         type=positive_int,
@@ -49,6 +49,10 @@ def register(sub, common) -> None:
 def run_sensitivity(args, scenario: Scenario):
     if args.grid_points < 3:
         raise InputError(f"--grid-points must be >= 3, got {args.grid_points}")
+    from ..analysis._implicit import implicit_sensitivity
+    from ..analysis._sensitivity import sensitivity_table
+    from ..optimize._grid import k_grid
+
     result = sensitivity_table(
         scenario,
         mode=args.mode,

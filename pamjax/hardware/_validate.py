@@ -19,7 +19,8 @@ import math
 import time
 
 from .._errors import InputError, RunFailed
-from .._output import RunDir, jsonable, to_json
+from .._limits import MAX_SAMPLES
+from .._output import Progress, RunDir, jsonable, to_json
 from .._signals import Interrupted, Signals
 from .._version import __version__
 from ..model._scenario import Scenario
@@ -31,10 +32,6 @@ from ._link import open_link
 from ._log import RUN_FILES, claim_log, timing_stats
 from ._rig_scenario import check_rig_reading
 
-#: Samples one validation may ask for, all runs together, unless --max-samples says otherwise:
-#: 2e6 samples are 19 h of rig time at 35 ms, a 200 MB CSV, and what the host keeps in memory.
-MAX_SAMPLES = 2_000_000
-
 
 @dataclasses.dataclass(frozen=True)
 class Request:
@@ -42,7 +39,7 @@ class Request:
     `repeats` step responses per target (`targets`; empty: the scenario's xd), the SMC on the rig
     or on the host (`mode` "rig" or "host"), the files into `out` (`overwrite` replaces an
     earlier run's), the link's `baud` and `timeouts`, the samples it may lose (`max_lost`) and
-    take (`max_samples`)."""
+    take (`max_samples`), and whether a progress bar shows on stderr (`progress`)."""
 
     port: str
     k: float
@@ -55,6 +52,7 @@ class Request:
     timeouts: Timeouts = dataclasses.field(default_factory=Timeouts)
     max_lost: int = 0
     max_samples: int = MAX_SAMPLES
+    progress: bool = False
 
 
 def _check_work(scenario, xds, repeats: int, limit: int) -> None:
@@ -135,16 +133,23 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     report = _header(request, scenario, xds, exp)
     code, reason, bad_input = 0, None, None
     started = time.monotonic()
+    bar = Progress(len(xds) * request.repeats * (scenario.n_steps + 1), "validate", request.progress)
+
+    def write(row: tuple) -> None:
+        log.write(row)
+        bar.update()
+
     try:
         for step, xd in enumerate(xds):
             for repeat in range(request.repeats):
-                exp.run_step(scenario.replace(xd=xd), k, log.write, step, repeat, mode)
+                exp.run_step(scenario.replace(xd=xd), k, write, step, repeat, mode)
     except (RunFailed, KeyboardInterrupt) as exc:
         code = 1
         reason = str(exc) if isinstance(exc, RunFailed) else f"interrupted ({exc or 'Ctrl-C'})"
     except InputError as exc:  # the rig rejected a CONFIG
         code, reason, bad_input = 1, f"{exc} (after {log.rows} samples were logged)", exc
     finally:
+        bar.close()
         exp.vent()  # signals that arrive from here on are recorded, not acted on
         log.close()
         link.close()
