@@ -6,7 +6,7 @@ import pytest
 
 from pamjax import InputError, State, euler_step, rollout, smc
 from pamjax.model._config import parse_assignment
-from pamjax.model._plant import sample_step
+from pamjax.model._effects import Valve, sample_step
 
 X1, X2, K = 0.5, 1.0, 300.0
 T = 0.035
@@ -117,17 +117,19 @@ def test_substeps_are_euler_steps_of_t_over_n(s):
 
 
 def test_valve_lag_by_hand(s):
-    # The muscle sees the valve's pressure p, which then relaxes towards the command u.
+    # The valve's pressure p relaxes towards the command u, and the muscle sees the new p.
     tau, u, p0 = 0.02, 80.0, 30.0
     r = s.replace(valve_tau=tau, damping="switching")
     a = 1 - np.exp(-T / tau)
-    nxt, p1 = sample_step(state(), u, jnp.asarray(p0), 0.0, K, r)
+    p1 = (1 - a) * p0 + a * u
+    nxt, valve = sample_step(state(), u, Valve(None, jnp.asarray(p0)), 0.0, K, r)
     # u > p0: the pressure rises, so the switching law uses eq 2 (inflation).
-    assert float(nxt.x2) == pytest.approx(X2 + T * (f_by_hand() + g_by_hand() * p0), rel=1e-14)
-    assert float(p1) == pytest.approx((1 - a) * p0 + a * u, rel=1e-14)
-    down, _ = sample_step(state(), 10.0, jnp.asarray(p0), 0.0, K, r)  # falling: eq 3
+    assert float(nxt.x2) == pytest.approx(X2 + T * (f_by_hand() + g_by_hand() * p1), rel=1e-14)
+    assert float(valve.pressure) == pytest.approx(p1, rel=1e-14)
+    down, _ = sample_step(state(), 10.0, Valve(None, jnp.asarray(p0)), 0.0, K, r)  # falling: eq 3
     f, g = f_by_hand(b0=8.0), g_by_hand(b1=3.0)
-    assert float(down.x2) == pytest.approx(X2 + T * (f + g * p0), rel=1e-14)
+    p_down = (1 - a) * p0 + a * 10.0
+    assert float(down.x2) == pytest.approx(X2 + T * (f + g * p_down), rel=1e-14)
 
 
 def _first_samples(s, n=3):
@@ -152,9 +154,10 @@ def test_lag_in_the_rollout(s):
     _, velocity, u = _first_samples(s.replace(valve_tau=tau))
     a = 1 - np.exp(-T / tau)
     x0 = State(jnp.asarray(0.0), jnp.asarray(0.0))
-    x1 = euler_step(x0, 0.0, K, s)  # the valve starts empty
-    x2 = euler_step(x1, a * float(u[0]), K, s)
-    assert velocity[1] == pytest.approx(float(x1.x2), abs=1e-15)
+    p1 = a * float(u[0])  # the valve starts empty and relaxes towards u(0) over the first sample
+    x1 = euler_step(x0, p1, K, s)
+    x2 = euler_step(x1, (1 - a) * p1 + a * float(u[1]), K, s)
+    assert velocity[1] == pytest.approx(float(x1.x2), rel=1e-14)
     assert velocity[2] == pytest.approx(float(x2.x2), rel=1e-14)
 
 
@@ -183,7 +186,7 @@ def test_difference_in_the_rollout(s):
         ({"valve_tau": -0.01}, "valve_tau must be"),
         ({"valve_tau": float("nan")}, "valve_tau must be"),
         ({"valve_tau": 10**400}, "valve_tau must be finite, got an integer of 400 digits"),
-        ({"valve_tau": "20ms"}, "valve_tau must be a number"),
+        ({"valve_tau": "20ms"}, "valve_tau must be a real number"),
         ({"damping": "both"}, "damping must be one of"),
     ],
 )

@@ -16,7 +16,15 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import InputError
-from ._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, STATIC_FIELDS, Muscle, Scenario
+from ._scenario import (
+    EFFECT_FIELDS,
+    MUSCLE_FIELDS,
+    NUMERIC_FIELDS,
+    REQUIRED_FIELDS,
+    STATIC_FIELDS,
+    Muscle,
+    Scenario,
+)
 
 PRESETS = ("paper", "si")
 
@@ -35,8 +43,10 @@ def from_dict(values: Mapping[str, Any], base: Scenario | None = None) -> Scenar
     for name in NUMERIC_FIELDS:
         if name in values:
             values[name] = as_number(name, values[name])
+            if name in EFFECT_FIELDS and values[name] == 0.0:
+                values[name] = None  # an effect of 0 is not modelled: today's program exactly
     if base is None:
-        missing = sorted(set(NUMERIC_FIELDS) - set(values))
+        missing = sorted(set(REQUIRED_FIELDS) - set(values))
         if missing:
             raise InputError(f"missing scenario field(s): {', '.join(missing)}")
         return Scenario(**values).validate()

@@ -57,7 +57,7 @@ def cost_gradient(k, scenario: Scenario, method: str = "fdm", dk=None, wrt: str 
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     k = jnp.asarray(k, jnp.result_type(k, float))
     f = _cost_of(wrt, scenario)
-    x = k if wrt == "k" else jnp.asarray(getattr(scenario, wrt), k.dtype)
+    x = k if wrt == "k" else jnp.asarray(scenario.value(wrt), k.dtype)
     if method == "grad":
         return jax.grad(f)(x, k)
     if method == "jvp":
@@ -68,7 +68,8 @@ def cost_gradient(k, scenario: Scenario, method: str = "fdm", dk=None, wrt: str 
 
 
 def field_gradients(k, scenario: Scenario, method: str = "grad") -> dict[str, float]:
-    """d(eq 21)/d(field) for every numeric scenario field at `k`, as a dict of floats.
+    """d(eq 21)/d(field) for every numeric field that is a leaf of `scenario` (the required ones
+    and the rig's effects it models, `Scenario.leaf_fields`) at `k`, as a dict of floats.
 
     "grad": one reverse pass over the scenario pytree; "jvp": forward mode with one tangent per
     field, batched (`jacfwd`); "fdm": eq 22 per field with the relative step, batched by vmap.
@@ -77,9 +78,10 @@ def field_gradients(k, scenario: Scenario, method: str = "grad") -> dict[str, fl
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     k = jnp.asarray(k, float)
     if method == "fdm":
-        return dict(zip(NUMERIC_FIELDS, map(float, _fdm_fields(k, scenario)), strict=True))
+        names = scenario.leaf_fields()
+        return dict(zip(names, map(float, _fdm_fields(k, scenario)), strict=True))
     grads = _FIELD_DERIVATIVES[method](k, scenario)
-    return {name: float(getattr(grads, name)) for name in NUMERIC_FIELDS}
+    return {name: float(getattr(grads, name)) for name in scenario.leaf_fields()}
 
 
 #: The compiled field derivatives, made once, so repeated calls reuse one program per method.
@@ -91,11 +93,12 @@ _FIELD_DERIVATIVES = {
 
 @jax.jit
 def _fdm_fields(k, scenario: Scenario):
-    x = jnp.stack([jnp.asarray(getattr(scenario, n), k.dtype) for n in NUMERIC_FIELDS])
+    names = scenario.leaf_fields()
+    x = jnp.stack([jnp.asarray(getattr(scenario, n), k.dtype) for n in names])
     h = fdm_step(x)
 
     def cost_at(values):
-        fields = dict(zip(NUMERIC_FIELDS, values, strict=True))
+        fields = dict(zip(names, values, strict=True))
         return total_cost(k, dataclasses.replace(scenario, **fields))
 
     shift = jnp.eye(x.size, dtype=x.dtype) * h / 2

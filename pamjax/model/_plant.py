@@ -7,7 +7,6 @@ one example; batch them with `jax.vmap`.
 from __future__ import annotations
 
 import functools
-import math
 from typing import NamedTuple
 
 import jax
@@ -107,28 +106,3 @@ def euler_step(state: State, u, k, scenario: Scenario, deflating=False, dt=None)
     f, g = drift_and_gain(state, k, scenario, plant, b_a, b_b)
     h = scenario.T if dt is None else dt
     return State(state.x1 + h * state.x2, state.x2 + h * (f + g * u))
-
-
-def sample_step(state: State, command, pressure, u_prev, k, scenario: Scenario):
-    """The plant over one sample T when it is sub-stepped or its valve lags (model readings).
-
-    `command` is the valve's input, held over the sample. Without a lag it is the pressure, and it
-    is falling when `command < u_prev` (the previous sample's command), for the whole sample. With
-    `valve_tau > 0`, `pressure` is the valve's output at the sample's start; the muscle sees it,
-    it falls when `command < pressure` (the sign of dP), and after each step it relaxes towards
-    the command by the exact discretisation p <- (1 - a) p + a u, a = 1 - exp(-h / tau).
-    Runs `scenario.substeps` Euler steps of h = T / substeps. Returns (state, pressure).
-    """
-    s = scenario
-    h = s.T / s.substeps
-    lag = s.valve_tau > 0
-    a = 1.0 - math.exp(-h / s.valve_tau) if lag else 1.0
-
-    def body(_, carry):
-        x, p = carry
-        if lag:
-            return euler_step(x, p, k, s, command < p, dt=h), (1.0 - a) * p + a * command
-        return euler_step(x, command, k, s, command < u_prev, dt=h), p
-
-    init = (state, jnp.zeros_like(state.x1) if pressure is None else pressure)
-    return jax.lax.fori_loop(0, s.substeps, body, init)

@@ -12,6 +12,10 @@ identified scenario gets them when the model absorbs what real rigs add and the 
 cannot represent: on a rising step a valve dead zone d takes F1 d off the force, and Coulomb
 friction c (rad/s^2) takes c m r / 2 off it, so both show up as a negative F0. `check_ranges`
 returns one warning per such value, saying what it stands for.
+
+The rig's effects (`model._effects`) are modelled rather than absorbed when the scenario gives them:
+each is >= 0, a dead zone and a supply deficit leave the valve some range (< u_max), and a dead
+time fits the valve's delay line (<= (DELAY_SLOTS - 1) T); `check_ranges` rejects others.
 """
 
 from __future__ import annotations
@@ -21,7 +25,7 @@ from collections.abc import Mapping
 from typing import NamedTuple
 
 from .._errors import InputError
-from ._scenario import NUMERIC_FIELDS, UNIT_READINGS
+from ._scenario import DELAY_SLOTS, NUMERIC_FIELDS, UNIT_READINGS
 
 
 class Range(NamedTuple):
@@ -45,6 +49,45 @@ RANGES: dict[str, Range] = {
     "B2": Range((-INF, 0.0, False), (-INF, 0.0), "deflation damping is -(B2 + B3 P) >= 0"),
     "B3": Range((-INF, 0.0, False), (-INF, 0.0), "deflation damping is -(B2 + B3 P) >= 0"),
 }
+
+
+#: Why each effect of the rig is >= 0 (they are magnitudes: 0 is an ideal rig).
+EFFECT_WHY: dict[str, str] = {
+    "friction": "friction opposes the motion",
+    "viscous": "friction opposes the motion",
+    "dead_zone": "a dead zone removes pressure",
+    "dead_time": "the valve cannot act before its command",
+    "valve_tau": "a lag's time constant",
+    "supply_deficit": "the supply removes range",
+}
+
+
+def effect_violations(scenario) -> list[str]:
+    """Messages for the rig's effects of `scenario` outside their physical range (traced or
+    batched values skipped)."""
+    out = []
+    u_max = _concrete(scenario.u_max)
+    for name, why in EFFECT_WHY.items():
+        value = _concrete(getattr(scenario, name))
+        if value is None:
+            continue
+        if value < 0:
+            out.append(f"{name} must be >= 0 ({why}), got {value:g}")
+        elif name in ("dead_zone", "supply_deficit") and u_max is not None and value >= u_max:
+            out.append(f"{name} must be < u_max = {u_max:g} (the valve's range), got {value:g}")
+        elif name == "dead_time" and value > (DELAY_SLOTS - 1) * scenario.T:
+            out.append(
+                f"dead_time must be <= {(DELAY_SLOTS - 1) * scenario.T:g} s ({DELAY_SLOTS - 1} "
+                f"samples of T, the valve's delay line), got {value:g}"
+            )
+    return out
+
+
+def _concrete(value) -> float | None:
+    try:
+        return None if value is None else float(value)
+    except (TypeError, ValueError):  # traced or batched
+        return None
 
 
 def hard_lower_bound(name: str, k: float | None = None) -> tuple[float, bool]:
@@ -120,6 +163,9 @@ def check_ranges(scenario, k: float | None = None) -> list[str]:
     only when `k` is given); returns one warning per effective value outside its nominal range.
     Values that are traced or batched (inside jit/vmap) are skipped.
     """
+    effects = effect_violations(scenario)
+    if effects:
+        raise InputError(effects[0])
     warnings = []
     for prefix, muscle in (("", scenario), ("model.", scenario.model)):
         if muscle is None:

@@ -9,13 +9,12 @@ Two paths share one step function:
 
 Sample i is the state x(i) at t = i T, i = 0 ... n_steps; pressure[i] is the controller's output at
 x(i), applied over [t_i, t_i+1) (the last one would be applied next). With a model reading that
-delays the command (`ctrl_delay`) or lags the valve (`valve_tau`) it is still the controller's
-output, not the muscle's pressure.
+delays the command (`ctrl_delay`) or the rig's effects (`model._effects`: dead time, dead zone,
+lag, supply) it is still the controller's output, not the muscle's pressure.
 
-The model readings that need memory between samples (the previous angle for
-`e_dot="difference"`, the commands in flight for `ctrl_delay`, the valve's pressure for
-`valve_tau`) keep it in the carry's `memory`; with the paper's equations it is empty, and the
-step is exactly the plain one.
+What needs memory between samples (the previous angle for `e_dot="difference"`, the commands in
+flight for `ctrl_delay`, the valve's delay line and pressure for the rig's effects) is kept in the
+carry's `memory`; with the paper's equations it is empty, and the step is exactly the plain one.
 
 An unstable rollout has no cost. Past some K (about 3.1e4 N/m in the `paper` preset) the forward
 Euler step of eq 19 diverges: the angle grows geometrically (1e47 rad, then NaN), and once the
@@ -36,7 +35,8 @@ import jax.numpy as jnp
 
 from . import _smooth
 from ._controller import Control, smc
-from ._plant import State, euler_step, sample_step
+from ._effects import Valve, initial_valve, sample_step
+from ._plant import State, euler_step
 from ._scenario import Scenario
 
 
@@ -76,7 +76,7 @@ class _Memory(NamedTuple):
 
     x1_prev: jnp.ndarray | None = None  # the previous sample's angle (e_dot="difference")
     queue: jnp.ndarray | None = None  # (ctrl_delay,) commands in flight, newest first
-    pressure: jnp.ndarray | None = None  # the valve's output (valve_tau > 0)
+    valve: Valve | None = None  # the valve's state (the rig's effects, `model._effects`)
 
 
 class _Carry(NamedTuple):
@@ -94,7 +94,7 @@ def _initial(scenario: Scenario, k) -> _Carry:
     memory = _Memory(
         x1 if s.e_dot == "difference" else None,
         jnp.zeros(s.ctrl_delay, dtype) if s.ctrl_delay else None,
-        zero if s.valve_tau > 0 else None,
+        initial_valve(s, x1),
     )
     return _Carry(State(x1, jnp.asarray(s.x2_0, dtype)), zero, zero, memory)
 
@@ -112,14 +112,13 @@ def _advance(carry: _Carry, k, scenario: Scenario) -> tuple[_Carry, Control]:
     command, queue = control.u, mem.queue
     if queue is not None:  # the valve acts on the command of ctrl_delay samples ago
         command, queue = queue[-1], jnp.concatenate([control.u[None], queue[:-1]])
-    pressure = mem.pressure
-    if s.substeps == 1 and pressure is None:  # eq 19 as written: one Euler step per sample
+    valve = mem.valve
+    if s.substeps == 1 and valve is None:  # eq 19 as written: one Euler step per sample
         state = euler_step(carry.state, command, k, s, command < carry.u_prev)
     else:
-        state, p = sample_step(carry.state, command, pressure, carry.u_prev, k, s)
-        pressure = None if pressure is None else p
+        state, valve = sample_step(carry.state, command, valve, carry.u_prev, k, s)
     x1_prev = None if mem.x1_prev is None else carry.state.x1
-    memory = _Memory(x1_prev, queue, pressure)
+    memory = _Memory(x1_prev, queue, valve)
     return _Carry(state, command, carry.cost + error, memory), control
 
 

@@ -9,6 +9,8 @@ Every field is named after the paper's symbol; those symbols are what the CLI's 
 the TOML files and `pamjax params` use (presets, TOML and `--set` are read in `model._config`).
 """
 
+# ruff: noqa: RUF009 - `_numeric` and `_static` return dataclasses.field(...) with metadata
+
 from __future__ import annotations
 
 import dataclasses
@@ -30,78 +32,26 @@ E_DOT_READINGS = ("velocity", "difference")
 SIGN_READINGS = ("delta", "error", "angle")
 #: How a study that perturbs the muscle treats the controller (`Scenario.with_mode`).
 MODES = ("matched", "mismatch")
+#: Length of the valve's dead-time delay line in samples (dead times up to (DELAY_SLOTS - 1) T).
+DELAY_SLOTS = 24
 
-#: Numeric fields, in the order `pamjax params` prints them, with their unit in each reading.
-NUMERIC_FIELDS: dict[str, tuple[str, str]] = {
-    # PAM three-element model, eqs 1-4 (P is the pressure u)
-    "F0": ("N", "N"),
-    "F1": ("N/kPa", "N/MPa"),
-    "K0": ("N/m", "N/m"),
-    "K1": ("N/(m kPa)", "N/(m MPa)"),
-    "B0": ("N s/m", "N s/m"),
-    "B1": ("N s/(m kPa)", "N s/(m MPa)"),
-    "B2": ("N s/m", "N s/m"),
-    "B3": ("N s/(m kPa)", "N s/(m MPa)"),
-    # joint, eqs 6-9
-    "m": ("g (used as printed)", "kg"),
-    "r": ("mm (used as printed)", "m"),
-    "FL": ("N", "N"),
-    "M": ("kg", "kg"),
-    "L": ("cm (used as printed)", "m"),
-    "g0": ("m/s^2", "m/s^2"),
-    # sliding-mode controller, eq 14
-    "C1": ("1/s", "1/s"),
-    "C2": ("rad/s^2", "rad/s^2"),
-    "C3": ("1/s", "1/s"),
-    # run settings
-    "xd": ("rad", "rad"),
-    "alpha": ("-", "-"),
-    "u_max": ("kPa", "MPa"),
-    "x1_0": ("rad", "rad"),
-    "x2_0": ("rad/s", "rad/s"),
-}
-
-#: Static (structural) fields and their types.
-STATIC_FIELDS: dict[str, type] = {
-    "T": float,
-    "horizon": float,
-    "damping": str,
-    "smoothing": float,
-    "units": str,
-    "g_min": float,
-    # model readings (docs/readings.md); the defaults are the paper's equations as written
-    "model_omits": str,
-    "ctrl_delay": int,
-    "e_dot": str,
-    "sign_of": str,
-    "valve_tau": float,
-    "substeps": int,
-}
-
-#: The static fields that choose a model reading (docs/readings.md); their defaults are the
-#: paper's equations as written.
-READING_FIELDS = ("model_omits", "ctrl_delay", "e_dot", "sign_of", "valve_tau", "substeps")
-
-MUSCLE_FIELDS = ("F0", "F1", "K0", "K1", "B0", "B1", "B2", "B3")
+#: The numeric fields (muscle, joint, gains, run, the rig's effects) and the static ones are
+#: declared once, in `Scenario`'s body, with their group and units in each field's metadata; every
+#: field list below derives from it.
 
 
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class Muscle:
-    """The PAM coefficients of eqs 1-4, as the controller's model of the muscle (eq 14).
+def _numeric(group: str, paper: str, si: str | None = None):
+    """A numeric field (a pytree leaf) of `group`, with its unit in each reading. An effect of the
+    rig defaults to None: "not modelled", a 0 that adds no leaf and no operation."""
+    meta = dict(group=group, units=(paper, paper if si is None else si))
+    if group == "effect":
+        return dataclasses.field(default=None, metadata=meta)
+    return dataclasses.field(metadata=meta)
 
-    Used as `Scenario.model` when the controller's model differs from the plant (the `mismatch`
-    sensitivity mode). Units as in `Scenario` (P in kPa for the `paper` reading, MPa for `si`).
-    """
 
-    F0: Any  # N; force F(P) = F0 + F1 P, eq 4
-    F1: Any  # N per unit of P
-    K0: Any  # N/m; stiffness K*(P) = K0 + K1 P, eq 1
-    K1: Any  # N/m per unit of P
-    B0: Any  # N s/m; inflation damping B(P) = B0 + B1 P, eq 2
-    B1: Any  # N s/m per unit of P
-    B2: Any  # N s/m; deflation damping B(P) = B2 + B3 P, eq 3
-    B3: Any  # N s/m per unit of P
+def _static(group: str, kind: type, default: Any):
+    """A static field (pytree metadata: changing it recompiles) of type `kind`."""
+    return dataclasses.field(default=default, metadata=dict(group=group, kind=kind, static=True))
 
 
 @jax.tree_util.register_dataclass
@@ -118,6 +68,12 @@ class Scenario:
     - C1, C2, C3: sliding-mode gains of eq 14 (c1 = C1, see docs/model.md).
     - xd: step target (rad); alpha: overshoot weight of eq 20; u_max: valve limit, u in [0, u_max];
       x1_0, x2_0: initial angle (rad) and velocity (rad/s).
+    - The rig's effects (`model._effects`; the plant's, never the controller's): friction
+      (Coulomb, rad/s^2; the joint sticks while the drive cannot overcome it), viscous (1/s, a
+      deceleration viscous * x2), dead_zone (pressure: commands below it give none, the range
+      rescaled), dead_time (s, continuous: interpolated between samples), valve_tau (s, the
+      valve's first-order lag), supply_deficit (pressure: the valve delivers at most
+      u_max - supply_deficit). None (the default) means 0, not modelled: no leaf, no operation.
 
     Static fields (pytree metadata; changing them recompiles):
 
@@ -125,8 +81,8 @@ class Scenario:
       `n_steps + 1` samples x(0) ... x(n_steps), with n_steps = round(horizon / T).
     - damping: "inflation" (eq 7: B0 + B1 P always), "switching" (eq 3 while the pressure falls)
       or "velocity" (eq 3 while the angle falls, x2 < 0).
-    - smoothing: 0 for the paper's exact cost; eps > 0 replaces sgn, the valve clip and the
-      branch of eq 20 by smooth functions of width eps (see `model._smooth`).
+    - smoothing: 0 for the paper's exact cost; eps > 0 replaces sgn, the valve clip, the branch of
+      eq 20 and the rig's effects by smooth functions of width eps (see `model._smooth`).
     - units: "paper" (Table II's numbers used as printed) or "si"; documentation only, no conversion
       is done on the fly.
     - g_min: the controller treats |g(x)| < g_min as singular and saturates instead of dividing.
@@ -136,46 +92,57 @@ class Scenario:
       ctrl_delay: samples between a measurement and the valve acting on its command;
       e_dot: "velocity" (e' = -x2) or "difference" (e' = (e(i) - e(i-1)) / T);
       sign_of: what eq 14's sgn acts on, "delta" (D), "error" (e) or "angle" (x1, "sgn(x)");
-      valve_tau: first-order lag (s) of the pressure behind the command, 0 = none;
       substeps: Euler steps of the plant per sample T (the controller still runs every T).
 
     `model` is the controller's model of the muscle; None means it is the plant's own coefficients.
     """
 
-    F0: Any
-    F1: Any
-    K0: Any
-    K1: Any
-    B0: Any
-    B1: Any
-    B2: Any
-    B3: Any
-    m: Any
-    r: Any
-    FL: Any
-    M: Any
-    L: Any
-    g0: Any
-    C1: Any
-    C2: Any
-    C3: Any
-    xd: Any
-    alpha: Any
-    u_max: Any
-    x1_0: Any
-    x2_0: Any
-    T: float = dataclasses.field(default=0.035, metadata=dict(static=True))
-    horizon: float = dataclasses.field(default=4.0, metadata=dict(static=True))
-    damping: str = dataclasses.field(default="inflation", metadata=dict(static=True))
-    smoothing: float = dataclasses.field(default=0.0, metadata=dict(static=True))
-    units: str = dataclasses.field(default="paper", metadata=dict(static=True))
-    g_min: float = dataclasses.field(default=1e-6, metadata=dict(static=True))
-    model_omits: str = dataclasses.field(default="", metadata=dict(static=True))
-    ctrl_delay: int = dataclasses.field(default=0, metadata=dict(static=True))
-    e_dot: str = dataclasses.field(default="velocity", metadata=dict(static=True))
-    sign_of: str = dataclasses.field(default="delta", metadata=dict(static=True))
-    valve_tau: float = dataclasses.field(default=0.0, metadata=dict(static=True))
-    substeps: int = dataclasses.field(default=1, metadata=dict(static=True))
+    # PAM three-element model, eqs 1-4 (P is the pressure u)
+    F0: Any = _numeric("muscle", "N")
+    F1: Any = _numeric("muscle", "N/kPa", "N/MPa")
+    K0: Any = _numeric("muscle", "N/m")
+    K1: Any = _numeric("muscle", "N/(m kPa)", "N/(m MPa)")
+    B0: Any = _numeric("muscle", "N s/m")
+    B1: Any = _numeric("muscle", "N s/(m kPa)", "N s/(m MPa)")
+    B2: Any = _numeric("muscle", "N s/m")
+    B3: Any = _numeric("muscle", "N s/(m kPa)", "N s/(m MPa)")
+    # joint, eqs 6-9
+    m: Any = _numeric("joint", "g (used as printed)", "kg")
+    r: Any = _numeric("joint", "mm (used as printed)", "m")
+    FL: Any = _numeric("joint", "N")
+    M: Any = _numeric("joint", "kg")
+    L: Any = _numeric("joint", "cm (used as printed)", "m")
+    g0: Any = _numeric("joint", "m/s^2")
+    # sliding-mode controller, eq 14
+    C1: Any = _numeric("gains", "1/s")
+    C2: Any = _numeric("gains", "rad/s^2")
+    C3: Any = _numeric("gains", "1/s")
+    # run settings
+    xd: Any = _numeric("run", "rad")
+    alpha: Any = _numeric("run", "-")
+    u_max: Any = _numeric("run", "kPa", "MPa")
+    x1_0: Any = _numeric("run", "rad")
+    x2_0: Any = _numeric("run", "rad/s")
+    # the rig's effects (`model._effects`)
+    friction: Any = _numeric("effect", "rad/s^2")
+    viscous: Any = _numeric("effect", "1/s")
+    dead_zone: Any = _numeric("effect", "kPa", "MPa")
+    dead_time: Any = _numeric("effect", "s")
+    valve_tau: Any = _numeric("effect", "s")
+    supply_deficit: Any = _numeric("effect", "kPa", "MPa")
+    # structure
+    T: float = _static("structure", float, 0.035)
+    horizon: float = _static("structure", float, 4.0)
+    damping: str = _static("structure", str, "inflation")
+    smoothing: float = _static("structure", float, 0.0)
+    units: str = _static("structure", str, "paper")
+    g_min: float = _static("structure", float, 1e-6)
+    # model readings (docs/readings.md); the defaults are the paper's equations as written
+    model_omits: str = _static("reading", str, "")
+    ctrl_delay: int = _static("reading", int, 0)
+    e_dot: str = _static("reading", str, "velocity")
+    sign_of: str = _static("reading", str, "delta")
+    substeps: int = _static("reading", int, 1)
     model: Muscle | None = None
 
     @property
@@ -230,9 +197,23 @@ class Scenario:
 
     def perturb(self, name: str, delta: Any) -> Scenario:
         """This scenario with field `name` moved by `delta` (the plant's value; a frozen `model`
-        stays where it is, see `with_mode`). jit/vmap-safe: `delta` may be traced, nothing is
-        validated."""
-        return dataclasses.replace(self, **{name: getattr(self, name) + delta})
+        stays where it is, see `with_mode`; an effect not modelled moves from 0). jit/vmap-safe:
+        `delta` may be traced, nothing is validated."""
+        return dataclasses.replace(self, **{name: self.value(name) + delta})
+
+    def value(self, name: str) -> Any:
+        """Numeric field `name`; 0.0 for an effect of the rig that is not modelled (None)."""
+        value = getattr(self, name)
+        return 0.0 if value is None else value
+
+    def leaf_fields(self) -> tuple[str, ...]:
+        """The numeric fields that are leaves of this scenario's pytree: every required one and
+        the effects that are modelled (not None)."""
+        return tuple(n for n in NUMERIC_FIELDS if getattr(self, n) is not None)
+
+    def effects(self) -> dict[str, Any]:
+        """The rig's effects that are modelled (`EFFECT_FIELDS` not None), by name."""
+        return {n: getattr(self, n) for n in EFFECT_FIELDS if getattr(self, n) is not None}
 
     def validate(self) -> Scenario:
         """Check for values no rollout can use; raise `InputError` naming the field; return self.
@@ -240,8 +221,9 @@ class Scenario:
         A numeric field that is traced (inside jit/vmap/grad) cannot be checked and is skipped;
         the static fields are always checked.
         """
-        traced = {n for n in NUMERIC_FIELDS if isinstance(getattr(self, n), jax.core.Tracer)}
-        for name in NUMERIC_FIELDS:
+        names = self.leaf_fields()
+        traced = {n for n in names if isinstance(getattr(self, n), jax.core.Tracer)}
+        for name in names:
             if name not in traced:
                 _check_real(name, getattr(self, name))
         if self.model is not None:
@@ -256,15 +238,48 @@ class Scenario:
         return self
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-Python view: every field under its symbol (floats, strings), `model` nested."""
-        out: dict[str, Any] = {name: _as_float(getattr(self, name)) for name in NUMERIC_FIELDS}
+        """Plain-Python view: every field under its symbol (floats, strings; an effect not
+        modelled as 0.0), `model` nested."""
+        out: dict[str, Any] = {name: _as_float(self.value(name)) for name in NUMERIC_FIELDS}
         out.update({name: getattr(self, name) for name in STATIC_FIELDS})
         if self.model is not None:
             out["model"] = {n: _as_float(getattr(self.model, n)) for n in MUSCLE_FIELDS}
         return out
 
 
+def _fields_of(*groups: str) -> tuple[dataclasses.Field, ...]:
+    return tuple(f for f in dataclasses.fields(Scenario) if f.metadata.get("group") in groups)
+
+
+#: Numeric fields, in the order `pamjax params` prints them, with their unit in each reading.
+NUMERIC_FIELDS: dict[str, tuple[str, str]] = {
+    f.name: f.metadata["units"] for f in _fields_of("muscle", "joint", "gains", "run", "effect")
+}
+#: The numeric fields every scenario gives (the rig's effects may be left out: None, not modelled).
+REQUIRED_FIELDS = tuple(f.name for f in _fields_of("muscle", "joint", "gains", "run"))
+#: The rig's effects (`model._effects`): the plant's, never in the controller's model.
+EFFECT_FIELDS = tuple(f.name for f in _fields_of("effect"))
+#: Static (structural) fields and their types.
+STATIC_FIELDS: dict[str, type] = {
+    f.name: f.metadata["kind"] for f in _fields_of("structure", "reading")
+}
+#: The static fields that choose a model reading (docs/readings.md); their defaults are the
+#: paper's equations as written.
+READING_FIELDS = tuple(f.name for f in _fields_of("reading"))
+MUSCLE_FIELDS = tuple(f.name for f in _fields_of("muscle"))
 _ALL_FIELDS = (*NUMERIC_FIELDS, *STATIC_FIELDS, "model")
+
+#: The PAM coefficients of eqs 1-4 as the controller's model of the muscle (eq 14): used as
+#: `Scenario.model` when the controller's model differs from the plant (the `mismatch` sensitivity
+#: mode). Fields `MUSCLE_FIELDS`, units as in `Scenario`.
+Muscle = jax.tree_util.register_dataclass(
+    dataclasses.make_dataclass(
+        "Muscle",
+        [(n, Any) for n in MUSCLE_FIELDS],
+        frozen=True,
+        namespace={"__module__": __name__, "__doc__": "The PAM coefficients of eqs 1-4."},
+    )
+)
 
 
 def _as_float(value: Any) -> Any:
@@ -284,7 +299,7 @@ def _validate_static(scenario: Scenario) -> None:
             raise InputError(f"{name} must be a string, got {value!r}")
         if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
             raise InputError(f"{name} must be an integer, got {value!r}")
-    for name in ("T", "horizon", "smoothing", "g_min", "valve_tau"):
+    for name in ("T", "horizon", "smoothing", "g_min"):
         if not all(math.isfinite(v) for v in _flat(getattr(scenario, name))):
             raise InputError(f"{name} must be finite, got {_shown(getattr(scenario, name))}")
     if scenario.T <= 0:
@@ -354,8 +369,6 @@ def _validate_readings(scenario: Scenario) -> None:
         raise InputError(f"e_dot must be one of {E_DOT_READINGS}, got {scenario.e_dot!r}")
     if scenario.sign_of not in SIGN_READINGS:
         raise InputError(f"sign_of must be one of {SIGN_READINGS}, got {scenario.sign_of!r}")
-    if scenario.valve_tau < 0:  # finite: checked with the other float fields
-        raise InputError(f"valve_tau must be >= 0, got {scenario.valve_tau!r}")
 
 
 def _is_real(value: Any) -> bool:

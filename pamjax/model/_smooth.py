@@ -16,11 +16,11 @@ def sign(x, eps: float):
     return jnp.tanh(x / eps)
 
 
-def relu(x, eps: float):
-    """max(x, 0); eps * softplus(x / eps) when smoothed."""
+def relu(x, eps: float, scale=1.0):
+    """max(x, 0); softplus-rounded, of width eps * scale (`scale` may be traced), when smoothed."""
     if eps == 0:
         return jnp.maximum(x, 0.0)
-    return _soft_relu(x, eps)
+    return _soft_relu(x, eps * scale)
 
 
 def _soft_relu(x, width):
