@@ -28,20 +28,23 @@ from pamjax.model._simulate import simulate
 
 
 @functools.partial(jax.jit, static_argnames=("n", "rest"))
-def _step(rs, key, k, plant, control, rig, n, rest):
-    def body(rs, key_i):
+def _step(rs, key, k, plant, control, rig, n, rest, targets):
+    def body(rs, inputs):
+        key_i, xd_i = inputs
         x1m, x2m = measure(rs.plant, rig, key_i)
-        u = smc(State(x1m, x2m), k, control).u
+        u = smc(State(x1m, x2m), k, dataclasses.replace(control, xd=xd_i)).u
         return rig_step(rs, u, k, plant, rig), (x1m, x2m, u)
 
-    rs, out = jax.lax.scan(body, rs, jax.random.split(key, n))
+    rs, out = jax.lax.scan(body, rs, (jax.random.split(key, n), targets))
     rs, _ = jax.lax.scan(lambda r, _: (rig_step(r, 0.0, k, plant, rig), None), rs, None, rest)
     return rs, out
 
 
-def emulate(k, host, plant, rig, xds, seed=0, rest=100):
+def emulate(k, host, plant, rig, xds, seed=0, rest=100, back=None):
     """Logs of steps to `xds` in turn: the host scenario's controller (its muscle model, gains,
     horizon) on the rig whose true plant is `plant` with non-idealities `rig` (`RigParams`).
+    With `back` (a share), the controller's target drops to back * xd half-way through each run
+    (as `validate --reversals` asks the host's controller to).
 
     Returns a list of dicts with "xd", "angle", "velocity", "pressure" (numpy, float32 values).
     """
@@ -62,7 +65,11 @@ def emulate(k, host, plant, rig, xds, seed=0, rest=100):
             model=None,
         )
         true = dataclasses.replace(plant, xd=xd)
-        rs, (a, v, u) = _step(rs, sub, float(k), true, control, rig, host.n_steps + 1, rest)
+        n = host.n_steps + 1
+        targets = np.full(n, xd)
+        if back is not None:
+            targets[n // 2 :] = back * xd
+        rs, (a, v, u) = _step(rs, sub, float(k), true, control, rig, n, rest, targets)
         f32 = [np.asarray(x).astype(np.float32).astype(float) for x in (a, v, u)]
         logs.append(dict(xd=float(xd), angle=f32[0], velocity=f32[1], pressure=f32[2]))
     return logs

@@ -10,6 +10,7 @@ import pytest
 import pamjax
 from pamjax.hardware._log import Runs
 from pamjax.identification import _identifiability as ida
+from pamjax.identification._fit import MUSCLE
 from pamjax.identification._identify import IDENTIFIABLE, NotIdentifiable, identify
 
 TRUE = dict(K0=52.0, K1=2.3, B0=17.0, B1=7.6, F0=16.0, F1=186.0)
@@ -38,7 +39,7 @@ def plant(nominal):
 
 
 def test_noise_free_data_recovers_all_six(nominal, plant):
-    result = identify(_runs(plant), nominal, 300.0)
+    result = identify(_runs(plant), nominal, 300.0, names=MUSCLE)
     for name, value in TRUE.items():
         c = result.coefficients[name]
         assert c.status == "identified" and c.value == pytest.approx(value, rel=1e-6), name
@@ -46,14 +47,14 @@ def test_noise_free_data_recovers_all_six(nominal, plant):
     assert result.scenario.K0 == pytest.approx(TRUE["K0"], rel=1e-6)
     # The controller's model stays what the rig ran (the nominal muscle) unless asked otherwise.
     assert result.scenario.model == nominal.plant_muscle()
-    assert identify(_runs(plant), nominal, 300.0, controller="fitted").scenario.model is None
+    assert identify(_runs(plant), nominal, 300.0, MUSCLE, controller="fitted").scenario.model is None
 
 
 def test_noisy_data_stated_bounds(nominal, plant):
     # MPU6050-level noise (0.002 rad, 0.02 rad/s), 2 s steps: every coefficient identified, each
     # within 3 of its reported standard errors (the coverage test in test_identify_emulated.py
     # checks the errors' calibration over seeds).
-    result = identify(_runs(plant, noise=(0.002, 0.02)), nominal, 300.0)
+    result = identify(_runs(plant, noise=(0.002, 0.02)), nominal, 300.0, names=MUSCLE)
     for name, value in TRUE.items():
         c = result.coefficients[name]
         assert c.status == "identified", name
@@ -78,7 +79,7 @@ def test_hard_sign_kept_and_reported_at_bound(nominal):
     # A "muscle" with negative damping (no real one has it): the unconstrained fit would return
     # B0 < 0; the fit stops at B0 = 0 and says the data push it past its physical limit.
     plant = dataclasses.replace(nominal.with_mismatched_model(), B0=-6.0)
-    result = identify(_runs(plant), nominal, 300.0)
+    result = identify(_runs(plant), nominal, 300.0, names=MUSCLE)
     b0 = result.coefficients["B0"]
     assert b0.status == "at bound" and b0.value == 0.0 and b0.std is None
     assert "hard physical limit" in b0.note
@@ -99,22 +100,22 @@ def test_unidentifiable_fixed_at_prior_or_refused(nominal, plant):
     # at its prior (the scenario's value) and said so; asked for explicitly, the fit refuses.
     short = nominal.replace(horizon=0.7)
     runs = _runs(dataclasses.replace(plant, horizon=0.7), noise=(0.02, 0.2), seed=3)
-    result = identify(runs, short, 300.0)
+    result = identify(runs, short, 300.0, names=MUSCLE)
     fixed = result.names("not identifiable")
     assert fixed, "expected a coefficient these data cannot determine"
     for name in fixed:
         c = result.coefficients[name]
-        assert c.value == c.prior == float(getattr(short, name))
+        assert c.value == c.prior == float(short.value(name))
         assert c.std is None and c.to_dict()["std"] == "not identifiable"
         assert "not identifiable" in c.note and "standard error" in c.note
     with pytest.raises(NotIdentifiable, match="record more targets"):
-        identify(runs, short, 300.0, names=IDENTIFIABLE, fix_unidentifiable=False)
+        identify(runs, short, 300.0, names=MUSCLE, fix_unidentifiable=False)
 
 
 def test_reported_correlations_and_json(nominal, plant):
-    result = identify(_runs(plant, noise=(0.002, 0.02)), nominal, 300.0)
+    result = identify(_runs(plant, noise=(0.002, 0.02)), nominal, 300.0, names=MUSCLE)
     out = json.loads(json.dumps(result.to_dict(), allow_nan=False))
-    assert set(out["params"]) == set(IDENTIFIABLE)
+    assert set(out["params"]) == set(MUSCLE)
     for name, p in out["params"].items():
         assert isinstance(p["std"], float) and p["std"] > 0
         for other, r in p["correlations"].items():

@@ -14,6 +14,7 @@ import pamjax
 from pamjax.cli import main
 from pamjax.hardware._log import CSV_COLUMNS
 from pamjax.hardware.emulator._physics import RIG_PRESETS
+from pamjax.identification._fit import MUSCLE
 from pamjax.identification._identify import IDENTIFIABLE
 
 K = 300.0
@@ -43,11 +44,12 @@ def _identify(capsys, *argv):
 
 
 def test_json_per_coefficient(good, capsys):
-    code, out, err = _identify(capsys, good, "--k", K, "--json")
+    # The muscle alone (the rig's effects are not separable on steps that never reverse).
+    code, out, err = _identify(capsys, good, "--k", K, "--params", ",".join(MUSCLE), "--json")
     assert code == 0
     data = json.loads(out)
     assert data["k"] == K and data["runs"] == 2 and data["targets"] == [0.698, 1.047]
-    for name in IDENTIFIABLE:
+    for name in MUSCLE:
         p = data["params"][name]
         assert {"fitted", "std", "status", "prior", "correlations", "note"} <= set(p)
         assert p["status"] == "identified" and p["std"] > 0
@@ -59,11 +61,14 @@ def test_json_per_coefficient(good, capsys):
 
 
 def test_text_says_it_in_words(good, capsys):
-    code, out, _ = _identify(capsys, good, "--k", K)
+    code, out, _ = _identify(capsys, good, "--k", K, "--params", ",".join(MUSCLE))
     assert code == 0
     assert "F1 = " in out and " ± " in out and "strongly correlated with" in out
     assert "the data determine 6 of the 6 coefficients" in out
     assert "dead zone" in out and "residual autocorrelation" in out
+    # By default the rig's effects too: on steps that never reverse friction is F0 (+-1).
+    code, out, _ = _identify(capsys, good, "--k", K)
+    assert code == 0 and "F0 not identifiable" in out and "with friction" in out, out
 
 
 def test_toml_round_trip_and_optimize(good, tmp_path, capsys):

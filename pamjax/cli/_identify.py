@@ -1,28 +1,41 @@
-"""`pamjax identify LOG.csv`: fit PAM coefficients to recorded step responses (autodiff).
+"""`pamjax identify LOG.csv [LOG.csv ...]`: fit the PAM coefficients and the rig's effects to
+recorded step responses (autodiff).
 
-The scenario (`--preset/--config/--set`) must be the one the log was recorded with: its joint is
+The scenario (`--preset/--config/--set`) must be the one the logs were recorded with: its joint is
 known to the fit, its muscle gives the priors, its controller is checked against the logged
 pressures and kept as the controller's model of the fitted scenario (`--controller recorded`).
+Each log's spring and mode (rig or host-in-the-loop) come from the validate.json beside it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .._errors import InputError
 from ..hardware._log import read_csv, runs_from_log
 from ..identification._identify import (
+    DEFAULT,
     IDENTIFIABLE,
     SUGGESTION,
     Identified,
     NotIdentifiable,
     identify,
 )
-from ..identification._log import check_runs, controller_spring, recorded_k
+from ..identification._log import (
+    applied,
+    check_runs,
+    controller_spring,
+    merged,
+    recorded_k,
+    recorded_mode,
+)
 from ..model._config import dumps_toml
-from ..model._ranges import RANGES
+from ..model._ranges import EFFECT_WHY, RANGES
 from ..model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario
 from ._common import output_file, positive_float, positive_int
 
@@ -34,23 +47,26 @@ def register(sub, common) -> None:
     p = sub.add_parser(
         "identify",
         parents=[common],
-        help="fit F0 F1 K0 K1 B0 B1 to a validate log (rig.csv) by autodiff",
+        help="fit the muscle (F0 F1 K0 K1 B0 B1) and the rig's effects to validate logs",
     )
     p.add_argument(
-        "log", metavar="LOG.csv", help="the rig.csv written by python -m pamjax.validate"
+        "log",
+        metavar="LOG.csv",
+        nargs="+",
+        help="the rig.csv (one or several) written by python -m pamjax.validate",
     )
     p.add_argument(
         "--k",
         type=positive_float,
         metavar="K",
-        help="spring constant of the log (N/m); default: from validate.json beside the log",
+        help="spring constant of the log(s) (N/m); default: from validate.json beside each log",
     )
     p.add_argument(
         "--params",
         metavar="P1,P2,...",
         help=f"fit exactly these (from {','.join(IDENTIFIABLE)}) and refuse if the data cannot "
-        "determine one; default: all six, fixing those the data cannot determine at their "
-        "prior (the scenario's) values",
+        f"determine one; default: {','.join(DEFAULT)}, fixing those the data cannot determine "
+        "at their prior (the scenario's) values",
     )
     p.add_argument(
         "--controller",
@@ -70,7 +86,7 @@ def register(sub, common) -> None:
     p.set_defaults(handler=run_identify)
 
 
-def _spring_k(args, log_k: float | None) -> float:
+def _spring_k(args, log, log_k: float | None) -> float:
     if args.k is not None:
         if log_k is not None and abs(log_k - args.k) > 1e-9 * log_k:
             raise InputError(
@@ -79,7 +95,7 @@ def _spring_k(args, log_k: float | None) -> float:
             )
         return args.k
     if log_k is None:
-        raise InputError(f"give --k: no readable validate.json with k beside {args.log}")
+        raise InputError(f"give --k: no readable validate.json with k beside {log}")
     return log_k
 
 
@@ -108,32 +124,45 @@ def _same(a, b) -> bool:
 
 def _params(args) -> tuple[tuple[str, ...], bool]:
     if args.params is None:
-        return IDENTIFIABLE, True
+        return DEFAULT, True
     return tuple(n.strip() for n in args.params.split(",") if n.strip()), False
 
 
-def run_identify(args, scenario: Scenario):
-    columns = read_csv(args.log)
-    log_k, recorded = recorded_k(args.log)
-    k = _spring_k(args, log_k)
+def _read(args, log, scenario: Scenario, warnings: list[str]):
+    """One log: its runs (pressures as applied, `identification._log.applied`) and spring."""
+    columns = read_csv(log)
+    log_k, recorded = recorded_k(log)
+    k = _spring_k(args, log, log_k)
     _check_recorded_scenario(scenario, recorded)
     runs = runs_from_log(columns)
+    if len(args.log) > 1:
+        runs = dataclasses.replace(runs, labels=tuple(f"{lab} {log}" for lab in runs.labels))
     check_runs(runs)
     verdict, k_log = controller_spring(runs, scenario, k)
     if verdict == "other spring":
         raise InputError(
-            f"the logged pressures are this controller's commands for K = {k_log:.4g} N/m, not "
-            f"--k {k:g}: a log from another spring (give the K it was recorded with)"
+            f"the logged pressures of {log} are this controller's commands for K = {k_log:.4g} "
+            f"N/m, not {k:g}: a log from another spring (give the K it was recorded with)"
         )
-    warnings = []
     if verdict == "unknown":
         warnings.append(
-            "the logged pressures are not this scenario's controller commands for any K: was the "
-            "log recorded with another --preset/--config? (the fit itself does not need them)"
+            f"the logged pressures of {log} are not this scenario's controller commands for any "
+            "K: was it recorded with another --preset/--config? (the fit itself does not need "
+            "them)"
         )
+    return applied(runs, recorded_mode(log)), k
+
+
+def run_identify(args, scenario: Scenario):
+    warnings: list[str] = []
+    logs = [_read(args, log, scenario, warnings) for log in args.log]
+    runs = merged([r for r, _ in logs])
+    ks = np.concatenate([np.full(r.angle.shape[0], k) for r, k in logs])
+    k = sorted({float(x) for x in ks})
+    k = k[0] if len(k) == 1 else k
     names, auto = _params(args)
     try:
-        result = identify(runs, scenario, k, names, args.iterations, auto, args.controller)
+        result = identify(runs, scenario, ks, names, args.iterations, auto, args.controller)
     except NotIdentifiable as exc:
         raise InputError(f"cannot identify what was asked: {exc}") from None
     fixed = result.names("not identifiable")
@@ -145,7 +174,7 @@ def run_identify(args, scenario: Scenario):
     warnings += [c.note for c in result.coefficients.values() if c.status != "not identifiable"]
     warnings = [w for w in warnings if w]
     data = {
-        "log": str(args.log),
+        "log": str(args.log[0]) if len(args.log) == 1 else [str(log) for log in args.log],
         "k": k,
         "runs": int(runs.angle.shape[0]),
         "samples": runs.n_samples,
@@ -181,14 +210,15 @@ def _text(result: Identified, data: dict, scenario: Scenario) -> list[str]:
     targets = ", ".join(f"{x:g}" for x in data["targets"])
     lines = [
         f"identified from {data['runs']} run(s) at xd = {targets} rad, {data['samples']} "
-        f"samples, K = {data['k']:g} N/m"
+        f"samples, K = {_springs(data['k'])} N/m"
     ]
     for name, c in result.coefficients.items():
         unit = _unit(name, scenario)
         if c.status == "identified":
             head = f"{name} = {c.value:.5g} ± {c.std:.2g} {unit}"
         elif c.status == "at bound":
-            head = f"{name} = {c.value:.5g} {unit}, on its bound ({RANGES[name].why})"
+            why = EFFECT_WHY[name] if name in EFFECT_WHY else RANGES[name].why
+            head = f"{name} = {c.value:.5g} {unit}, on its bound ({why})"
         elif c.status == "not identifiable":
             head = f"{name} not identifiable: fixed at its prior {c.value:.5g} {unit}"
         else:
@@ -201,7 +231,8 @@ def _text(result: Identified, data: dict, scenario: Scenario) -> list[str]:
             lines.append(f"      {c.note}")
     n_id = len(result.names("identified"))
     lines += [
-        f"the data determine {n_id} of the 6 coefficients (Jacobian rank {result.rank} with the "
+        f"the data determine {n_id} of the {len(result.coefficients)} coefficients (Jacobian rank "
+        f"{result.rank} with the "
         f"runs' start states, condition number {result.condition_number:.3g})",
         f"noise: angle {result.noise[0]:.3g} rad, velocity {result.noise[1]:.3g} rad/s rms; "
         f"residual autocorrelation {result.autocorrelation:.2f}, standard errors "
@@ -217,13 +248,19 @@ def _text(result: Identified, data: dict, scenario: Scenario) -> list[str]:
     return lines
 
 
+def _springs(k) -> str:
+    return ", ".join(f"{x:g}" for x in k) if isinstance(k, list) else f"{k:g}"
+
+
 def _meta_toml(data: dict) -> str:
     names = lambda key: "[" + ", ".join(f'"{n}"' for n in data["identifiability"][key]) + "]"  # noqa: E731
-    log = str(data["log"]).replace("\\", "\\\\").replace('"', '\\"')
+    logs = data["log"] if isinstance(data["log"], list) else [data["log"]]
+    log = ", ".join(str(x) for x in logs).replace("\\", "\\\\").replace('"', '\\"')
+    ks = data["k"] if isinstance(data["k"], list) else [data["k"]]
     return (
         "\n[meta]\n"
         f'identified_from = "{log}"\n'
-        f"k = {float(data['k'])!r}\n"
+        f"k = {float(ks[0])!r}\n"
         f"not_identifiable = {names('not_identifiable')}\n"
         f"at_bound = {names('at_bound')}\n"
         f"rms_angle_rad = {float(data['rms_angle_rad']['fitted'])!r}\n"

@@ -65,6 +65,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--load-kg", type=non_negative_float, metavar="M", help="load M at arm L (kg)")
     p.add_argument("--repeats", type=positive_int, default=1, metavar="N")
     p.add_argument("--mode", choices=("rig", "host"), default="rig", help="who runs the SMC")
+    p.add_argument(
+        "--reversals",
+        action="store_true",
+        help="host mode: half-way through each run the host's controller steers back to half the "
+        "target (a recording for pamjax identify that separates friction and the valve's dead "
+        "zone from the muscle; not compared with the step simulation)",
+    )
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     add_scenario_options(p)
@@ -151,6 +158,8 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     load = None if args.load_kg is None else {"M": args.load_kg}
     scenario = check_rig_reading(scenario_from_args(args, load, spring_k=k), "the rig's firmware")
     xds = args.xd if args.xd else [float(scenario.xd)]
+    if args.reversals and args.mode != "host":
+        raise InputError("--reversals needs --mode host: the host's controller changes the target")
     _check_work(scenario, xds, args.repeats, args.max_samples)
     out = RunDir(args.out, args.overwrite)
     out.check()
@@ -203,7 +212,8 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     try:
         for step, xd in enumerate(xds):
             for repeat in range(args.repeats):
-                exp.run_step(scenario.replace(xd=xd), k, log.write, step, repeat, mode)
+                run = scenario.replace(xd=xd)
+                exp.run_step(run, k, log.write, step, repeat, mode, args.reversals)
     except (RunFailed, KeyboardInterrupt) as exc:
         code, reason = 1, "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
     except InputError as exc:  # the rig rejected a CONFIG
@@ -241,9 +251,12 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
         "host_late_samples": int(sum(r.host_late for r in runs)),
     }
     # Each run against the simulation from its own start (the rig is vented: no loop to stall).
-    run_sims = [_from_start(k, scenario, r) for r in runs]
+    run_sims = [None if args.reversals else _from_start(k, scenario, r) for r in runs]
     alpha = float(scenario.alpha)
     report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
+    report["reversals"] = args.reversals
+    for entry in report["runs"] if args.reversals else ():
+        entry["note"] = "--reversals: recorded to identify from, not compared with a simulation"
     report["summary"] = summary(report["runs"], xds)
     return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
 

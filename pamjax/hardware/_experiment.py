@@ -38,6 +38,9 @@ from ._log import Recording, RunLog
 
 SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP"}
 
+#: `run_step(reverse=True)`: the share of its target the host's controller drops to, half-way.
+REVERSAL_SHARE = 0.5
+
 #: Heartbeats in a row that make "at rest" (0.35 s at 35 ms): long enough that the turning
 #: point of an oscillation is not taken for rest.
 REST_PERIODS = 10
@@ -269,10 +272,16 @@ class Experiment:
         step: int,
         repeat: int,
         mode: P.Mode = P.Mode.RIG,
+        reverse: bool = False,
     ) -> RunLog:
         """One step response of `scenario.n_steps + 1` samples, each passed to `write_row` (which
-        writes and flushes it) as it arrives; the samples are also in `records[-1]`."""
+        writes and flushes it) as it arrives; the samples are also in `records[-1]`.
+
+        `reverse` (host mode): from the run's middle sample on, the host's controller steers to
+        `REVERSAL_SHARE` of the target, so the joint moves back down: data in which friction
+        changes sign and the valve works near its dead zone (`pamjax identify`)."""
         n_samples = scenario.n_steps + 1
+        lower = dataclasses.replace(scenario, xd=REVERSAL_SHARE * scenario.xd)
         if mode == P.Mode.HOST:
             if not self.info.capabilities & P.CAP_HOST_MODE:
                 raise InputError("this rig's firmware has no host-in-the-loop mode")
@@ -303,7 +312,8 @@ class Experiment:
                 s = f.message
                 self._check_index(s, expected, n_samples, step)
                 if mode == P.Mode.HOST:
-                    u = float(_host_smc(s.angle, s.velocity, float(k), scenario))
+                    target = lower if reverse and s.index >= n_samples // 2 else scenario
+                    u = float(_host_smc(s.angle, s.velocity, float(k), target))
                     if not math.isfinite(u):
                         raise RunFailed(
                             f"the host's controller gave a non-finite pressure ({u}) for sample "

@@ -1,11 +1,12 @@
 """The numerical core of `identify`: the open-loop replay, its residuals and Jacobian, the
 equation-error start and a box-constrained Levenberg-Marquardt.
 
-Parameters are the six muscle coefficients (`IDENTIFIABLE`) and each run's start state (x1, x2).
-The LM works in scaled units (coefficients / their prior size, start states / `X0_SCALE`) on a
-chosen free subset of the coefficients (the others stay where they are) and all start states; it
-projects every step on the coefficients' hard lower bounds and holds a coefficient that sits on its
-bound while the gradient pushes past it (an active set).
+Parameters are the six muscle coefficients and the rig's effects (`IDENTIFIABLE`; an effect is
+replayed only when it is fitted or the scenario models it) and each run's start state (x1, x2).
+The LM works in scaled units (coefficients / their size, start states / `X0_SCALE`) on a chosen free
+subset of the coefficients (the others stay where they are) and all start states; it projects
+every step on the coefficients' hard lower bounds and holds a coefficient that sits on its bound
+while the gradient pushes past it (an active set).
 """
 
 from __future__ import annotations
@@ -18,54 +19,66 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..model._effects import initial_valve, sample_step
 from ..model._plant import State, euler_step
 from ..model._ranges import hard_lower_bound
 from ..model._scenario import Scenario
 
-IDENTIFIABLE = ("F0", "F1", "K0", "K1", "B0", "B1")
+MUSCLE = ("F0", "F1", "K0", "K1", "B0", "B1")
+#: The rig's effects `identify` can fit (`model._effects`).
+EFFECTS = ("friction", "dead_zone", "dead_time", "valve_tau", "supply_deficit", "viscous")
+IDENTIFIABLE = MUSCLE + EFFECTS
 #: Scale of the fitted start state (rad, rad/s).
 X0_SCALE = np.array([0.01, 0.1])
 
 
 def replay(scenario: Scenario, k, angle0, velocity0, pressure):
-    """Open-loop Euler replay (eq 19) from (angle0, velocity0) under the logged `pressure` (n,):
+    """Open-loop replay (eq 19, through the rig's effects the scenario models) from (angle0,
+    velocity0) under the logged commands `pressure` (n,), the valve at rest at the start:
     returns predicted (angle, velocity), shape (n,), sample 0 being the initial state."""
+    s = scenario
 
     def body(carry, u):
-        state, u_prev = carry
-        nxt = euler_step(state, u, k, scenario, u < u_prev)
-        return (nxt, u), state
+        state, u_prev, valve = carry
+        if valve is None and s.substeps == 1:
+            nxt = euler_step(state, u, k, s, u < u_prev)
+        else:
+            nxt, valve = sample_step(state, u, valve, u_prev, k, s)
+        return (nxt, u, valve), state
 
-    init = (State(angle0, velocity0), jnp.zeros_like(angle0))
+    init = (State(angle0, velocity0), jnp.zeros_like(angle0), initial_valve(s, angle0))
     _, states = jax.lax.scan(body, init, pressure)
     return states.x1, states.x2
 
 
-def _residuals(params, x0, scenario, k, data, weights):
-    """Weighted residuals, flattened from (run, channel (angle, velocity), sample)."""
-    s = dataclasses.replace(scenario, **dict(zip(IDENTIFIABLE, params, strict=True)))
+def _residuals(params, x0, scenario, k, data, weights, names):
+    """Weighted residuals, flattened from (run, channel (angle, velocity), sample); `k` (n_runs,)
+    is each run's spring."""
+    s = dataclasses.replace(scenario, **dict(zip(names, params, strict=True)))
 
-    def one(angle, velocity, pressure, mask, start):
-        a, v = replay(s, k, start[0], start[1], pressure)
+    def one(angle, velocity, pressure, mask, start, k_run):
+        a, v = replay(s, k_run, start[0], start[1], pressure)
         return jnp.stack([(a - angle) * weights[0], (v - velocity) * weights[1]]) * mask
 
-    return jax.vmap(one)(*data, x0).ravel()
+    return jax.vmap(one)(*data, x0, k).ravel()
 
 
-_res = jax.jit(_residuals)
-_jac = jax.jit(jax.jacfwd(_residuals, argnums=(0, 1)))
+_res = jax.jit(_residuals, static_argnames="names")
+_jac = jax.jit(jax.jacfwd(_residuals, argnums=(0, 1)), static_argnames="names")
 
 
-def equation_error_fit(scenario: Scenario, k: float, runs, names: Sequence[str]) -> np.ndarray:
+def equation_error_fit(scenario: Scenario, k, runs, names: Sequence[str]) -> np.ndarray:
     """Least squares on x2(i+1) - x2(i) = T (f + g u), linear in the muscle coefficients.
 
-    Uses the inflation law (eq 7) for the damping term; the coefficients not in `names` keep their
-    scenario values. Returns the values of `names`.
+    Uses the inflation law (eq 7) for the damping term and no rig effect; the coefficients not in
+    `names` (muscle coefficients only) keep their scenario values; `k` (n_runs,) is each run's
+    spring. Returns the values of `names`.
     """
     s = scenario
     m, r, T = float(s.m), float(s.r), s.T
     rows, rhs = [], []
-    for a, v, u, w in zip(runs.angle, runs.velocity, runs.pressure, runs.mask, strict=True):
+    columns = (runs.angle, runs.velocity, runs.pressure, runs.mask, k)
+    for a, v, u, w, k in zip(*columns, strict=True):
         n = int(w.sum())
         x1, x2, p = a[: n - 1], v[: n - 1], u[: n - 1]
         cols = {
@@ -81,7 +94,7 @@ def equation_error_fit(scenario: Scenario, k: float, runs, names: Sequence[str])
             - 2.0 * k * x1 / m
             - 2.0 * float(s.M) * float(s.g0) * float(s.L) * np.sin(x1) / (m * r**2)
         )
-        for name in IDENTIFIABLE:
+        for name in MUSCLE:
             if name not in names:
                 known = known + float(getattr(s, name)) * cols[name]
         rows.append(np.stack([cols[n] for n in names], axis=1))
@@ -93,8 +106,8 @@ def equation_error_fit(scenario: Scenario, k: float, runs, names: Sequence[str])
 
 
 class Fit(NamedTuple):
-    """One LM result: coefficients (6,), start states (n_runs, 2), weighted residuals, the
-    Jacobian in scaled units (n, 6 + 2 n_runs), cost, iterations, coefficients on their bound."""
+    """One LM result: coefficients (p,), start states (n_runs, 2), weighted residuals, the
+    Jacobian in scaled units (n, p + 2 n_runs), cost, iterations, coefficients on their bound."""
 
     params: np.ndarray
     x0: np.ndarray
@@ -108,32 +121,36 @@ class Fit(NamedTuple):
 @dataclasses.dataclass
 class Problem:
     """The data and known settings of one identification; `weights` (angle, velocity) may change
-    between fits."""
+    between fits. `names` are the coefficients replayed (the muscle's and the effects that are
+    fitted or modelled), in `IDENTIFIABLE`'s order."""
 
     scenario: Scenario
-    k: float
+    k: np.ndarray  # (n_runs,) each run's spring, N/m
     runs: object  # `identification._identify.Runs`
     weights: np.ndarray
-    scale: np.ndarray  # (6,) the coefficients' prior sizes
+    scale: np.ndarray  # (p,) the coefficients' sizes
+    names: tuple[str, ...] = MUSCLE
 
     def __post_init__(self):
         r = self.runs
         self.data = tuple(jnp.asarray(x) for x in (r.angle, r.velocity, r.pressure, r.mask))
         lower = []
-        for name, size in zip(IDENTIFIABLE, self.scale, strict=True):
-            lo, strict = hard_lower_bound(name, self.k)
+        for name, size in zip(self.names, self.scale, strict=True):
+            lo, strict = hard_lower_bound(name, float(np.min(self.k)))
             lower.append(lo + (1e-6 * max(size, abs(lo)) if strict else 0.0))
         self.lower = np.array(lower)  # a margin inside the strict bounds (F1 > 0, K0 + K > 0)
 
     def _args(self, params, x0):
         weights = jnp.asarray(self.weights)
-        return jnp.asarray(params), jnp.asarray(x0), self.scenario, self.k, self.data, weights
+        args = (jnp.asarray(params), jnp.asarray(x0), self.scenario, jnp.asarray(self.k))
+        args = (*args, self.data, weights)
+        return (*args, self.names)
 
     def residuals(self, params, x0) -> np.ndarray:
         return np.asarray(_res(*self._args(params, x0)))
 
     def jacobian(self, params, x0) -> np.ndarray:
-        """(n, 6 + 2 n_runs) Jacobian in scaled units (coefficients / scale, x0 / X0_SCALE)."""
+        """(n, p + 2 n_runs) Jacobian in scaled units (coefficients / scale, x0 / X0_SCALE)."""
         jp, jx = _jac(*self._args(params, x0))
         jx = np.asarray(jx) * X0_SCALE
         return np.concatenate([np.asarray(jp) * self.scale, jx.reshape(jx.shape[0], -1)], axis=1)
@@ -200,6 +217,6 @@ class Problem:
                 break
         p, x = unpack(v)
         J = self.jacobian(p, x)
-        at_bound = np.zeros(6, bool)
+        at_bound = np.zeros(len(self.names), bool)
         at_bound[free] = (v[:nf] <= lower[:nf]) & ((J[:, cols].T @ r)[:nf] >= 0)
         return Fit(p, x, r, J, cost, it, at_bound)

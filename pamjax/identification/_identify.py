@@ -44,9 +44,26 @@ from ..hardware._log import Runs
 from ..model._ranges import meaning
 from ..model._scenario import Scenario
 from . import _identifiability as ida
-from ._fit import IDENTIFIABLE, Fit, Problem, equation_error_fit, replay
+from ._fit import EFFECTS, IDENTIFIABLE, MUSCLE, Fit, Problem, equation_error_fit, replay
 
-__all__ = ["IDENTIFIABLE", "Identified", "NotIdentifiable", "identify", "replay"]
+__all__ = ["DEFAULT", "IDENTIFIABLE", "Identified", "NotIdentifiable", "identify", "replay"]
+
+#: What `identify` fits by default: the muscle and the rig's effects, less `viscous` (in an
+#: open-loop replay a viscous joint friction is B0 2 / m exactly: the two cannot be told apart).
+DEFAULT = tuple(n for n in IDENTIFIABLE if n != "viscous")
+
+
+def effect_scale(name: str, scenario: Scenario) -> float:
+    """The size an effect is fitted in units of (and started from a share of): what a rig has."""
+    u_max = float(scenario.u_max)
+    return {
+        "friction": 10.0,
+        "dead_zone": 0.02 * u_max,
+        "dead_time": scenario.T,
+        "valve_tau": scenario.T,
+        "supply_deficit": 0.05 * u_max,
+        "viscous": 1.0,
+    }[name]
 
 
 class NotIdentifiable(InputError):
@@ -155,16 +172,20 @@ def _check(runs: Runs, scenario: Scenario, names: tuple[str, ...], controller: s
 
 def _first_fit(problem: Problem, prior: np.ndarray, free: np.ndarray, iterations: int) -> Fit:
     """From the equation-error solution and from the priors, angle and velocity weighted 1 : T;
-    the better one. Then each channel is weighted by its own noise level."""
+    the better one. Then each channel is weighted by its own noise level. A fitted effect starts
+    at least a third of its scale inside its bound 0 (at 0 a lag or a dead time has no slope)."""
     runs = problem.runs
     x0 = np.stack([runs.angle[:, 0], runs.velocity[:, 0]], axis=1)
     start = prior.copy()
-    names = [n for n, f in zip(IDENTIFIABLE, free, strict=True) if f]
-    ee = equation_error_fit(problem.scenario, problem.k, runs, names)
-    start[free] = np.where(np.isfinite(ee), ee, prior[free])
+    muscle = np.array([n in MUSCLE for n in problem.names])
+    names = [n for n, f in zip(problem.names, free & muscle, strict=True) if f]
+    if names:
+        ee = equation_error_fit(problem.scenario, problem.k, runs, names)
+        start[free & muscle] = np.where(np.isfinite(ee), ee, prior[free & muscle])
     inside = problem.lower + 0.01 * problem.scale * np.isfinite(problem.lower)
-    start = np.maximum(start, inside)
-    fits = [problem.fit(p, x0, free, iterations) for p in (start, prior)]
+    effect_start = np.where(free & ~muscle, np.maximum(prior, problem.scale / 3.0), prior)
+    start = np.where(muscle, np.maximum(start, inside), effect_start)
+    fits = [problem.fit(p, x0, free, iterations) for p in (start, np.where(muscle, prior, start))]
     best = min(fits, key=lambda f: f.cost if np.isfinite(f.cost) else np.inf)
     problem.weights = 1.0 / problem.noise(best, int(free.sum()) + x0.size)
     return best._replace(iterations=sum(f.iterations for f in fits))
@@ -172,14 +193,14 @@ def _first_fit(problem: Problem, prior: np.ndarray, free: np.ndarray, iterations
 
 def _analyse(problem: Problem, fit: Fit, free: np.ndarray):
     """Identifiability of the coefficients estimated (free, not on a bound) with the start states:
-    (estimated mask, analysis, standard errors (6,), NaN where not estimated)."""
+    (estimated mask, analysis, standard errors (p,), NaN where not estimated)."""
     est = free & ~fit.at_bound
     cols = np.concatenate([est, np.ones(fit.x0.size, bool)])
     dof = 2 * problem.runs.n_samples - int(cols.sum())
     channels = problem.channels(fit.residuals)
     rho = max(ida.lag1_autocorrelation(channels[:, c], problem.runs.mask) for c in (0, 1))
     analysis = ida.analyse(fit.jacobian[:, cols], fit.residuals, dof, rho)
-    std = np.full(6, np.nan)
+    std = np.full(free.size, np.nan)
     std[est] = analysis.std[: est.sum()] * problem.scale[est]
     return est, analysis, std
 
@@ -187,28 +208,39 @@ def _analyse(problem: Problem, fit: Fit, free: np.ndarray):
 def identify(
     runs: Runs,
     scenario: Scenario,
-    k: float,
-    names: Sequence[str] = IDENTIFIABLE,
+    k,
+    names: Sequence[str] = DEFAULT,
     iterations: int = 100,
     fix_unidentifiable: bool = True,
     controller: str = "recorded",
 ) -> Identified:
-    """Fit the muscle coefficients `names` to the logged `runs` (see the module docstring).
+    """Fit the muscle coefficients and rig effects `names` to the logged `runs` (see the module
+    docstring).
 
     `scenario` is the one the runs were recorded with: its coefficients are the priors (start and
-    fixed values). `controller`: "recorded" (default) keeps the controller's model at the
-    recorded scenario's muscle in the returned scenario (`model`), so that it simulates what the
-    rig did; "fitted" lets the controller design with the fitted muscle too.
+    fixed values; an effect it does not model is 0). `k` is the spring (N/m) of every run, or one
+    per run (runs recorded with several springs). `controller`: "recorded" (default) keeps the
+    controller's model at the recorded scenario's muscle in the returned scenario (`model`), so
+    that it simulates what the rig did; "fitted" lets the controller design with the fitted muscle
+    too.
     """
     names = tuple(names)
     _check(runs, scenario, names, controller, fix_unidentifiable)
     iterations = limits.check_count(iterations, "iterations")
     samples, per_run = int(np.sum(runs.mask)), int(runs.angle.shape[-1])
     limits.check(limits.identify_work(iterations, len(names), samples, per_run))
-    k = float(k)
-    prior = np.array([float(getattr(scenario, n)) for n in IDENTIFIABLE])
-    problem = Problem(scenario, k, runs, np.array([1.0, scenario.T]), np.maximum(abs(prior), 1e-3))
-    free = np.array([n in names for n in IDENTIFIABLE])
+    k = np.broadcast_to(np.asarray(k, float), runs.angle.shape[:1]).copy()
+    modelled = set(scenario.effects())
+    replayed = tuple(n for n in IDENTIFIABLE if n in MUSCLE or n in names or n in modelled)
+    prior = np.array([float(scenario.value(n)) for n in replayed])
+    scale = np.array(
+        [
+            max(abs(p), 1e-3) if n in MUSCLE else effect_scale(n, scenario)
+            for n, p in zip(replayed, prior, strict=True)
+        ]
+    )
+    problem = Problem(scenario, k, runs, np.array([1.0, scenario.T]), scale, replayed)
+    free = np.array([n in names for n in replayed])
     fit = _first_fit(problem, prior, free, iterations)
     iterations_done = fit.iterations
     dropped: dict[str, tuple[str, dict]] = {}
@@ -217,29 +249,30 @@ def identify(
         iterations_done += fit.iterations
         est, analysis, std = _analyse(problem, fit, free)
         size = np.maximum(np.abs(fit.params), np.abs(prior))
+        size = np.where([n in EFFECTS for n in replayed], np.maximum(size, 0.1 * scale), size)
         rel = np.where(est, std / size, 0.0)
         worst = int(np.argmax(rel))
         if not (est.any() and (analysis.singular or rel[worst] > ida.RELATIVE_STD_MAX)):
             break
         # Not identifiable: say why, then refuse, or fix it at its prior and refit the rest.
         cols = np.concatenate([est, np.ones(fit.x0.size, bool)])
-        sub = tuple(n for n, c in zip(_col_names(runs), cols, strict=True) if c)
-        name = IDENTIFIABLE[worst]
+        sub = tuple(n for n, c in zip(_col_names(replayed, runs), cols, strict=True) if c)
+        name = replayed[worst]
         corr = ida.high_correlations(analysis, sub, sub.index(name), np.arange(est.sum()))
         why = _why_not(name, std[worst], size[worst], corr, analysis.singular)
         if not fix_unidentifiable:
             raise NotIdentifiable(f"{why}; {SUGGESTION}")
         dropped[name] = (why, corr)
         free[worst] = False
-        fit = fit._replace(params=np.where(np.arange(6) == worst, prior, fit.params))
+        fit = fit._replace(params=np.where(np.arange(free.size) == worst, prior, fit.params))
     if not np.isfinite(fit.cost):
         raise InputError("the fit diverged: the model's replay of this log overflows")
     if not est.any():
         raise NotIdentifiable(f"the log determines none of {', '.join(names)}; {SUGGESTION}")
-    fitted = _with(scenario, fit.params)
-    est_names = tuple(n for n, e in zip(IDENTIFIABLE, est, strict=True) if e)
+    fitted = _with(scenario, replayed, fit.params)
+    est_names = tuple(n for n, e in zip(replayed, est, strict=True) if e)
     coefficients = {}
-    for i, name in enumerate(IDENTIFIABLE):
+    for i, name in enumerate(replayed):
         value, corr, why = float(fit.params[i]), {}, ""
         if name in dropped:
             status, (why, corr) = "not identifiable", dropped[name]
@@ -248,7 +281,7 @@ def identify(
         elif est[i]:
             j = est_names.index(name)
             corr = ida.high_correlations(analysis, est_names, j, np.arange(len(est_names)))
-            status, why = "identified", meaning(name, value, fitted)
+            status, why = "identified", meaning(name, value, fitted) if name in MUSCLE else ""
         else:
             status = "not fitted"
         std_i = float(std[i]) if status == "identified" else None
@@ -278,8 +311,8 @@ SUGGESTION = (
 )
 
 
-def _col_names(runs: Runs) -> tuple[str, ...]:
-    return IDENTIFIABLE + tuple(f"x0[{i}]" for i in range(2 * runs.angle.shape[0]))
+def _col_names(names: tuple[str, ...], runs: Runs) -> tuple[str, ...]:
+    return names + tuple(f"x0[{i}]" for i in range(2 * runs.angle.shape[0]))
 
 
 def _why_not(name, std, size, corr, singular) -> str:
@@ -296,13 +329,17 @@ def _why_not(name, std, size, corr, singular) -> str:
 
 
 def _at_bound_note(name: str, value: float) -> str:
+    if name in EFFECTS:
+        return f"{name} = {value:.4g}: the data show none (on its lower bound 0)"
     return (
         f"{name} = {value:.4g} is on its hard physical limit: the data push it past, which no "
         "muscle does (the model misses something the rig does, e.g. friction or a dead zone)"
     )
 
 
-def _with(scenario: Scenario, values) -> Scenario:
+def _with(scenario: Scenario, names: tuple[str, ...], values) -> Scenario:
+    """`scenario` with the fitted values; an effect fitted to 0 is not modelled (None)."""
+    fitted = {n: float(v) for n, v in zip(names, values, strict=True)}
     return dataclasses.replace(
-        scenario, **{n: float(v) for n, v in zip(IDENTIFIABLE, values, strict=True)}
+        scenario, **{n: None if n in EFFECTS and v == 0.0 else v for n, v in fitted.items()}
     )

@@ -68,14 +68,56 @@ def check_runs(runs: Runs) -> None:
 
 def recorded_k(log_path) -> tuple[float | None, dict | None]:
     """(k, scenario dict) from the validate.json beside the log, (None, None) if unreadable."""
-    meta = Path(log_path).with_name("validate.json")
+    data = _validate_json(log_path)
     try:
-        data = json.loads(meta.read_text(encoding="utf-8"))
         k = float(data["k"])
-    except (OSError, ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError):
         return None, None
     scenario = data.get("scenario") if isinstance(data.get("scenario"), dict) else None
     return (k if np.isfinite(k) and k > 0 else None), scenario
+
+
+def recorded_mode(log_path) -> str:
+    """"host" where validate.json beside the log says host-in-the-loop, else "rig"."""
+    return "host" if _validate_json(log_path).get("mode") == "host" else "rig"
+
+
+def _validate_json(log_path) -> dict:
+    try:
+        data = json.loads(Path(log_path).with_name("validate.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def applied(runs: Runs, mode: str) -> Runs:
+    """The runs with each sample's pressure the one applied from it to the next sample.
+
+    A rig-mode log's pressure is that already; a host-mode log's is the pressure the rig held up to
+    the sample (the host's answer to the sample before, docs/hardware.md), so sample i's applied
+    pressure is the one logged at i + 1, and a run's last sample has none (dropped)."""
+    if mode == "rig":
+        return runs
+    cut = [int(n) - 1 for n in runs.mask.sum(axis=1)]
+    return Runs.from_lists(
+        [a[:n] for a, n in zip(runs.angle, cut, strict=True)],
+        [v[:n] for v, n in zip(runs.velocity, cut, strict=True)],
+        [u[1 : n + 1] for u, n in zip(runs.pressure, cut, strict=True)],
+        runs.xd,
+        runs.labels,
+    )
+
+
+def merged(logs: list[Runs]) -> Runs:
+    """Several logs' runs as one `Runs`, in order."""
+    rows: dict[str, list] = {"angle": [], "velocity": [], "pressure": []}
+    for runs in logs:
+        for i, n in enumerate(runs.mask.sum(axis=1).astype(int)):
+            for name, out in rows.items():
+                out.append(getattr(runs, name)[i, :n])
+    xd = np.concatenate([r.xd for r in logs])
+    labels = tuple(label for r in logs for label in r.labels)
+    return Runs.from_lists(rows["angle"], rows["velocity"], rows["pressure"], xd, labels)
 
 
 def _commands(angle, velocity, xd, k, scenario):

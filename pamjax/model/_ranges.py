@@ -93,10 +93,12 @@ def _concrete(value) -> float | None:
 def hard_lower_bound(name: str, k: float | None = None) -> tuple[float, bool]:
     """The hard lower limit of coefficient `name` as (value, strict); -inf if it has none.
 
-    K0's is -K (K0 + K > 0) when the spring constant `k` is given.
+    K0's is -K (K0 + K > 0) when the spring constant `k` is given; an effect of the rig's is 0.
     """
     if name == "K0":
         return (-float(k), True) if k is not None else (-INF, False)
+    if name in EFFECT_WHY:
+        return 0.0, False
     hard = RANGES[name].hard
     return (hard[0], hard[2]) if hard is not None else (-INF, False)
 
