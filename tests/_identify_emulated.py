@@ -14,6 +14,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import functools
+import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -84,16 +86,20 @@ def to_runs(logs) -> Runs:
     )
 
 
-def write_log(path, logs, T=0.035) -> None:
-    """`logs` as a validate rig.csv (one repeat per step)."""
+def write_log(path, logs, T=0.035, host=None) -> None:
+    """`logs` as a validate rig.csv (one repeat per step). `host` (a dict): as a host-mode log,
+    whose pressure column is the pressure held up to each sample (the one applied from the sample
+    before), with a validate.json beside it holding `host` and "mode": "host"."""
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
         for step, g in enumerate(logs):
-            for i, (a, v, u) in enumerate(
-                zip(g["angle"], g["velocity"], g["pressure"], strict=True)
-            ):
+            held = np.concatenate([[0.0], g["pressure"][:-1]]) if host else g["pressure"]
+            for i, (a, v, u) in enumerate(zip(g["angle"], g["velocity"], held, strict=True)):
                 w.writerow([step, g["xd"], 0, i, i * T, i * round(T * 1e6), a, v, u, 0, 0, 0.0])
+    if host:
+        meta = {**host, "mode": "host"}
+        Path(path).with_name("validate.json").write_text(json.dumps(meta))
 
 
 def total_error_gap(k, host, plant, rig, xd, seed=0) -> tuple[float, float]:

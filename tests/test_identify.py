@@ -47,7 +47,9 @@ def test_noise_free_data_recovers_all_six(nominal, plant):
     assert result.scenario.K0 == pytest.approx(TRUE["K0"], rel=1e-6)
     # The controller's model stays what the rig ran (the nominal muscle) unless asked otherwise.
     assert result.scenario.model == nominal.plant_muscle()
-    assert identify(_runs(plant), nominal, 300.0, MUSCLE, controller="fitted").scenario.model is None
+    assert (
+        identify(_runs(plant), nominal, 300.0, MUSCLE, controller="fitted").scenario.model is None
+    )
 
 
 def test_noisy_data_stated_bounds(nominal, plant):

@@ -30,6 +30,7 @@ from ..identification._log import (
     applied,
     check_runs,
     controller_spring,
+    first_halves,
     merged,
     recorded_k,
     recorded_mode,
@@ -38,6 +39,17 @@ from ..model._config import dumps_toml
 from ..model._ranges import EFFECT_WHY, RANGES
 from ..model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario
 from ._common import output_file, positive_float, positive_int
+
+#: What to record when a coefficient is not identifiable (docs/hardware.md, "Identification").
+RECORD_HINTS = {
+    name: "record runs that reverse (validate --mode host --reversals) so that friction changes "
+    "sign and the valve works below its dead zone"
+    for name in ("F0", "friction", "dead_zone")
+} | {
+    "supply_deficit": "record a step whose command reaches u_max (a higher target or a stiffer "
+    "spring): the supply limit shows only there",
+    "valve_tau": "a lag well below the sample time T looks like a dead time: only their sum shows",
+}
 
 #: Scenario fields the fit takes as known: a log recorded with other values cannot be fitted.
 KNOWN_FIELDS = ("m", "r", "FL", "M", "L", "g0", "T", "damping", "u_max", "C1", "C2", "C3")
@@ -138,7 +150,8 @@ def _read(args, log, scenario: Scenario, warnings: list[str]):
     if len(args.log) > 1:
         runs = dataclasses.replace(runs, labels=tuple(f"{lab} {log}" for lab in runs.labels))
     check_runs(runs)
-    verdict, k_log = controller_spring(runs, scenario, k)
+    mode, reversals = recorded_mode(log)
+    verdict, k_log = controller_spring(first_halves(runs) if reversals else runs, scenario, k)
     if verdict == "other spring":
         raise InputError(
             f"the logged pressures of {log} are this controller's commands for K = {k_log:.4g} "
@@ -150,7 +163,7 @@ def _read(args, log, scenario: Scenario, warnings: list[str]):
             "K: was it recorded with another --preset/--config? (the fit itself does not need "
             "them)"
         )
-    return applied(runs, recorded_mode(log)), k
+    return applied(runs, mode), k
 
 
 def run_identify(args, scenario: Scenario):
@@ -167,9 +180,10 @@ def run_identify(args, scenario: Scenario):
         raise InputError(f"cannot identify what was asked: {exc}") from None
     fixed = result.names("not identifiable")
     if fixed:
+        hints = dict.fromkeys(RECORD_HINTS.get(n, SUGGESTION.split("; or")[0]) for n in fixed)
         warnings.append(
             f"{', '.join(fixed)} not identifiable from this log, fixed at the prior value(s); "
-            + SUGGESTION.split("; or")[0]
+            + "; ".join(hints)
         )
     warnings += [c.note for c in result.coefficients.values() if c.status != "not identifiable"]
     warnings = [w for w in warnings if w]

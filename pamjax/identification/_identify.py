@@ -186,9 +186,17 @@ def _first_fit(problem: Problem, prior: np.ndarray, free: np.ndarray, iterations
     effect_start = np.where(free & ~muscle, np.maximum(prior, problem.scale / 3.0), prior)
     start = np.where(muscle, np.maximum(start, inside), effect_start)
     fits = [problem.fit(p, x0, free, iterations) for p in (start, np.where(muscle, prior, start))]
-    best = min(fits, key=lambda f: f.cost if np.isfinite(f.cost) else np.inf)
+    best = min(fits, key=_cost)
+    stuck = best.at_bound & ~muscle  # an effect on 0, where a lag has no slope: try from its scale
+    if stuck.any():
+        fits.append(problem.fit(np.where(stuck, problem.scale, best.params), x0, free, iterations))
+        best = min(fits, key=_cost)
     problem.weights = 1.0 / problem.noise(best, int(free.sum()) + x0.size)
     return best._replace(iterations=sum(f.iterations for f in fits))
+
+
+def _cost(fit: Fit) -> float:
+    return fit.cost if np.isfinite(fit.cost) else np.inf
 
 
 def _analyse(problem: Problem, fit: Fit, free: np.ndarray):

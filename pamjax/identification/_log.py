@@ -77,9 +77,19 @@ def recorded_k(log_path) -> tuple[float | None, dict | None]:
     return (k if np.isfinite(k) and k > 0 else None), scenario
 
 
-def recorded_mode(log_path) -> str:
-    """"host" where validate.json beside the log says host-in-the-loop, else "rig"."""
-    return "host" if _validate_json(log_path).get("mode") == "host" else "rig"
+def recorded_mode(log_path) -> tuple[str, bool]:
+    """(mode, reversals) from validate.json beside the log: "host" where it says host-in-the-loop,
+    else "rig"; whether the runs reverse half-way (`validate --reversals`)."""
+    data = _validate_json(log_path)
+    return ("host" if data.get("mode") == "host" else "rig"), data.get("reversals") is True
+
+
+def first_halves(runs: Runs) -> Runs:
+    """Each run's samples before its middle: a `--reversals` run's step to its logged target."""
+    half = [int(n) // 2 for n in runs.mask.sum(axis=1)]
+    rows = [[x[:n] for x, n in zip(a, half, strict=True)] for a in (runs.angle, runs.velocity)]
+    pressure = [u[:n] for u, n in zip(runs.pressure, half, strict=True)]
+    return Runs.from_lists(*rows, pressure, runs.xd, runs.labels)
 
 
 def _validate_json(log_path) -> dict:
