@@ -12,7 +12,6 @@ import json
 
 import jax
 import numpy as np
-import pytest
 from _identify_emulated import emulate, to_runs, write_log
 
 import pamjax
