@@ -172,8 +172,9 @@ def _check(runs: Runs, scenario: Scenario, names: tuple[str, ...], controller: s
 
 def _first_fit(problem: Problem, prior: np.ndarray, free: np.ndarray, iterations: int) -> Fit:
     """From the equation-error solution and from the priors, angle and velocity weighted 1 : T;
-    the better one. Then each channel is weighted by its own noise level. A fitted effect starts
-    at least a third of its scale inside its bound 0 (at 0 a lag or a dead time has no slope)."""
+    the best one. Then each channel is weighted by its own noise level. A fitted effect starts
+    at least a third of its scale inside its bound 0 (at 0 a lag or a dead time has no slope),
+    and from the priors with the effects at 1 and 3 times their scale too."""
     runs = problem.runs
     x0 = np.stack([runs.angle[:, 0], runs.velocity[:, 0]], axis=1)
     start = prior.copy()
@@ -185,7 +186,10 @@ def _first_fit(problem: Problem, prior: np.ndarray, free: np.ndarray, iterations
     inside = problem.lower + 0.01 * problem.scale * np.isfinite(problem.lower)
     effect_start = np.where(free & ~muscle, np.maximum(prior, problem.scale / 3.0), prior)
     start = np.where(muscle, np.maximum(start, inside), effect_start)
-    fits = [problem.fit(p, x0, free, iterations) for p in (start, np.where(muscle, prior, start))]
+    starts = [start, np.where(muscle, prior, start)]
+    if (free & ~muscle).any():  # the effects' scales differ between rigs: start from 1 and 3 too
+        starts += [np.where(free & ~muscle, f * problem.scale, prior) for f in (1.0, 3.0)]
+    fits = [problem.fit(p, x0, free, iterations) for p in starts]
     best = min(fits, key=_cost)
     stuck = best.at_bound & ~muscle  # an effect on 0, where a lag has no slope: try from its scale
     if stuck.any():
