@@ -17,12 +17,12 @@ import dataclasses
 import jax
 import numpy as np
 from _identify_emulated import emulate, to_runs, total_error_gap
-from pamjax.model._metrics import step_metrics
 
 import pamjax
 from pamjax.hardware.emulator._physics import RIG_PRESETS
 from pamjax.identification._fit import MUSCLE
 from pamjax.identification._identify import identify
+from pamjax.model._metrics import step_metrics
 
 K = 300.0
 HELD_OUT = 0.877
@@ -68,7 +68,9 @@ def main():
                 row.append(f"{label}: predicted {sim:7.3f}")
             print(f"  K = {k:6g}: rig {rig_total:7.3f}  " + "  ".join(row))
         for label, g in gaps.items():
-            print(f"  median |rig - simulation| ({label}): {np.median(g):.3f} rad, max {max(g):.3f}")
+            print(
+                f"  median |rig - simulation| ({label}): {np.median(g):.3f} rad, max {max(g):.3f}"
+            )
 
 
 if __name__ == "__main__":

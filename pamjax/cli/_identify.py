@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import InputError
-from ..hardware._log import read_csv, runs_from_log
 from ..identification._identify import (
     DEFAULT,
     IDENTIFIABLE,
@@ -35,6 +34,7 @@ from ..identification._log import (
     recorded_k,
     recorded_mode,
 )
+from ..identification._runs import read_csv, runs_from_log
 from ..model._config import dumps_toml
 from ..model._ranges import EFFECT_WHY, RANGES
 from ..model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario

@@ -23,6 +23,7 @@ from ..model._effects import initial_valve, sample_step
 from ..model._plant import State, euler_step
 from ..model._ranges import hard_lower_bound
 from ..model._scenario import Scenario
+from ._runs import Runs
 
 MUSCLE = ("F0", "F1", "K0", "K1", "B0", "B1")
 #: The rig's effects `identify` can fit (`model._effects`).
@@ -126,7 +127,7 @@ class Problem:
 
     scenario: Scenario
     k: np.ndarray  # (n_runs,) each run's spring, N/m
-    runs: object  # `identification._identify.Runs`
+    runs: Runs
     weights: np.ndarray
     scale: np.ndarray  # (p,) the coefficients' sizes
     names: tuple[str, ...] = MUSCLE
