@@ -16,7 +16,8 @@ from _identify_emulated import emulate, to_runs, total_error_gap
 import pamjax
 from pamjax.hardware.emulator._physics import IDEAL, RIG_PRESETS, initial_state, rig_step
 from pamjax.identification import _identifiability as ida
-from pamjax.identification._identify import IDENTIFIABLE, identify
+from pamjax.identification._fit import MUSCLE
+from pamjax.identification._identify import identify
 from pamjax.model._ranges import hard_violations
 
 K = 300.0
@@ -35,7 +36,7 @@ def heldout(seed: int):
     held-out |rig - simulation| of the total error, for the paper preset and for the fit."""
     paper = pamjax.paper_scenario()
     logs = emulate(K, paper, paper, PAPER_RIG, FIT_TARGETS, seed=seed)
-    result = identify(to_runs(logs), paper, K)
+    result = identify(to_runs(logs), paper, K, MUSCLE)
     gaps = {}
     for name, host in (("paper", paper), ("identified", result.scenario)):
         rig, sim = total_error_gap(K, host, paper, PAPER_RIG, HELD_OUT, seed=100 + seed)
@@ -68,9 +69,10 @@ def test_standard_errors_cover_the_truth():
     host = pamjax.paper_scenario()
     plant = dataclasses.replace(host, **TRUE)
     sensor = SENSOR
-    z = {n: [] for n in IDENTIFIABLE}
+    z = {n: [] for n in MUSCLE}
     for seed in range(100):
-        result = identify(to_runs(emulate(K, host, plant, sensor, FIT_TARGETS, seed=seed)), host, K)
+        logs = emulate(K, host, plant, sensor, FIT_TARGETS, seed=seed)
+        result = identify(to_runs(logs), host, K, MUSCLE)
         for n, c in result.coefficients.items():
             assert c.status == "identified", (seed, n, c.note)
             z[n].append((c.value - TRUE[n]) / c.std)
@@ -81,10 +83,11 @@ def test_standard_errors_cover_the_truth():
 
 
 def test_step_responses_cannot_separate_friction_from_f0():
-    """Why `identify` fits no rig terms: with the paper-rig's own physics as the model, the
-    Jacobian of the replay at the true values (paper muscle, paper-rig non-idealities) has
-    friction and F0 correlated +-1 (on steps that never reverse, Coulomb friction acts exactly as
-    a lower F0), while the dead zone and dead time would be separable."""
+    """Why plain steps are not the recording to identify the rig's effects from: with the
+    paper-rig's own physics as the model, the Jacobian of the replay at the true values (paper
+    muscle, paper-rig non-idealities) has friction and F0 correlated +-1 (on steps that never
+    reverse, Coulomb friction acts exactly as a lower F0), while the dead zone and dead time are
+    separable (`validate --reversals` separates friction too: test_identify_effects.py)."""
     paper = pamjax.paper_scenario()
     logs = emulate(K, paper, paper, PAPER_RIG, FIT_TARGETS, seed=0)
     names = ("F0", "F1", "friction", "dead_zone", "dead_time")

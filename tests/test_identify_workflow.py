@@ -82,7 +82,7 @@ def test_the_readme_workflow_on_the_paper_rig(port, tmp_path, monkeypatch, capsy
     assert set(statuses.values()) <= {"identified", "at bound", "not identifiable"}, statuses
     assert all(p["std"] > 0 for p in fit["params"].values() if p["status"] == "identified")
     assert Path("mine.toml").is_file() and best["best"]["k_opt"] > 0
-    assert check["status"] == "ok" and check["k"] == spring and check["scenario"]["F0"] < 0
+    assert check["status"] == "ok" and check["k"] == spring and check["scenario"]["friction"] > 0
     assert paper["scenario"]["F0"] == 15.0 and mine["scenario"] == check["scenario"] | {"xd": 0.877}
     # Held out: a target the fit never saw. |rig - simulation| of the total error with the
     # identified scenario is at most half of that with the paper preset.

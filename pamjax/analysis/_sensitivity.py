@@ -32,7 +32,7 @@ from .. import _limits as limits
 from .._errors import InputError
 from .._output import fields_of
 from .._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
-from ..model._scenario import MUSCLE_FIELDS, Scenario
+from ..model._scenario import EFFECT_FIELDS, MUSCLE_FIELDS, Scenario
 from ..optimize._gdm import gdm_optimum, start_keys
 from ..optimize._grid import k_grid, refined_optimum
 
@@ -132,17 +132,22 @@ def sensitivity_table(
     params, deltas = tuple(params), tuple(float(d) for d in deltas)
     if not params or not deltas:
         raise InputError("need at least one parameter and one delta")
-    unknown = sorted(set(params) - set(MUSCLE_FIELDS) - {"m", "r", "FL", "M", "L"})
+    allowed = {*MUSCLE_FIELDS, "m", "r", "FL", "M", "L", *EFFECT_FIELDS}
+    unknown = sorted(set(params) - allowed)
     if unknown:
-        raise InputError(f"cannot perturb {', '.join(unknown)} (PAM or joint fields only)")
+        raise InputError(
+            f"cannot perturb {', '.join(unknown)} (PAM, joint or rig-effect fields only)"
+        )
     if any(d == 0 for d in deltas):
         raise InputError("deltas must be non-zero (eq 23 divides by them)")
     base = scenario.with_mode(mode)
+    # An effect not modelled (None) is modelled at 0 in the base, so every row stacks alike.
+    base = dataclasses.replace(base, **{p: base.value(p) for p in params if p in EFFECT_FIELDS})
     ks = k_grid(4001) if ks is None else jnp.asarray(ks, float)
 
     steps = []  # (param, absolute delta), in row-major order of the table
     for p in params:
-        nominal = float(getattr(base, p))
+        nominal = float(base.value(p))
         if relative and nominal == 0:
             raise InputError(f"{p} is 0: relative deltas would not move it")
         steps += [(p, nominal * d / 100.0 if relative else d) for d in deltas]
@@ -182,7 +187,7 @@ def _perturbed(base: Scenario, name: str, delta: float) -> Scenario:
     """`base.perturb(name, delta)`, refused where no rollout can use it (not finite; m or r <= 0).
     The physical ranges are not applied: eq 23 is a derivative, and the paper's own Table VI
     takes B1 = 9 down by 20."""
-    value = float(getattr(base, name)) + delta
+    value = float(base.value(name)) + delta
     if not math.isfinite(value) or (name in ("m", "r") and value <= 0):
         raise InputError(f"perturbing {name} by {delta:+g} gives {name} = {value:g}")
     return base.perturb(name, delta)
