@@ -79,7 +79,7 @@ def equation_error_fit(scenario: Scenario, k, runs, names: Sequence[str]) -> np.
     m, r, T = float(s.m), float(s.r), s.T
     rows, rhs = [], []
     columns = (runs.angle, runs.velocity, runs.pressure, runs.mask, k)
-    for a, v, u, w, k in zip(*columns, strict=True):
+    for a, v, u, w, k_run in zip(*columns, strict=True):
         n = int(w.sum())
         x1, x2, p = a[: n - 1], v[: n - 1], u[: n - 1]
         cols = {
@@ -92,7 +92,7 @@ def equation_error_fit(scenario: Scenario, k, runs, names: Sequence[str]) -> np.
         }
         known = (
             -2.0 * float(s.FL) / (m * r)
-            - 2.0 * k * x1 / m
+            - 2.0 * k_run * x1 / m
             - 2.0 * float(s.M) * float(s.g0) * float(s.L) * np.sin(x1) / (m * r**2)
         )
         for name in MUSCLE:

@@ -1,33 +1,38 @@
-"""Identify PAM coefficients (eqs 1-4) from recorded step responses, by autodiff.
+"""Identify PAM coefficients (eqs 1-4) and the rig's effects from recorded runs, by autodiff.
 
 Given logs of (angle, velocity, pressure) sampled every T (the `rig.csv` that
-`python -m pamjax.validate` writes, or any arrays), `identify` fits F0 F1 K0 K1 B0 B1 so that the
-plant of eqs 7-11, 19, driven open loop by the *logged* pressure, reproduces the logged angle and
-velocity (output error, which velocity noise does not bias):
+`python -m pamjax.validate` writes, or any arrays), `identify` fits F0 F1 K0 K1 B0 B1 and the rig's
+effects (`model._effects`: friction, dead zone, dead time, valve lag, supply limit) so that the
+plant of eqs 7-11, 19 with those effects, driven open loop by the *logged* command, reproduces the
+logged angle and velocity (output error, which velocity noise does not bias):
 
     minimise  sum over runs and samples of ((angle_model - angle) / s_a)^2
                                           + ((vel_model - vel) / s_v)^2
 
-1. Start: the equation error x2(i+1) - x2(i) = T (f + g u) is linear in the six coefficients
-   (eqs 8-9), so a least-squares solve gives a starting point (exact on noise-free data).
+1. Start: the equation error x2(i+1) - x2(i) = T (f + g u) is linear in the six muscle
+   coefficients (eqs 8-9), so a least-squares solve gives a starting point (exact on noise-free
+   data without effects); the effects start at a third of, once and three times their scale
+   (`effect_scale`), and the fit with the lowest cost is kept.
 2. Levenberg-Marquardt on the replay residuals, the Jacobian from `jax.jacfwd` through the
    `lax.scan` replay. Each run's start state (x1, x2) is fitted too, starting from its first
    sample: a joint rests where friction left it, and its first reading is as noisy as the rest.
    The coefficients with a hard physical sign stay in range (F1 > 0, B0 >= 0, B1 >= 0, K0 + K > 0,
-   `model._ranges`): the steps are projected on those bounds and a coefficient the data push
-   past one stays on it (active set), reported as "at bound".
+   every effect >= 0, `model._ranges`): the steps are projected on those bounds and a
+   coefficient the data push past one stays on it (active set), reported as "at bound".
 3. Noise: s_a and s_v are the rms residuals of a first fit (angle and velocity weighted 1 : T),
    then the fit is repeated with those weights.
 4. Identifiability (`identification._identifiability`): the rank and condition number of the
    whitened Jacobian and each coefficient's standard error. A coefficient whose standard error
-   exceeds half its size (max(|fitted|, |prior|)), or that the data cannot see at all, is not
+   exceeds half its size (max(|fitted|, |prior|), for an effect at least a tenth of its scale),
+   or that the data cannot see at all, is not
    identifiable: by default it is fixed at its prior value (the scenario's) and the rest
    refitted, one at a time, worst first; with `fix_unidentifiable=False` `identify` raises
    `NotIdentifiable` instead. By
    default, steps to a single target are refused outright: one equilibrium cannot separate F0
    from K0, nor F1 from K1.
 
-The spring constant k and the rest of the scenario (m, r, FL, M, L, g0, T, damping law) are known.
+The spring constant k (one per run) and the rest of the scenario (m, r, FL, M, L, g0, T, damping
+law) are known.
 Only K0 + k enters the plant, so K0 is the joint's stiffness beyond the spring that k says.
 """
 
