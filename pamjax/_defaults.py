@@ -10,4 +10,10 @@ FDM_REL_STEP = 1e-6
 #: How the sensitivity study re-finds K* (`analysis._sensitivity`).
 SENSITIVITY_METHODS = ("grid", "gdm")
 #: The muscle coefficients identification can fit (`identification._fit`).
-IDENTIFIABLE = ("F0", "F1", "K0", "K1", "B0", "B1")
+MUSCLE = ("F0", "F1", "K0", "K1", "B0", "B1")
+#: The rig's effects identification can fit (`model._effects`).
+EFFECTS = ("friction", "dead_zone", "dead_time", "valve_tau", "supply_deficit", "viscous")
+IDENTIFIABLE = MUSCLE + EFFECTS
+#: What `identify` fits by default: the muscle and the rig's effects, less `viscous` (in an
+#: open-loop replay a viscous joint friction is B0 2 / m exactly: the two cannot be told apart).
+DEFAULT = tuple(n for n in IDENTIFIABLE if n != "viscous")

@@ -14,6 +14,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import functools
+import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -29,20 +31,23 @@ from pamjax.model._simulate import simulate
 
 
 @functools.partial(jax.jit, static_argnames=("n", "rest"))
-def _step(rs, key, k, plant, control, rig, n, rest):
-    def body(rs, key_i):
+def _step(rs, key, k, plant, control, rig, n, rest, targets):
+    def body(rs, inputs):
+        key_i, xd_i = inputs
         x1m, x2m = measure(rs.plant, rig, key_i)
-        u = smc(State(x1m, x2m), k, control).u
+        u = smc(State(x1m, x2m), k, dataclasses.replace(control, xd=xd_i)).u
         return rig_step(rs, u, k, plant, rig), (x1m, x2m, u)
 
-    rs, out = jax.lax.scan(body, rs, jax.random.split(key, n))
+    rs, out = jax.lax.scan(body, rs, (jax.random.split(key, n), targets))
     rs, _ = jax.lax.scan(lambda r, _: (rig_step(r, 0.0, k, plant, rig), None), rs, None, rest)
     return rs, out
 
 
-def emulate(k, host, plant, rig, xds, seed=0, rest=100):
+def emulate(k, host, plant, rig, xds, seed=0, rest=100, back=None):
     """Logs of steps to `xds` in turn: the host scenario's controller (its muscle model, gains,
     horizon) on the rig whose true plant is `plant` with non-idealities `rig` (`RigParams`).
+    With `back` (a share), the controller's target drops to back * xd half-way through each run
+    (as `validate --reversals` asks the host's controller to).
 
     Returns a list of dicts with "xd", "angle", "velocity", "pressure" (numpy, float32 values).
     """
@@ -63,7 +68,11 @@ def emulate(k, host, plant, rig, xds, seed=0, rest=100):
             model=None,
         )
         true = dataclasses.replace(plant, xd=xd)
-        rs, (a, v, u) = _step(rs, sub, float(k), true, control, rig, host.n_steps + 1, rest)
+        n = host.n_steps + 1
+        targets = np.full(n, xd)
+        if back is not None:
+            targets[n // 2 :] = back * xd
+        rs, (a, v, u) = _step(rs, sub, float(k), true, control, rig, n, rest, targets)
         f32 = [np.asarray(x).astype(np.float32).astype(float) for x in (a, v, u)]
         logs.append(dict(xd=float(xd), angle=f32[0], velocity=f32[1], pressure=f32[2]))
     return logs
@@ -78,16 +87,20 @@ def to_runs(logs) -> Runs:
     )
 
 
-def write_log(path, logs, T=0.035) -> None:
-    """`logs` as a validate rig.csv (one repeat per step)."""
+def write_log(path, logs, T=0.035, host=None) -> None:
+    """`logs` as a validate rig.csv (one repeat per step). `host` (a dict): as a host-mode log,
+    whose pressure column is the pressure held up to each sample (the one applied from the sample
+    before), with a validate.json beside it holding `host` and "mode": "host"."""
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
         for step, g in enumerate(logs):
-            for i, (a, v, u) in enumerate(
-                zip(g["angle"], g["velocity"], g["pressure"], strict=True)
-            ):
+            held = np.concatenate([[0.0], g["pressure"][:-1]]) if host else g["pressure"]
+            for i, (a, v, u) in enumerate(zip(g["angle"], g["velocity"], held, strict=True)):
                 w.writerow([step, g["xd"], 0, i, i * T, i * round(T * 1e6), a, v, u, 0, 0, 0.0])
+    if host:
+        meta = {**host, "mode": "host"}
+        Path(path).with_name("validate.json").write_text(json.dumps(meta))
 
 
 def total_error_gap(k, host, plant, rig, xd, seed=0) -> tuple[float, float]:

@@ -25,25 +25,11 @@ shim that keeps the module path.
 
 from __future__ import annotations
 
-import argparse
-import os
-import sys
-from pathlib import Path
-
-from .._errors import InputError, RunFailed
-from .._output import to_json
 from .._signals import Signals
 from ..hardware._experiment import Timeouts
 from ..hardware._validate import NotStarted as NotStarted
 from ..hardware._validate import Request, validate
 from ._common import (
-    Parser,
-    add_scenario_options,
-    finite_float,
-    non_negative_float,
-    non_negative_int,
-    positive_float,
-    positive_int,
     scenario_from_args,
 )
 
@@ -60,6 +46,7 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
         targets=tuple(args.xd or ()),
         repeats=args.repeats,
         mode=args.mode,
+        reversals=args.reversals,
         overwrite=args.overwrite,
         baud=args.baud,
         timeouts=Timeouts(args.handshake_timeout, 1.0, args.sample_timeout, args.rest_timeout),

@@ -39,6 +39,13 @@ def add_arguments(p) -> None:
         "--repeats", type=positive_int, default=1, metavar="N", help="step responses per target"
     )
     p.add_argument("--mode", choices=("rig", "host"), default="rig", help="who runs the SMC")
+    p.add_argument(
+        "--reversals",
+        action="store_true",
+        help="host mode: half-way through each run the host's controller steers back to half the "
+        "target (a recording for pamjax identify that separates friction and the valve's dead "
+        "zone from the muscle; not compared with the step simulation)",
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="directory of the run's files")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     add_scenario_options(p)

@@ -37,9 +37,11 @@ from ._rig_scenario import check_rig_reading
 class Request:
     """What one validation runs: the spring `k` (N/m) on the rig at `port` (any pyserial URL),
     `repeats` step responses per target (`targets`; empty: the scenario's xd), the SMC on the rig
-    or on the host (`mode` "rig" or "host"), the files into `out` (`overwrite` replaces an
-    earlier run's), the link's `baud` and `timeouts`, the samples it may lose (`max_lost`) and
-    take (`max_samples`), and whether a progress bar shows on stderr (`progress`)."""
+    or on the host (`mode` "rig" or "host"; with `reversals`, host mode only, the host's
+    controller steers back to half the target half-way through each run), the files into `out`
+    (`overwrite` replaces an earlier run's), the link's `baud` and `timeouts`, the samples it may
+    lose (`max_lost`) and take (`max_samples`), and whether a progress bar shows on stderr
+    (`progress`)."""
 
     port: str
     k: float
@@ -47,6 +49,7 @@ class Request:
     targets: tuple[float, ...] = ()
     repeats: int = 1
     mode: str = "rig"
+    reversals: bool = False
     overwrite: bool = False
     baud: int = 115200
     timeouts: Timeouts = dataclasses.field(default_factory=Timeouts)
@@ -121,6 +124,8 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     k = float(request.k)
     scenario = check_rig_reading(scenario, "the rig's firmware")
     xds = list(request.targets) if request.targets else [float(scenario.xd)]
+    if request.reversals and request.mode != "host":
+        raise InputError("--reversals needs --mode host: the host's controller changes the target")
     _check_work(scenario, xds, request.repeats, request.max_samples)
     out = RunDir(request.out, RUN_FILES, request.overwrite).check()
     mode = P.Mode.HOST if request.mode == "host" else P.Mode.RIG
@@ -133,7 +138,9 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     report = _header(request, scenario, xds, exp)
     code, reason, bad_input = 0, None, None
     started = time.monotonic()
-    bar = Progress(len(xds) * request.repeats * (scenario.n_steps + 1), "validate", request.progress)
+    bar = Progress(
+        len(xds) * request.repeats * (scenario.n_steps + 1), "validate", request.progress
+    )
 
     def write(row: tuple) -> None:
         log.write(row)
@@ -142,7 +149,8 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     try:
         for step, xd in enumerate(xds):
             for repeat in range(request.repeats):
-                exp.run_step(scenario.replace(xd=xd), k, write, step, repeat, mode)
+                run = scenario.replace(xd=xd)
+                exp.run_step(run, k, write, step, repeat, mode, request.reversals)
     except (RunFailed, KeyboardInterrupt) as exc:
         code = 1
         reason = str(exc) if isinstance(exc, RunFailed) else f"interrupted ({exc or 'Ctrl-C'})"
@@ -167,9 +175,12 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     report["reason"] = reason
     report.update(_link_record(exp, link, runs, time.monotonic() - started))
     # Each run against the simulation from its own start (the rig is vented: no loop to stall).
-    run_sims = [_from_start(k, scenario, r) for r in runs]
+    run_sims = [None if request.reversals else _from_start(k, scenario, r) for r in runs]
     alpha = float(scenario.alpha)
     report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
+    report["reversals"] = request.reversals
+    for entry in report["runs"] if request.reversals else ():
+        entry["note"] = "--reversals: recorded to identify from, not compared with a simulation"
     report["summary"] = summary(report["runs"], xds)
     return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
 
