@@ -6,8 +6,9 @@ What pamjax needs from JAX is applied when JAX is imported, whoever imports it, 
 is imported already (`install`, called by `import pamjax`):
 
 - float64 (`jax_enable_x64`) unless `PAMJAX_X64=0` (see `pamjax/__init__`);
-- the `Scenario` and `Muscle` pytrees (`model._scenario.register_pytrees`);
-- whatever was asked with `on_import` (the command line's compile cache).
+- whatever was asked with `on_import`: the `Scenario` and `Muscle` pytrees
+  (`model._scenario.register_pytrees`, asked when that module is imported), the command line's
+  compile cache.
 
 The hook is a finder at the front of `sys.meta_path` that answers only for the name "jax": it asks
 the other finders for JAX's own spec and runs the setup right after JAX's `__init__` has run; the
@@ -48,9 +49,6 @@ def _configure(jax: ModuleType) -> None:
     _configured = True
     if os.environ.get("PAMJAX_X64", "1") != "0":
         jax.config.update("jax_enable_x64", True)
-    from .model._scenario import register_pytrees
-
-    register_pytrees(jax)
     while _pending:
         _pending.pop(0)(jax)
 

@@ -2,8 +2,8 @@
 
 1. A module imports only its own package or a lower layer (`LAYERS`, lowest first).
 2. No deferred (function-level) import, but of a heavy dependency loaded on first use (`LAZY`),
-   and inside `pamjax.cli`, of a lower layer (a subcommand loads what it computes with only when
-   it runs, so `pamjax --help` stays quick).
+   and inside `pamjax.cli`, of its own or a lower layer (a subcommand loads what it computes
+   with only when it runs, so `pamjax --help` stays quick).
 3. Only `pamjax.cli` parses argv (no `argparse` elsewhere); a `python -m` path outside it is a
    shim (`SHIMS`) of at most 5 lines that calls its `pamjax.cli` module.
 4. Nothing imports the package face (`pamjax/__init__.py`): it is the API, built from modules.
@@ -39,6 +39,8 @@ LAYERS = (
             "pamjax._sharding",
             "pamjax._signals",
             "pamjax._version",
+            "pamjax._defaults",
+            "pamjax._jax_setup",
         ),
     ),
     ("model", ("pamjax.model",)),
@@ -55,15 +57,17 @@ LAYERS = (
 #: `python -m` paths kept outside `pamjax.cli`: each calls its command's `main`, nothing more.
 SHIMS = {
     "pamjax.__main__": "pamjax.cli",
-    "pamjax.validate": "pamjax.cli._validate",
+    "pamjax.validate": "pamjax.cli._validate_command",
     "pamjax.hardware.emulator.__main__": "pamjax.cli._emulator",
     "pamjax.hardware.qemu": "pamjax.cli._qemu",
     "pamjax.hardware.fit_rig": "pamjax.cli._fit_rig",
 }
 SHIM_LINES = 5
 #: Loaded on first use wherever they are needed: matplotlib (and the modules that draw with it),
-#: and JAX where start-up must not pay for it (`_compile_cache`, `_sharding`'s multi-host part).
-LAZY = ("matplotlib", "jax", "pamjax.plots", "pamjax.report")
+#: JAX and numpy where start-up must not pay for them (the command line parses and checks a
+#: scenario before they load: `_compile_cache`, `_sharding`'s multi-host part, `model/_scenario`'s
+#: array checks, the CLI's handlers), and importlib for the face's names loaded on first use.
+LAZY = ("matplotlib", "jax", "numpy", "importlib", "pamjax.plots", "pamjax.report")
 FACE = "pamjax"
 
 
@@ -160,7 +164,7 @@ def check(modules: dict[str, tuple[str, bool]]) -> list[str]:
                     f"than {LAYERS[layer(module)][0]}"
                 )
             if deferred and not _is_lazy(target):
-                in_cli = layer(module) == layer("pamjax.cli") and layer(target) < layer(module)
+                in_cli = layer(module) == layer("pamjax.cli") and layer(target) <= layer(module)
                 if not in_cli:
                     problems.append(f"{where}: deferred import of {target}")
         if shim is not None:
@@ -223,7 +227,7 @@ BAD = [
     ("pamjax.analysis._bad", "from ..cli._common import Parser\n", "a higher layer"),
     ("pamjax.model._bad", "def f():\n    from ..optimize import _gdm\n", "a higher layer"),
     ("pamjax.model._bad", "def f():\n    from . import _plant\n", "deferred import"),
-    ("pamjax.model._bad", "def f():\n    import numpy\n", "deferred import of numpy"),
+    ("pamjax.model._bad", "def f():\n    import json\n", "deferred import of json"),
     ("pamjax.hardware._bad", "import argparse\n", "only pamjax.cli parses argv"),
     ("pamjax.readings._bad", "from .. import Scenario\n", "imports the package face"),
     ("pamjax.model._bad", "import pamjax\n", "imports the package face"),

@@ -77,7 +77,7 @@ class _Version(argparse._VersionAction):
     """`--version`, reading the installed version only when asked (importlib.metadata is slow)."""
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from .. import __version__
+        from .._version import __version__
 
         self.version = f"pamjax {__version__}"
         super().__call__(parser, namespace, values, option_string)

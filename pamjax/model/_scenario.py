@@ -18,6 +18,7 @@ import math
 import sys
 from typing import Any
 
+from .. import _jax_setup
 from .._errors import InputError
 from .._limits import rollout_steps
 from ._ranges import DELAY_SLOTS as DELAY_SLOTS
@@ -288,10 +289,13 @@ Muscle = dataclasses.make_dataclass(
 def register_pytrees(jax) -> None:
     """Make `Muscle` and `Scenario` JAX pytrees (numeric fields leaves, static ones metadata).
 
-    Called by `pamjax._jax_setup` as soon as JAX is imported: this module does not import JAX
+    Called by `pamjax._jax_setup` once JAX is imported: this module does not import JAX
     itself, so the command line can build and check a scenario before JAX is loaded."""
     jax.tree_util.register_dataclass(Muscle)
     jax.tree_util.register_dataclass(Scenario)
+
+
+_jax_setup.on_import(register_pytrees)
 
 
 def _is_traced(value: Any) -> bool:
