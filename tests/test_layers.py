@@ -50,7 +50,7 @@ LAYERS = (
     ("hardware", ("pamjax.hardware",)),
     ("report", ("pamjax.report",)),
     ("cli", ("pamjax.cli",)),
-    ("face", ("pamjax",)),  # pamjax/__init__.py: the API, on top of the layers it exports
+    ("face", ()),  # pamjax/__init__.py (the API, on the layers it exports) and the shims
 )
 #: `python -m` paths kept outside `pamjax.cli`: each calls its command's `main`, nothing more.
 SHIMS = {
@@ -68,6 +68,9 @@ FACE = "pamjax"
 
 
 def layer(module: str) -> int:
+    """The index in `LAYERS` of `module`'s layer; a module in none fails (add it to `LAYERS`)."""
+    if module == FACE or module in SHIMS:
+        return len(LAYERS) - 1
     best, index = -1, None
     for i, (_, prefixes) in enumerate(LAYERS):
         for prefix in prefixes:
@@ -133,10 +136,10 @@ def check(modules: dict[str, tuple[str, bool]]) -> list[str]:
     known = set(modules)
     problems, graph = [], {m: set() for m in modules}
     for module, (source, init) in modules.items():
-        shim = SHIMS.get(module)
+        shim, own = SHIMS.get(module), layer(module)
         for line, target, deferred in _imports(module, source, init, known):
             where = f"{module}:{line}"
-            if target.split(".")[0] == "argparse" and layer(module) != layer("pamjax.cli"):
+            if target.split(".")[0] == "argparse" and own != layer("pamjax.cli"):
                 problems.append(f"{where}: imports argparse: only pamjax.cli parses argv")
             if target.split(".")[0] != "pamjax":
                 if deferred and not _is_lazy(target):
@@ -154,13 +157,13 @@ def check(modules: dict[str, tuple[str, bool]]) -> list[str]:
                 if target != shim:
                     problems.append(f"{where}: a shim imports {target}, not only {shim}")
                 continue
-            if package_of(target) != package_of(module) and layer(target) > layer(module):
+            if package_of(target) != package_of(module) and layer(target) > own:
                 problems.append(
                     f"{where}: imports {target} ({LAYERS[layer(target)][0]}), a higher layer "
-                    f"than {LAYERS[layer(module)][0]}"
+                    f"than {LAYERS[own][0]}"
                 )
             if deferred and not _is_lazy(target):
-                in_cli = layer(module) == layer("pamjax.cli") and layer(target) < layer(module)
+                in_cli = own == layer("pamjax.cli") and layer(target) < own
                 if not in_cli:
                     problems.append(f"{where}: deferred import of {target}")
         if shim is not None:
@@ -209,6 +212,8 @@ def test_the_package_keeps_its_layers():
 def test_every_module_is_in_a_layer():
     for module in read_package():
         layer(module)
+    with pytest.raises(AssertionError, match=r"pamjax\._new is in no layer"):
+        check(_with("pamjax._new", "X = 1\n"))
 
 
 def _with(name: str, source: str, init: bool = False) -> dict[str, tuple[str, bool]]:
