@@ -2,8 +2,8 @@
 
 1. A module imports only its own package or a lower layer (`LAYERS`, lowest first).
 2. No deferred (function-level) import, but of a heavy dependency loaded on first use (`LAZY`),
-   and inside `pamjax.cli`, of a lower layer (a subcommand loads what it computes with only when
-   it runs, so `pamjax --help` stays quick).
+   and inside `pamjax.cli`, of a lower layer or a library (a subcommand loads what it computes
+   with only when it runs, so `pamjax --help` stays quick).
 3. Only `pamjax.cli` parses argv (no `argparse` elsewhere); a `python -m` path outside it is a
    shim (`SHIMS`) of at most 5 lines that calls its `pamjax.cli` module.
 4. Nothing imports the package face (`pamjax/__init__.py`): it is the API, built from modules.
@@ -141,8 +141,8 @@ def check(modules: dict[str, tuple[str, bool]]) -> list[str]:
             where = f"{module}:{line}"
             if target.split(".")[0] == "argparse" and own != layer("pamjax.cli"):
                 problems.append(f"{where}: imports argparse: only pamjax.cli parses argv")
-            if target.split(".")[0] != "pamjax":
-                if deferred and not _is_lazy(target):
+            if target.split(".")[0] != "pamjax":  # a library: lazy in cli/, or if heavy
+                if deferred and not _is_lazy(target) and own != layer("pamjax.cli"):
                     problems.append(f"{where}: deferred import of {target}")
                 continue
             while target not in known and "." in target:
@@ -234,6 +234,8 @@ BAD = [
     ("pamjax.model._bad", "import pamjax\n", "imports the package face"),
     ("pamjax.hardware._bad", "from ..cli import _validate\n", "a higher layer than hardware"),
     ("pamjax.cli._bad", "def f():\n    from ..hardware import _compare\n", None),
+    ("pamjax.cli._bad", "def f():\n    import numpy\n", None),
+    ("pamjax.cli._bad", "def f():\n    from .. import report\n", None),
     ("pamjax.model._bad", "def f():\n    import matplotlib.pyplot\n", None),
 ]
 
