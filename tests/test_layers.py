@@ -2,8 +2,8 @@
 
 1. A module imports only its own package or a lower layer (`LAYERS`, lowest first).
 2. No deferred (function-level) import, but of a heavy dependency loaded on first use (`LAZY`),
-   and inside `pamjax.cli`, of its own or a lower layer (a subcommand loads what it computes
-   with only when it runs, so `pamjax --help` stays quick).
+   and inside `pamjax.cli`, of its own or a lower layer or a library (a subcommand loads what it
+   computes with only when it runs, so `pamjax --help` stays quick).
 3. Only `pamjax.cli` parses argv (no `argparse` elsewhere); a `python -m` path outside it is a
    shim (`SHIMS`) of at most 5 lines that calls its `pamjax.cli` module.
 4. Nothing imports the package face (`pamjax/__init__.py`): it is the API, built from modules.
@@ -52,7 +52,7 @@ LAYERS = (
     ("hardware", ("pamjax.hardware",)),
     ("report", ("pamjax.report",)),
     ("cli", ("pamjax.cli",)),
-    ("face", ("pamjax",)),  # pamjax/__init__.py: the API, on top of the layers it exports
+    ("face", ()),  # pamjax/__init__.py (the API, on the layers it exports) and the shims
 )
 #: `python -m` paths kept outside `pamjax.cli`: each calls its command's `main`, nothing more.
 SHIMS = {
@@ -72,6 +72,9 @@ FACE = "pamjax"
 
 
 def layer(module: str) -> int:
+    """The index in `LAYERS` of `module`'s layer; a module in none fails (add it to `LAYERS`)."""
+    if module == FACE or module in SHIMS:
+        return len(LAYERS) - 1
     best, index = -1, None
     for i, (_, prefixes) in enumerate(LAYERS):
         for prefix in prefixes:
@@ -137,13 +140,13 @@ def check(modules: dict[str, tuple[str, bool]]) -> list[str]:
     known = set(modules)
     problems, graph = [], {m: set() for m in modules}
     for module, (source, init) in modules.items():
-        shim = SHIMS.get(module)
+        shim, own = SHIMS.get(module), layer(module)
         for line, target, deferred in _imports(module, source, init, known):
             where = f"{module}:{line}"
-            if target.split(".")[0] == "argparse" and layer(module) != layer("pamjax.cli"):
+            if target.split(".")[0] == "argparse" and own != layer("pamjax.cli"):
                 problems.append(f"{where}: imports argparse: only pamjax.cli parses argv")
-            if target.split(".")[0] != "pamjax":
-                if deferred and not _is_lazy(target):
+            if target.split(".")[0] != "pamjax":  # a library: lazy in cli/, or if heavy
+                if deferred and not _is_lazy(target) and own != layer("pamjax.cli"):
                     problems.append(f"{where}: deferred import of {target}")
                 continue
             while target not in known and "." in target:
@@ -158,13 +161,13 @@ def check(modules: dict[str, tuple[str, bool]]) -> list[str]:
                 if target != shim:
                     problems.append(f"{where}: a shim imports {target}, not only {shim}")
                 continue
-            if package_of(target) != package_of(module) and layer(target) > layer(module):
+            if package_of(target) != package_of(module) and layer(target) > own:
                 problems.append(
                     f"{where}: imports {target} ({LAYERS[layer(target)][0]}), a higher layer "
-                    f"than {LAYERS[layer(module)][0]}"
+                    f"than {LAYERS[own][0]}"
                 )
             if deferred and not _is_lazy(target):
-                in_cli = layer(module) == layer("pamjax.cli") and layer(target) <= layer(module)
+                in_cli = own == layer("pamjax.cli") and layer(target) <= own
                 if not in_cli:
                     problems.append(f"{where}: deferred import of {target}")
         if shim is not None:
@@ -213,6 +216,8 @@ def test_the_package_keeps_its_layers():
 def test_every_module_is_in_a_layer():
     for module in read_package():
         layer(module)
+    with pytest.raises(AssertionError, match=r"pamjax\._new is in no layer"):
+        check(_with("pamjax._new", "X = 1\n"))
 
 
 def _with(name: str, source: str, init: bool = False) -> dict[str, tuple[str, bool]]:
@@ -233,6 +238,8 @@ BAD = [
     ("pamjax.model._bad", "import pamjax\n", "imports the package face"),
     ("pamjax.hardware._bad", "from ..cli import _validate\n", "a higher layer than hardware"),
     ("pamjax.cli._bad", "def f():\n    from ..hardware import _compare\n", None),
+    ("pamjax.cli._bad", "def f():\n    import numpy\n", None),
+    ("pamjax.cli._bad", "def f():\n    from .. import report\n", None),
     ("pamjax.model._bad", "def f():\n    import matplotlib.pyplot\n", None),
 ]
 
