@@ -223,5 +223,5 @@ def test_undecodable_argv_bytes(tmp_path):
     proc = subprocess.run([*argv, b"cost", b"--k", b"3\xff"], capture_output=True, timeout=300)
     assert proc.returncode == 2
     assert proc.stderr.splitlines() == [
-        b"pamjax cost: error: argument --k: not a number: '3\\udcff'"
+        b"pamjax: error: argument --k: not a number: '3\\udcff'"
     ]

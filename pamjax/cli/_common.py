@@ -45,15 +45,6 @@ from ..model._ranges import check_ranges, warning_line
 from ..model._scenario import Scenario
 
 
-class UsageError(InputError):
-    """A bad command line, as argparse words it; `command` is the subcommand whose parser refused
-    it (None for the entry point's own), so `exit_code` signs the line `pamjax cost: error: ...`."""
-
-    def __init__(self, message: str, command: str | None = None):
-        super().__init__(message)
-        self.command = command
-
-
 class HelpFormatter(argparse.HelpFormatter):
     """Every option's help ends with its default, unless the help names it already or there is
     none to show (None, False: a flag)."""
@@ -67,18 +58,16 @@ class HelpFormatter(argparse.HelpFormatter):
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that raises `UsageError` (exit 2, one line) instead of printing usage and
-    exiting, and shows every option's default (`HelpFormatter`). `command` names a subcommand's
-    parser (`pamjax.cli._main` sets it)."""
-
-    command: str | None = None
+    """argparse that raises `InputError` with argparse's message (exit 2, one line, signed once by
+    the entry point: `pamjax: error: argument --k: ...`) instead of printing usage and exiting,
+    and shows every option's default (`HelpFormatter`)."""
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):
-        raise UsageError(message, self.command)
+        raise InputError(message)
 
 
 def add_scenario_options(parser) -> None:
@@ -216,13 +205,11 @@ def emit(text: str, stream=None) -> None:
 
 def exit_code(prog: str, run: Callable[[], int]) -> int:
     """`run()`'s exit code, or 2 for `InputError` and 1 for `RunFailed` or an interrupt, with one
-    line on stderr (`PROG: error: ...`, `PROG: run failed: ...`, `PROG: interrupted (...)`; a
-    subcommand's bad usage is `PROG COMMAND: error: ...`)."""
+    line on stderr (`PROG: error: ...`, `PROG: run failed: ...`, `PROG: interrupted (...)`)."""
     try:
         return run()
     except InputError as exc:
-        command = getattr(exc, "command", None)
-        emit(f"{prog}{' ' + command if command else ''}: error: {_one_line(exc)}", sys.stderr)
+        emit(f"{prog}: error: {_one_line(exc)}", sys.stderr)
         return 2
     except RunFailed as exc:
         emit(f"{prog}: run failed: {_one_line(exc)}", sys.stderr)

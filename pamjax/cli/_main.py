@@ -68,8 +68,6 @@ def build_parser() -> argparse.ArgumentParser:
     common = common_options()
     for name in COMMAND_MODULES:
         importlib.import_module(f"{__package__}.{name}").register(sub, common)
-    for name, subparser in sub.choices.items():
-        subparser.command = name
     return parser
 
 
