@@ -21,6 +21,7 @@ from ..identification._identify import (
     identify,
 )
 from ..identification._log import check_runs, controller_spring, recorded_k
+from ..identification._record import fit_toml
 from ..model._config import dumps_toml
 from ..model._ranges import RANGES
 from ..model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario
@@ -163,7 +164,13 @@ def run_identify(args, scenario: Scenario):
         lines.append(f"optimal K for the fitted muscle: {float(grid.k_opt):.6g} N/m")
     if args.toml:
         try:
-            Path(args.toml).write_text(dumps_toml(result.scenario) + _meta_toml(data))
+            record = fit_toml(
+                result.names("identified"),
+                result.covariance,
+                result.start_states[:, 0],
+                result.noise,
+            )
+            Path(args.toml).write_text(dumps_toml(result.scenario) + _meta_toml(data) + record)
         except OSError as exc:
             raise InputError(f"cannot write --toml {args.toml}: {exc.strerror or exc}") from None
         data["toml"] = str(args.toml)

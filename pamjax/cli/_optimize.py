@@ -3,7 +3,9 @@
 Every method prints the same JSON: `method`, `runs` (one per start: `k_start`, `k_opt`, `cost`,
 `iterations`, plus the method's own fields) and `best`. `--robust` minimises the mean (or
 `--quantile`) of eq 21 over muscle tolerances instead (`pamjax.robust_optimum`); its `cost` is
-that objective, and the whole result is under `robust`.
+that objective, and the whole result is under `robust`. `--springs K1 K2 ...` chooses among
+catalogue springs instead (`cli._springs`); a continuous optimum on a cliff's edge of the landscape
+gets one warning line on stderr.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from ._common import (
     add_seed_option,
     add_values_option,
     finite_float,
+    positive_float,
     positive_int,
     write_output,
 )
@@ -61,6 +64,8 @@ def register(sub, common) -> None:
         help="optimise K with other fields, e.g. k,FL (adam/sgd only)",
     )
     add_plot_option(p, "optimize.png", "convergence + landscape with run paths (or J(K))")
+    springs = "choose among these catalogue springs (N/m), each with its band (--samples draws)"
+    p.add_argument("--springs", nargs="+", type=positive_float, metavar="K", help=springs)
     add_robust_arguments(p)
     p.set_defaults(handler=run_optimize)
 
@@ -70,6 +75,10 @@ def _progress(message: str) -> None:
 
 
 def run_optimize(args, scenario: Scenario):
+    if args.springs:
+        from ._springs import run_springs
+
+        return run_springs(args, scenario)
     if args.robust:
         return run_robust(args, scenario)
     from ..optimize._design import parse_design
@@ -98,6 +107,10 @@ def run_optimize(args, scenario: Scenario):
     data["best"] = {"k_opt": best["k_opt"], "cost": best["cost"]}
     if "opt" in best:
         data["best"]["opt"] = best["opt"]
+    if design == ("k",):
+        from ._springs import warn_if_on_cliff
+
+        warn_if_on_cliff(best["k_opt"], scenario)
     if args.plot:
         from ..plots import plot_optimization
 
@@ -255,7 +268,7 @@ def add_robust_arguments(parser) -> None:
         type=positive_int,
         default=1000,
         metavar="N",
-        help="tolerance samples for --robust (default 1000)",
+        help="tolerance samples for --robust, draws for --springs (default 1000)",
     )
     group.add_argument(
         "--quantile",

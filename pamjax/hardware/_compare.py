@@ -5,6 +5,13 @@ state (where the joint rested: friction stops a real joint short of where the la
 output: the `runs` and `summary` entries of `validate.json` and `report.md` (Table IV / V style).
 Metrics are those of `model._metrics.step_metrics`; a run without them (cut short, or with
 samples that give none) gets `null` and a note saying why.
+
+A run whose start angle lies more than `START_TOLERANCE` from the scenario's `x1_0` is *off start*
+(`off_start` in its entry, counted per target, named in `report.md` and on validate's stderr): its
+total error is that of another experiment than the one `pamjax optimize` scored (a joint resting
+at 0.73 rad before a step to 0.877 rad has 0.15 rad to go, not 0.877), so it is compared only with
+its own simulation from that start, never with the prediction from `x1_0`. Each target's summary
+also gives `simulation_from_x1_0`, the metrics from the scenario's start (the prediction).
 """
 
 from __future__ import annotations
@@ -12,6 +19,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..model._metrics import step_metrics
+
+#: rad: a start angle this far from the scenario's x1_0 is "off start" (ten times the MPU6050-like
+#: angle noise of the emulated rig; a joint that friction stopped short is 0.05-0.8 rad off).
+START_TOLERANCE = 0.02
 
 METRIC_ROWS = (
     ("overshoot_rad", "Overshoot (rad)", 1.0, "{:.3f}"),
@@ -23,9 +34,9 @@ METRIC_ROWS = (
 )
 
 
-def run_entry(r, sim, alpha: float) -> dict:
+def run_entry(r, sim, alpha: float, x1_0: float = 0.0) -> dict:
     """One run's metrics beside those of its simulation (from the run's own start state); null
-    metrics with a note where there are none."""
+    metrics with a note where there are none; `off_start` against the scenario's `x1_0`."""
     note, metrics = None, None
     if not r.complete:
         note = f"incomplete: {len(r.t)} of {r.n_expected} samples (the run stopped early)"
@@ -46,6 +57,7 @@ def run_entry(r, sim, alpha: float) -> dict:
         "note": note,
         "rest_angle_rad": r.rest_angle,
         "start": None if start is None else {"angle_rad": start[0], "velocity_rad_s": start[1]},
+        "off_start": start is not None and abs(start[0] - x1_0) > START_TOLERANCE,
         "rig": metrics,
         "simulation": None if sim is None else sim.metrics,
     }
@@ -64,9 +76,10 @@ def _stats(per: list[dict]) -> dict:
     return out
 
 
-def summary(entries: list[dict], targets) -> list[dict]:
-    """Per target: the rig's mean and std over its scored runs, and the mean of their
-    simulations (each from its run's start; equal when every run starts at the same place)."""
+def summary(entries: list[dict], targets, predictions: dict | None = None) -> list[dict]:
+    """Per target: the rig's mean and std over its scored runs, the mean of their simulations
+    (each from its run's start; equal when every run starts at the same place), how many runs
+    were off start, and `predictions[xd]` (metrics from the scenario's x1_0) if given."""
     rows = []
     for xd in dict.fromkeys(targets):
         mine = [e for e in entries if e["xd"] == xd and e["rig"] is not None]
@@ -79,6 +92,8 @@ def summary(entries: list[dict], targets) -> list[dict]:
                 "rig": _stats([e["rig"] for e in mine]),
                 "simulation": {name: s["mean"] for name, s in sim.items()},
                 "start_angle_rad": {"min": min(starts), "max": max(starts)} if starts else None,
+                "off_start_runs": sum(e["off_start"] for e in mine),
+                "simulation_from_x1_0": (predictions or {}).get(xd),
             }
         )
     return rows
@@ -103,6 +118,8 @@ def markdown(report, k) -> str:
             f" to {start['max']:.3f}" if start["max"] != start["min"] else ""
         )
         lines += [f"Start angle {span} rad (each run is simulated from its own start).", ""]
+        if row["off_start_runs"]:
+            lines += [off_start_text(row, report["scenario"]["x1_0"]), ""]
         lines += ["| metric | simulation | rig |", "|---|---|---|"]
         for name, label, scale, fmt in METRIC_ROWS:
             s = row["simulation"][name]
@@ -139,6 +156,21 @@ def markdown(report, k) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def off_start_text(row: dict, x1_0: float) -> str:
+    """The warning for a target whose runs did not all start at the scenario's x1_0."""
+    start, pred = row["start_angle_rad"], row["simulation_from_x1_0"]
+    text = (
+        f"{row['off_start_runs']} of {row['repeats']} run(s) at xd = {row['xd']:g} rad started "
+        f"away from the scenario's start x1_0 = {x1_0:g} rad (at {start['min']:.3f}"
+        + (f" to {start['max']:.3f}" if start["max"] != start["min"] else "")
+        + " rad: friction held the joint where the last step left it): their total error is not "
+        "the one the scenario predicts"
+    )
+    if pred is not None and pred.get("total_error_rad") is not None:
+        text += f" from x1_0 ({pred['total_error_rad']:.3f} rad)"
+    return text + "; compare the rig with the simulation from the run's own start"
 
 
 def _fmt_stats(st) -> str:

@@ -93,6 +93,9 @@ class Identified:
     rms_fitted: float
     start_states: np.ndarray  # (n_runs, 2): fitted x1, x2 at each run's first sample
     iterations: int
+    #: Covariance of the identified coefficients (`names("identified")`, in that order; their
+    #: units), the start states marginalised: what the data leave uncertain (`_record`).
+    covariance: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def fitted(self) -> dict[str, float]:
@@ -123,6 +126,10 @@ class Identified:
             "rms_angle_rad": {"initial": self.rms_initial, "fitted": self.rms_fitted},
             "start_states": self.start_states.tolist(),
             "iterations": self.iterations,
+            "covariance": {
+                "fields": self.names("identified"),
+                "matrix": self.covariance.tolist(),
+            },
         }
 
 
@@ -182,6 +189,14 @@ def _analyse(problem: Problem, fit: Fit, free: np.ndarray):
     std = np.full(6, np.nan)
     std[est] = analysis.std[: est.sum()] * problem.scale[est]
     return est, analysis, std
+
+
+def _covariance(analysis, std: np.ndarray, est: np.ndarray) -> np.ndarray:
+    """The estimated coefficients' covariance in their own units: their block of the
+    correlation (the start states marginalised) scaled by their standard errors."""
+    s = std[est]
+    n = int(est.sum())
+    return analysis.correlation[:n, :n] * np.outer(s, s)
 
 
 def identify(
@@ -269,6 +284,7 @@ def identify(
         rms_fitted=problem.angle_rms(fit.params, fit.x0),
         start_states=fit.x0,
         iterations=iterations_done,
+        covariance=_covariance(analysis, std, est),
     )
 
 

@@ -1,0 +1,173 @@
+"""Choosing among real springs: each spring's predicted total error, the band of what the rig's
+data leave uncertain, and the pick.
+
+A user buys a spring from a catalogue, so the design question is which of K1 ... Kn, and a spring
+whose cost is low for the fitted scenario but high a little way off (the edge of a cliff of the
+landscape: the response that just stops overshooting, or just reaches the target) is a poor buy
+when the fitted scenario is itself uncertain. `pick_spring` draws `samples` scenarios of what the
+data leave open and evaluates eq 21 at every spring for every draw (common random numbers: the
+same draws for every spring), in one compiled program (`costs_at` vmapped over the draws):
+
+1. the identified fields ~ Normal(fitted, covariance) of the scenario's fit record
+   (`identification._record`, the `[fit]` table `identify --toml` writes), each kept inside its
+   hard physical range (F1 > 0, damping >= 0; `model._ranges`);
+2. the start angle: the joint starts at the scenario's x1_0 plus the sensor's angle noise (the
+   record's `noise_angle_rad`) in absolute value: the stop, or a little above it. A joint that
+   rests where a previous step left it starts closer to the target, which only lowers the total
+   error: the band's upper end is the start at the stop.
+
+Per spring: `predicted` is eq 21 for the fitted scenario itself, `band` the [5 %, 95 %] quantiles
+over the draws (inf where some draw's rollout is unstable). The rule: **the pick minimises the
+band's upper end** (the 95 % quantile), so a spring on a cliff's edge, whose band reaches up the
+cliff, loses to one on flat ground; ties go to the lower predicted total.
+
+`on_cliff` is the test for one continuous optimum K*: eq 21 at K* (1 +- 5 %) against K*; a rise of
+more than max(0.5 rad, 5 % of J(K*)) on either side is a cliff, the tolerance of a spring that is
+sold to 5 % or rounded to the next catalogue value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import _limits as limits
+from .._errors import InputError
+from ..identification._record import FitRecord
+from ..model._cost import costs_at
+from ..model._ranges import RANGES
+from ..model._scenario import Scenario
+
+#: The band's quantiles; the pick minimises the upper one.
+BAND = (0.05, 0.95)
+#: The cliff test: relative K step, and the rise that counts (rad, share of J(K*)).
+CLIFF_STEP, CLIFF_RISE_RAD, CLIFF_RISE_SHARE = 0.05, 0.5, 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class SpringPick:
+    """Per catalogue spring (sorted by K): predicted eq 21 and its band; the pick."""
+
+    ks: np.ndarray
+    predicted: np.ndarray  # rad, the fitted scenario
+    band: np.ndarray  # (n, 2) rad, BAND quantiles over the draws
+    pick: int  # index into ks
+    samples: int
+    seed: int
+    uncertain: tuple[str, ...]  # fields drawn from the fit record's covariance
+
+    def _row(self, i: int) -> dict:
+        lo, hi = (float(x) for x in self.band[i])
+        return {
+            "k": float(self.ks[i]),
+            "predicted_total_rad": float(self.predicted[i]),
+            "band_rad": [lo, hi],
+        }
+
+    def to_dict(self) -> dict:
+        return {
+            "pick": self._row(self.pick),
+            "springs": [self._row(i) for i in range(self.ks.size)],
+            "rule": f"least band upper end (the {BAND[1]:.0%} quantile of the total error)",
+            "samples": self.samples,
+            "seed": self.seed,
+            "uncertain": [*self.uncertain, "x1_0"],
+        }
+
+    def text(self) -> str:
+        lines = [f"{'K (N/m)':>10}  {'predicted (rad)':>15}  {'band (rad)':>21}"]
+        for i in range(self.ks.size):
+            lo, hi = self.band[i]
+            mark = "  <- pick" if i == self.pick else ""
+            lines.append(
+                f"{self.ks[i]:10.4g}  {self.predicted[i]:15.4f}  [{lo:8.4f}, {hi:8.4f}]{mark}"
+            )
+        drawn = ", ".join(self.uncertain) or "none (no [fit] record)"
+        lines.append(
+            f"pick: K = {self.ks[self.pick]:g} N/m (least {BAND[1]:.0%} quantile over "
+            f"{self.samples} draws of {drawn} and the start angle, seed {self.seed})"
+        )
+        return "\n".join(lines)
+
+
+def _lower_bounds(names: Sequence[str]) -> np.ndarray:
+    lows = []
+    for n in names:
+        hard = RANGES[n].hard if n in RANGES else None
+        lows.append(-np.inf if hard is None else hard[0])
+    return np.asarray(lows, float)
+
+
+@functools.partial(jax.jit, static_argnames="names")
+def _draw_costs(ks, base: Scenario, mean, root, lower, noise_angle, key, indices, names):
+    """(draws, springs) eq 21: for each draw index, the fields `names` and the start angle drawn
+    (module docstring), then every K of `ks`."""
+
+    def one(index):
+        k_theta, k_start = jax.random.split(jax.random.fold_in(key, index))
+        theta = mean + root @ jax.random.normal(k_theta, mean.shape, dtype=float)
+        # A draw past a hard bound sits on it (just inside a strict one: F1 > 0).
+        theta = jnp.maximum(theta, jnp.where(lower == 0, 1e-9 * jnp.abs(mean), lower))
+        x1_0 = base.x1_0 + noise_angle * jnp.abs(jax.random.normal(k_start, dtype=float))
+        changes = {n: theta[i] for i, n in enumerate(names)}
+        return costs_at(ks, dataclasses.replace(base, x1_0=x1_0, **changes))
+
+    return jax.vmap(one)(indices)
+
+
+def _root(cov: np.ndarray) -> np.ndarray:
+    """A square root R of the covariance (R R^T = cov), through its eigen-decomposition so that
+    a singular (semi-definite) covariance is fine."""
+    w, v = np.linalg.eigh(cov)
+    return v * np.sqrt(np.maximum(w, 0.0))
+
+
+def pick_spring(
+    ks: Sequence[float],
+    scenario: Scenario,
+    record: FitRecord | None,
+    samples: int = 1000,
+    seed: int = 0,
+) -> SpringPick:
+    """The catalogue spring `ks` (N/m) to buy for `scenario`, with the band of each (see the
+    module docstring). `record` is the scenario's fit record; without one only the start angle
+    is drawn (no sensor noise known: the band is the predicted value)."""
+    ks = np.unique(np.asarray(ks, float))
+    if ks.size == 0 or not np.all(ks > 0):
+        raise InputError(f"--springs: every spring constant must be > 0, got {ks.tolist()}")
+    limits.check(limits.grid_work(ks.size * (samples + 1), scenario.n_steps))
+    names = record.fields if record is not None else ()
+    mean = np.asarray([float(getattr(scenario, n)) for n in names], float)
+    root = _root(record.covariance) if record is not None else np.zeros((0, 0))
+    noise = record.noise_angle if record is not None else 0.0
+    draws = np.asarray(
+        _draw_costs(
+            jnp.asarray(ks), scenario, jnp.asarray(mean), jnp.asarray(root),
+            jnp.asarray(_lower_bounds(names)), jnp.asarray(noise, float),
+            jax.random.key(seed), jnp.arange(samples), names=tuple(names),
+        )
+    )  # fmt: skip
+    predicted = np.asarray(costs_at(jnp.asarray(ks), scenario))
+    band = np.quantile(draws, BAND, axis=0).T  # (n, 2)
+    band = np.where(np.isnan(band), np.inf, band)
+    band = np.where(np.all(np.isfinite(draws), axis=0)[:, None], band, np.inf)
+    order = np.lexsort((predicted, band[:, 1]))
+    if not np.isfinite(band[order[0], 1]):
+        raise InputError(
+            "every spring of --springs has a draw with an unstable rollout: the catalogue lies "
+            "past the forward-Euler bound or the fit leaves the muscle too uncertain"
+        )
+    return SpringPick(ks, predicted, band, int(order[0]), int(samples), int(seed), tuple(names))
+
+
+def on_cliff(k: float, scenario: Scenario, step: float = CLIFF_STEP) -> tuple[bool, np.ndarray]:
+    """Is the optimum `k` on a cliff's edge? (verdict, eq 21 at k (1 - step), k, k (1 + step))."""
+    ks = jnp.asarray([k * (1.0 - step), k, k * (1.0 + step)], float)
+    costs = np.asarray(costs_at(ks, scenario))
+    rise = max(costs[0], costs[2]) - costs[1]
+    return bool(rise > max(CLIFF_RISE_RAD, CLIFF_RISE_SHARE * costs[1])), costs
