@@ -1,0 +1,32 @@
+"""The evaluation over rigs (`benchmarks/rig_pick.py`): its judgement, and one small case on the
+emulated paper-rig at ten times real time: the README workflow, then the pick and its catalogue
+neighbours measured on the rig at the held-out target.
+"""
+
+import pytest
+
+from benchmarks import rig_pick
+
+
+def _rows(rig, sim):
+    return [
+        {"k": k, "rig_total_rad": r, "simulation_total_rad": s}
+        for k, r, s in zip((100.0, 200.0, 300.0), rig, sim, strict=True)
+    ]
+
+
+def test_the_judgement():
+    ok = rig_pick.judge("r", "", 1.0, _rows([18.0, 12.3, 12.0], [17.0, 12.0, 12.5]), 200.0)
+    assert ok["best"] == 300.0 and ok["pick_holds"] and ok["simulation_holds"]
+    assert ok["median_abs_rig_minus_simulation_rad"] == pytest.approx(0.5)
+    far = rig_pick.judge("r", "", 1.0, _rows([18.0, 12.6, 12.0], [17.0, 10.0, 13.2]), 200.0)
+    assert not far["pick_holds"] and not far["simulation_holds"]  # 0.6 > 0.5 rad; median 1.2
+    missing = rig_pick.judge("r", "", 1.0, _rows([18.0, 12.6, 12.0], [17.0, 10.0, 13.2]), 150.0)
+    assert not missing["pick_holds"]
+
+
+def test_the_pick_holds_on_the_paper_rig(tmp_path):
+    entry = rig_pick.evaluate("paper-rig", rig_pick.RIGS["paper-rig"], tmp_path, 10.0, around=1)
+    print(rig_pick.markdown([entry]))
+    assert entry["pick_holds"], entry
+    assert entry["simulation_holds"], entry
