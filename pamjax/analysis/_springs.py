@@ -10,7 +10,7 @@ same draws for every spring), in one compiled program (`costs_at` vmapped over t
 
 1. the identified fields ~ Normal(fitted, covariance) of the scenario's fit record
    (`identification._record`, the `[fit]` table `identify --toml` writes), each kept inside its
-   hard physical range (F1 > 0, damping >= 0; `model._ranges`);
+   hard physical range (F1 > 0, damping >= 0, the rig's effects >= 0; `model._ranges`);
 2. the start angle: the joint starts at the scenario's x1_0 plus the sensor's angle noise (the
    record's `noise_angle_rad`) in absolute value: the stop, or a little above it. A joint that
    rests where a previous step left it starts closer to the target, which only lowers the total
@@ -41,7 +41,7 @@ from .._errors import InputError
 from ..identification._record import FitRecord
 from ..model._cost import costs_at
 from ..model._ranges import RANGES
-from ..model._scenario import Scenario
+from ..model._scenario import EFFECT_FIELDS, Scenario
 
 #: The band's quantiles; the pick minimises the upper one.
 BAND = (0.05, 0.95)
@@ -96,10 +96,11 @@ class SpringPick:
 
 
 def _lower_bounds(names: Sequence[str]) -> np.ndarray:
+    """Each field's hard lower limit (`model._ranges`; the rig's effects are >= 0)."""
     lows = []
     for n in names:
         hard = RANGES[n].hard if n in RANGES else None
-        lows.append(-np.inf if hard is None else hard[0])
+        lows.append(0.0 if n in EFFECT_FIELDS else -np.inf if hard is None else hard[0])
     return np.asarray(lows, float)
 
 
@@ -142,7 +143,8 @@ def pick_spring(
         raise InputError(f"--springs: every spring constant must be > 0, got {ks.tolist()}")
     limits.check(limits.grid_work(ks.size * (samples + 1), scenario.n_steps))
     names = record.fields if record is not None else ()
-    mean = np.asarray([float(getattr(scenario, n)) for n in names], float)
+    # An effect that is not modelled (None) is an effect of 0.
+    mean = np.asarray([float(getattr(scenario, n) or 0.0) for n in names], float)
     root = _root(record.covariance) if record is not None else np.zeros((0, 0))
     noise = record.noise_angle if record is not None else 0.0
     draws = np.asarray(
