@@ -158,10 +158,11 @@ def test_host_in_the_loop_two_targets_two_repeats(emulators, tmp_path):
             )
 
 
-def test_multi_step_runs_on_a_rig_with_friction(emulators, tmp_path):
+def test_multi_step_runs_on_a_rig_with_friction(emulators, tmp_path, capsys):
     # The README's first command against the paper-rig emulator: its Coulomb friction stops the
     # joint short of 0 after the first step (the spring's pull near 0 is below the friction), so
-    # the second step starts from there, and its simulation does too.
+    # the second step starts from there, and its simulation does too; validate says it started
+    # off the scenario's start, with the prediction from there beside it.
     port, _ = emulators["paper-rig"]
     code = validate.main(
         ["--port", port, "--spring-k", "300", "--xd", "0.698", "1.047", "--out", str(tmp_path)]
@@ -179,7 +180,14 @@ def test_multi_step_runs_on_a_rig_with_friction(emulators, tmp_path):
     from_start = pamjax.simulate(300.0, from_start)
     assert second["simulation"] == pytest.approx(from_start.metrics)
     assert second["simulation"]["total_error_rad"] < nominal.metrics["total_error_rad"]
-    assert "Start angle" in (tmp_path / "report.md").read_text()
+    assert not first["off_start"] and second["off_start"]
+    row = report["summary"][1]
+    assert [r["off_start_runs"] for r in report["summary"]] == [0, 1]
+    assert row["simulation_from_x1_0"] == pytest.approx(nominal.metrics)
+    text = (tmp_path / "report.md").read_text()
+    assert "Start angle" in text and "started away from the scenario's start x1_0 = 0" in text
+    (warning,) = [line for line in capsys.readouterr().err.splitlines() if "x1_0" in line]
+    assert warning.startswith("validate: warning: 1 of 1 run(s) at xd = 1.047 rad started away")
 
 
 def test_non_ideal_rig_shows_a_gap(emulators, tmp_path):

@@ -17,6 +17,10 @@ Ctrl-C, SIGTERM, SIGHUP): the valve is vented, `rig.csv` keeps every sample that
 `validate.json` and `report.md` say why; 2 bad input (missing/busy/forbidden port, version mismatch,
 bad value, a used `--out`), one line on stderr, before the rig is touched.
 
+Each run is compared with its simulation from the run's own start; a run that starts away from the
+scenario's x1_0 (friction holds a joint where the last step left it) is marked in validate.json and
+report.md and gets one warning line on stderr (`pamjax.hardware._compare`).
+
 The workflow is `pamjax.hardware._validate`'s; this module reads the options into its `Request`.
 `pamjax/validate.py` is the shim that keeps the module path.
 """
@@ -30,6 +34,7 @@ from pathlib import Path
 
 from .._errors import InputError, RunFailed
 from .._output import to_json
+from ..hardware._compare import off_start_text
 from ..hardware._experiment import Signals, Timeouts
 from ..hardware._validate import MAX_SAMPLES, NotStarted, Request, validate
 from ._common import (
@@ -128,6 +133,10 @@ def main(argv=None) -> int:
             return 1
         if code:
             print(_abort_message(report, args.out, signals), file=sys.stderr)
+        for row in report["summary"]:
+            if row["off_start_runs"]:
+                warning = off_start_text(row, report["scenario"]["x1_0"])
+                print(f"validate: warning: {warning}", file=sys.stderr)
         try:
             if args.json:
                 print(to_json(report))

@@ -34,7 +34,7 @@ METRIC_ROWS = (
 )
 
 
-def run_entry(r, sim, alpha: float, x1_0: float = 0.0) -> dict:
+def run_entry(r, sim, alpha: float, x1_0: float) -> dict:
     """One run's metrics beside those of its simulation (from the run's own start state); null
     metrics with a note where there are none; `off_start` against the scenario's `x1_0`."""
     note, metrics = None, None

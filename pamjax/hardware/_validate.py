@@ -213,8 +213,10 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     # Each run against the simulation from its own start (the rig is vented: no loop to stall).
     run_sims = [_from_start(k, scenario, r) for r in runs]
     alpha = float(scenario.alpha)
-    report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
-    report["summary"] = summary(report["runs"], xds)
+    x1_0 = float(scenario.x1_0)
+    entries = [run_entry(r, s, alpha, x1_0) for r, s in zip(runs, run_sims, strict=True)]
+    report["runs"] = entries
+    report["summary"] = summary(entries, xds, {xd: sim.metrics for xd, sim in sims.items()})
     return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
 
 
