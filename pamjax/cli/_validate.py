@@ -59,6 +59,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--load-kg", type=non_negative_float, metavar="M", help="load M at arm L (kg)")
     p.add_argument("--repeats", type=positive_int, default=1, metavar="N")
     p.add_argument("--mode", choices=("rig", "host"), default="rig", help="who runs the SMC")
+    p.add_argument(
+        "--reversals",
+        action="store_true",
+        help="host mode: half-way through each run the host's controller steers back to half the "
+        "target (a recording for pamjax identify that separates friction and the valve's dead "
+        "zone from the muscle; not compared with the step simulation)",
+    )
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     add_scenario_options(p)
@@ -85,6 +92,8 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     (exit code, the validate.json object)."""
     load = None if args.load_kg is None else {"M": args.load_kg}
     scenario = scenario_from_args(args, load, spring_k=args.spring_k)
+    if args.reversals and args.mode != "host":
+        raise InputError("--reversals needs --mode host: the host's controller changes the target")
     request = Request(
         port=args.port,
         k=args.spring_k,
@@ -92,6 +101,7 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
         targets=tuple(args.xd or ()),
         repeats=args.repeats,
         mode=args.mode,
+        reversals=args.reversals,
         overwrite=args.overwrite,
         baud=args.baud,
         timeouts=Timeouts(args.handshake_timeout, 1.0, args.sample_timeout, args.rest_timeout),

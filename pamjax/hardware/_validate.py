@@ -39,9 +39,10 @@ MAX_SAMPLES = 2_000_000
 class Request:
     """What one validation runs: the spring `k` (N/m) on the rig at `port` (any pyserial URL),
     `repeats` step responses per target (`targets`; empty: the scenario's xd), the SMC on the rig
-    or on the host (`mode` "rig" or "host"), the files into `out` (`overwrite` replaces an
-    earlier run's), the link's `baud` and `timeouts`, the samples it may lose (`max_lost`) and
-    take (`max_samples`)."""
+    or on the host (`mode` "rig" or "host"; `reversals`: the host steers back half-way, a
+    recording to identify from, `_experiment.Experiment.run_step`), the files into `out`
+    (`overwrite` replaces an earlier run's), the link's `baud` and `timeouts`, the samples it may
+    lose (`max_lost`) and take (`max_samples`)."""
 
     port: str
     k: float
@@ -54,6 +55,7 @@ class Request:
     timeouts: Timeouts = dataclasses.field(default_factory=Timeouts)
     max_lost: int = 0
     max_samples: int = MAX_SAMPLES
+    reversals: bool = False
 
 
 def _check_work(scenario, xds, repeats: int, limit: int) -> None:
@@ -173,7 +175,8 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     try:
         for step, xd in enumerate(xds):
             for repeat in range(request.repeats):
-                exp.run_step(scenario.replace(xd=xd), k, log.write, step, repeat, mode)
+                run = scenario.replace(xd=xd)
+                exp.run_step(run, k, log.write, step, repeat, mode, request.reversals)
     except (RunFailed, KeyboardInterrupt) as exc:
         code, reason = 1, "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
     except InputError as exc:  # the rig rejected a CONFIG
@@ -211,11 +214,14 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
         "host_late_samples": int(sum(r.host_late for r in runs)),
     }
     # Each run against the simulation from its own start (the rig is vented: no loop to stall).
-    run_sims = [_from_start(k, scenario, r) for r in runs]
+    run_sims = [None if request.reversals else _from_start(k, scenario, r) for r in runs]
     alpha = float(scenario.alpha)
     x1_0 = float(scenario.x1_0)
     entries = [run_entry(r, s, alpha, x1_0) for r, s in zip(runs, run_sims, strict=True)]
     report["runs"] = entries
+    report["reversals"] = request.reversals
+    for entry in entries if request.reversals else ():
+        entry["note"] = "--reversals: recorded to identify from, not compared with a simulation"
     report["summary"] = summary(entries, xds, {xd: sim.metrics for xd, sim in sims.items()})
     return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
 
