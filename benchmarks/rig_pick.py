@@ -14,11 +14,13 @@ For each rig (emulator options: the non-idealities, the true muscle with `--set`
    max(0.5 rad, 5 %) of the best catalogue spring's, and the median over the catalogue of
    |rig - simulation| at most 1.0 rad. `OUT/report.json` and `OUT/report.md`.
 
-`--time-scale X` runs the emulator X times faster than real time. That is faithful in rig mode
-(the emulator's clock counts 35 ms periods whatever the wall time; the SMC runs on the rig), as
-long as the host keeps up: the watchdog gets 2 s of wall time (`--watchdog-periods` scaled). The
-README's own commands are run as printed, with the emulator's port for /dev/ttyUSB0 and the
-pick's K for the spring of the validate-the-pick line.
+The workflow runs at real time (its recording is in host mode: the host's controller answers each
+35 ms sample, which a faster clock would make late). `--time-scale X` runs the sweep's emulators
+X times faster than real time: faithful in rig mode (the emulator's clock counts 35 ms periods
+whatever the wall time; the SMC runs on the rig) as long as the host keeps up; the watchdog gets
+2 s of wall time (`--watchdog-periods` scaled) so that a loaded host does not trip it. The
+README's own commands are run as printed, with the emulator's port for /dev/ttyUSB0 and the pick's
+K for the spring of the validate-the-pick line.
 
     python -m benchmarks.rig_pick --rig paper-rig sticky --time-scale 10 --out /tmp/rig_pick
     python -m benchmarks.rig_pick --emulator "--rig paper-rig --friction 5 --seed 9" --out DIR
@@ -142,7 +144,7 @@ def evaluate(
     base = out / name
     (base / "workflow").mkdir(parents=True, exist_ok=True)
     options = rig_options(spec, time_scale)
-    with contextlib.chdir(base / "workflow"), emulator(options) as port:
+    with contextlib.chdir(base / "workflow"), emulator(rig_options(spec, 1.0)) as port:
         results = workflow(port, readme_commands())
     picked = next(r for r in results if "pick" in r)
     predicted = {s["k"]: s for s in picked["springs"]}
