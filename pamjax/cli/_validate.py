@@ -92,8 +92,6 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     (exit code, the validate.json object)."""
     load = None if args.load_kg is None else {"M": args.load_kg}
     scenario = scenario_from_args(args, load, spring_k=args.spring_k)
-    if args.reversals and args.mode != "host":
-        raise InputError("--reversals needs --mode host: the host's controller changes the target")
     request = Request(
         port=args.port,
         k=args.spring_k,

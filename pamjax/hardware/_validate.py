@@ -39,8 +39,8 @@ MAX_SAMPLES = 2_000_000
 class Request:
     """What one validation runs: the spring `k` (N/m) on the rig at `port` (any pyserial URL),
     `repeats` step responses per target (`targets`; empty: the scenario's xd), the SMC on the rig
-    or on the host (`mode` "rig" or "host"; `reversals`: the host steers back half-way, a
-    recording to identify from, `_experiment.Experiment.run_step`), the files into `out`
+    or on the host (`mode` "rig" or "host"; with `reversals`, host mode only, the host's
+    controller steers back to half the target half-way through each run), the files into `out`
     (`overwrite` replaces an earlier run's), the link's `baud` and `timeouts`, the samples it may
     lose (`max_lost`) and take (`max_samples`)."""
 
@@ -50,12 +50,12 @@ class Request:
     targets: tuple[float, ...] = ()
     repeats: int = 1
     mode: str = "rig"
+    reversals: bool = False
     overwrite: bool = False
     baud: int = 115200
     timeouts: Timeouts = dataclasses.field(default_factory=Timeouts)
     max_lost: int = 0
     max_samples: int = MAX_SAMPLES
-    reversals: bool = False
 
 
 def _check_work(scenario, xds, repeats: int, limit: int) -> None:
@@ -124,6 +124,8 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     k = float(request.k)
     scenario = check_rig_reading(scenario, "the rig's firmware")
     xds = list(request.targets) if request.targets else [float(scenario.xd)]
+    if request.reversals and request.mode != "host":
+        raise InputError("--reversals needs --mode host: the host's controller changes the target")
     _check_work(scenario, xds, request.repeats, request.max_samples)
     out = RunDir(request.out, request.overwrite)
     out.check()
