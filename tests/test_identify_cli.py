@@ -16,6 +16,7 @@ from pamjax.hardware._log import CSV_COLUMNS
 from pamjax.hardware.emulator._physics import RIG_PRESETS
 from pamjax.identification._fit import MUSCLE
 from pamjax.identification._identify import IDENTIFIABLE
+from pamjax.identification._record import read_fit
 
 K = 300.0
 PAPER_RIG = RIG_PRESETS["paper-rig"]
@@ -79,6 +80,12 @@ def test_toml_round_trip_and_optimize(good, tmp_path, capsys):
     s = pamjax.load_toml(toml)
     assert s.F0 == pytest.approx(data["params"]["F0"]["fitted"])
     assert s.model == pamjax.paper_scenario().plant_muscle()  # what the rig ran
+    # The [fit] record: the identified fields' covariance, its diagonal their standard errors.
+    record = read_fit(toml)
+    identified = [n for n, p in data["params"].items() if p["status"] == "identified"]
+    assert list(record.fields) == identified == data["covariance"]["fields"]
+    assert record.std() == pytest.approx({n: data["params"][n]["std"] for n in identified})
+    assert record.noise_angle == pytest.approx(data["noise"]["angle_rad"])
     code, out, _ = _identify(capsys, good, "--k", K, "--toml", toml, "--controller", "fitted")
     assert code == 0 and pamjax.load_toml(toml).model is None
     assert main(["optimize", "--config", str(toml), "--method", "grid", "--json"]) == 0
