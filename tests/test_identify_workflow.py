@@ -3,8 +3,9 @@ names, started with the command line the README gives (through pyserial and a pt
 are read from the README's block and run in order, in a fresh directory, with the emulator's port
 for /dev/ttyUSB0 and the spring of the last line the pick that `optimize --springs` makes (the
 README shows one such value). Then the pick is judged where the fit never looked (xd = 0.877 rad):
-the rig's total error lies within the pick's band widened by 1 rad, and validate's simulation of
-the run is within 1 rad of the rig.
+validate's simulation of the run is within 1 rad of the rig, its simulation from the scenario's
+start is the pick's prediction, and a run from the stop lies within the pick's band widened by
+1 rad (one that starts where friction left the joint is marked off start instead).
 """
 
 import json
@@ -91,12 +92,24 @@ def test_the_readme_workflow_on_the_paper_rig(port, tmp_path, monkeypatch, capsy
     assert check["status"] == "ok" and check["k"] == pick["k"]
     assert check["scenario"]["xd"] == 0.877
     (row,) = check["summary"]
+    (run,) = check["runs"]
     rig = row["rig"]["total_error_rad"]["mean"]
     sim = row["simulation"]["total_error_rad"]
     lo, hi = pick["band_rad"]
     print(
         f"pick K = {pick['k']:g} N/m, predicted {pick['predicted_total_rad']:.3f} rad, band "
-        f"[{lo:.3f}, {hi:.3f}]; rig {rig:.3f}, validate's simulation {sim:.3f} rad; {statuses}"
+        f"[{lo:.3f}, {hi:.3f}]; rig {rig:.3f}, validate's simulation {sim:.3f} rad from "
+        f"{run['start']['angle_rad']:.3f} rad; {statuses}"
     )
     assert abs(rig - sim) <= 1.0, (rig, sim)
-    assert lo - 1.0 <= rig <= hi + 1.0, (rig, pick)
+    # The prediction is from the scenario's start. The joint rests where the recording left it
+    # (on the paper-rig's friction, 0.1-0.3 rad up): then validate says so, and its simulation
+    # from x1_0 is the prediction; from the stop, the rig itself lies in the band (1 rad of
+    # slack for the sensor noise the prediction does not draw).
+    assert row["simulation_from_x1_0"]["total_error_rad"] == pytest.approx(
+        pick["predicted_total_rad"], abs=1e-6
+    )
+    if run["off_start"]:
+        assert row["off_start_runs"] == 1 and run["start"]["angle_rad"] > 0.02
+    else:
+        assert lo - 1.0 <= rig <= hi + 1.0, (rig, pick)

@@ -156,7 +156,6 @@ def pick_spring(
     )  # fmt: skip
     predicted = np.asarray(costs_at(jnp.asarray(ks), scenario))
     band = np.quantile(draws, BAND, axis=0).T  # (n, 2)
-    band = np.where(np.isnan(band), np.inf, band)
     band = np.where(np.all(np.isfinite(draws), axis=0)[:, None], band, np.inf)
     order = np.lexsort((predicted, band[:, 1]))
     if not np.isfinite(band[order[0], 1]):
