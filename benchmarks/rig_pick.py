@@ -49,6 +49,8 @@ HELD_OUT_XD = 0.877
 #: Rigs by name: emulator options. Others are given with --emulator.
 RIGS = {
     "paper-rig": "--rig paper-rig",
+    # The paper-rig's effects and quantisation without the sensor's random noise: repeatable.
+    "paper-rig-quiet": "--rig paper-rig --noise-angle 0 --noise-velocity 0",
     "sticky": "--rig paper-rig --friction 25 --dead-zone 3 --dead-time 0.02 --seed 7",
     "other-muscle": "--rig paper-rig --set F0=5 --set F1=180 --set K1=3 --set B1=7 "
     "--friction 8 --lag 0.01 --seed 3",

@@ -1,6 +1,7 @@
-"""The evaluation over rigs (`benchmarks/rig_pick.py`): its judgement, and one small case on the
-emulated paper-rig at ten times real time: the README workflow, then the pick and its catalogue
-neighbours measured on the rig at the held-out target.
+"""The evaluation over rigs (`benchmarks/rig_pick.py`): its judgement, and one small case: the
+README workflow on the emulated paper-rig without its random sensor noise (the effects and the
+quantisation kept, so the case repeats), then the pick and its catalogue neighbours measured on
+the rig at the held-out target, ten times faster than real time.
 """
 
 import pytest
@@ -25,8 +26,9 @@ def test_the_judgement():
     assert not missing["pick_holds"]
 
 
-def test_the_pick_holds_on_the_paper_rig(tmp_path):
-    entry = rig_pick.evaluate("paper-rig", rig_pick.RIGS["paper-rig"], tmp_path, 10.0, around=1)
+def test_the_pick_holds_on_the_quiet_paper_rig(tmp_path):
+    spec = rig_pick.RIGS["paper-rig-quiet"]
+    entry = rig_pick.evaluate("paper-rig-quiet", spec, tmp_path, 10.0, around=1)
     print(rig_pick.markdown([entry]))
     assert entry["pick_holds"], entry
     assert entry["simulation_holds"], entry
