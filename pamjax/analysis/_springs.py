@@ -136,8 +136,8 @@ def pick_spring(
     seed: int = 0,
 ) -> SpringPick:
     """The catalogue spring `ks` (N/m) to buy for `scenario`, with the band of each (see the
-    module docstring). `record` is the scenario's fit record; without one only the start angle
-    is drawn (no sensor noise known: the band is the predicted value)."""
+    module docstring). `record` is the scenario's fit record; without one nothing is uncertain
+    (no covariance, no sensor noise): each band is its prediction."""
     ks = np.unique(np.asarray(ks, float))
     if ks.size == 0 or not np.all(ks > 0):
         raise InputError(f"--springs: every spring constant must be > 0, got {ks.tolist()}")

@@ -34,7 +34,10 @@ def run_springs(args, scenario: Scenario):
             "best": {"k_opt": pick["k"], "cost": pick["predicted_total_rad"]}, **data}  # fmt: skip
     text = result.text()
     if record is None:
-        text += "\nno [fit] record in the scenario: the band holds the start angle only"
+        text += (
+            "\nno [fit] record in the scenario (pamjax identify --toml writes one): nothing is "
+            "drawn, each band is its prediction"
+        )
     return data, text
 
 
