@@ -20,9 +20,10 @@ def test_the_judgement():
     ok = rig_pick.judge("r", "", 1.0, _rows([18.0, 12.3, 12.0], [17.0, 12.0, 12.5]), 200.0)
     assert ok["best"] == 300.0 and ok["pick_holds"] and ok["simulation_holds"]
     assert ok["median_abs_rig_minus_simulation_rad"] == pytest.approx(0.5)
-    far = rig_pick.judge("r", "", 1.0, _rows([18.0, 12.6, 12.0], [17.0, 10.0, 13.2]), 200.0)
-    assert not far["pick_holds"] and not far["simulation_holds"]  # 0.6 > 0.5 rad; median 1.2
-    missing = rig_pick.judge("r", "", 1.0, _rows([18.0, 12.6, 12.0], [17.0, 10.0, 13.2]), 150.0)
+    far = rig_pick.judge("r", "", 1.0, _rows([18.0, 12.7, 12.0], [17.0, 10.0, 13.2]), 200.0)
+    # 0.7 rad > max(0.5, 5 % of 12); the median gap is 1.2 rad
+    assert not far["pick_holds"] and not far["simulation_holds"]
+    missing = rig_pick.judge("r", "", 1.0, _rows([18.0, 12.7, 12.0], [17.0, 10.0, 13.2]), 150.0)
     assert not missing["pick_holds"]
 
 
