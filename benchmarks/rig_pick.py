@@ -18,7 +18,7 @@ The workflow runs at real time (its recording is in host mode: the host's contro
 35 ms sample, which a faster clock would make late). `--time-scale X` runs the sweep's emulators
 X times faster than real time: faithful in rig mode (the emulator's clock counts 35 ms periods
 whatever the wall time; the SMC runs on the rig) as long as the host keeps up; the watchdog gets
-2 s of wall time (`--watchdog-periods` scaled) so that a loaded host does not trip it. The
+10 s of wall time (`--watchdog-periods` scaled) so that a loaded host does not trip it. The
 README's own commands are run as printed, with the emulator's port for /dev/ttyUSB0 and the pick's
 K for the spring of the validate-the-pick line.
 
@@ -56,7 +56,7 @@ RIGS = {
     "--friction 8 --lag 0.01 --seed 3",
 }
 #: Wall seconds the emulator's watchdog waits for the host.
-WATCHDOG_WALL_S = 2.0
+WATCHDOG_WALL_S = 10.0
 
 
 def readme_commands() -> list[list[str]]:
