@@ -76,10 +76,10 @@ def _stats(per: list[dict]) -> dict:
     return out
 
 
-def summary(entries: list[dict], targets, predictions: dict | None = None) -> list[dict]:
+def summary(entries: list[dict], targets, predictions: dict) -> list[dict]:
     """Per target: the rig's mean and std over its scored runs, the mean of their simulations
     (each from its run's start; equal when every run starts at the same place), how many runs
-    were off start, and `predictions[xd]` (metrics from the scenario's x1_0) if given."""
+    were off start, and `predictions[xd]` (the metrics from the scenario's x1_0)."""
     rows = []
     for xd in dict.fromkeys(targets):
         mine = [e for e in entries if e["xd"] == xd and e["rig"] is not None]
@@ -93,7 +93,7 @@ def summary(entries: list[dict], targets, predictions: dict | None = None) -> li
                 "simulation": {name: s["mean"] for name, s in sim.items()},
                 "start_angle_rad": {"min": min(starts), "max": max(starts)} if starts else None,
                 "off_start_runs": sum(e["off_start"] for e in mine),
-                "simulation_from_x1_0": (predictions or {}).get(xd),
+                "simulation_from_x1_0": predictions.get(xd),
             }
         )
     return rows
