@@ -104,3 +104,14 @@ def test_optimize_springs_json(mine, capsys):
     assert data["pick"] == data["springs"][1] and data["best"]["k_opt"] == 200
     assert all(lo <= hi for lo, hi in (s["band_rad"] for s in data["springs"]))
     assert pamjax.cli.main(["optimize", "--springs", "0", "300"]) == 2
+
+
+def test_a_continuous_optimum_on_a_cliff_gets_one_warning_line(mine, capsys):
+    path, _ = mine
+    assert pamjax.cli.main(["optimize", "--config", str(path), "--method", "grid", "--json"]) == 0
+    captured = capsys.readouterr()
+    best = json.loads(captured.out)["best"]["k_opt"]
+    (line,) = [x for x in captured.err.splitlines() if "cliff" in x]
+    assert line.startswith(f"pamjax: warning: K* = {best:.4g} N/m sits on a cliff's edge")
+    assert pamjax.cli.main(["optimize", "--method", "grid", "--json"]) == 0  # the paper preset
+    assert "cliff" not in capsys.readouterr().err
