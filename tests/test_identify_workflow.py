@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 
 import pamjax.cli
+from benchmarks.rig_pick import readme_commands
 from pamjax import validate
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -27,12 +28,6 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 def _section() -> str:
     text = README.read_text()
     return text[text.index("## Your own muscle") :]
-
-
-def readme_commands() -> list[list[str]]:
-    """The command lines of the README's "Your own muscle" block, comments dropped."""
-    block = re.search(r"```sh\n(.*?)```", _section(), re.S).group(1)
-    return [shlex.split(line) for line in block.splitlines() if line and not line.startswith("#")]
 
 
 def readme_emulator() -> list[str]:
