@@ -205,8 +205,16 @@ def run_identify(args, scenario: Scenario):
         data["k_opt"] = {"k_opt": float(grid.k_opt), "cost": float(grid.cost)}
         lines.append(f"optimal K for the fitted muscle: {float(grid.k_opt):.6g} N/m")
     if args.toml:
+        from ..identification._record import fit_toml
+
         try:
-            Path(args.toml).write_text(dumps_toml(result.scenario) + _meta_toml(data))
+            record = fit_toml(
+                result.names("identified"),
+                result.covariance,
+                result.start_states[:, 0],
+                result.noise,
+            )
+            Path(args.toml).write_text(dumps_toml(result.scenario) + _meta_toml(data) + record)
         except OSError as exc:
             raise InputError(f"cannot write --toml {args.toml}: {exc.strerror or exc}") from None
         data["toml"] = str(args.toml)

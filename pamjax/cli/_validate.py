@@ -17,6 +17,14 @@ Ctrl-C, SIGTERM, SIGHUP): the valve is vented, `rig.csv` keeps every sample that
 `validate.json` and `report.md` say why; 2 bad input (missing/busy/forbidden port, version mismatch,
 bad value, a used `--out`), one line on stderr, before the rig is touched.
 
+Each run is compared with its simulation from the run's own start; a run that starts away from the
+scenario's x1_0 (friction holds a joint where the last step left it) is marked in validate.json and
+report.md and gets one warning line on stderr (`pamjax.hardware._compare`).
+
+Each run is compared with its simulation from the run's own start; a run that starts away from the
+scenario's x1_0 (friction holds a joint where the last step left it) is marked in validate.json and
+report.md and gets one warning line on stderr (`pamjax.hardware._compare`).
+
 The workflow is `pamjax.hardware._validate`'s; this module reads the options into its `Request`.
 `cli._validate_command` holds the options, the entry points and their messages (loaded without the
 rig code and JAX, so that `--help` and bad options answer at once); `pamjax/validate.py` is the
@@ -26,6 +34,7 @@ shim that keeps the module path.
 from __future__ import annotations
 
 from .._signals import Signals
+from ..hardware._compare import off_start_text as off_start_text
 from ..hardware._experiment import Timeouts
 from ..hardware._validate import NotStarted as NotStarted
 from ..hardware._validate import Request, validate

@@ -132,6 +132,10 @@ def execute(args) -> int:
             return 1
         if code:
             print(_abort_message(report, args.out, signals), file=sys.stderr)
+        for row in report["summary"]:
+            if row["off_start_runs"]:
+                warning = _validate.off_start_text(row, report["scenario"]["x1_0"])
+                print(f"validate: warning: {warning}", file=sys.stderr)
         try:
             if args.json:
                 print(to_json(report))

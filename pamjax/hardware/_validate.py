@@ -177,11 +177,13 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     # Each run against the simulation from its own start (the rig is vented: no loop to stall).
     run_sims = [None if request.reversals else _from_start(k, scenario, r) for r in runs]
     alpha = float(scenario.alpha)
-    report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
+    x1_0 = float(scenario.x1_0)
+    entries = [run_entry(r, s, alpha, x1_0) for r, s in zip(runs, run_sims, strict=True)]
+    report["runs"] = entries
     report["reversals"] = request.reversals
-    for entry in report["runs"] if request.reversals else ():
+    for entry in entries if request.reversals else ():
         entry["note"] = "--reversals: recorded to identify from, not compared with a simulation"
-    report["summary"] = summary(report["runs"], xds)
+    report["summary"] = summary(entries, xds, {xd: sim.metrics for xd, sim in sims.items()})
     return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
 
 
