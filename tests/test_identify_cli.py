@@ -16,7 +16,7 @@ from pamjax.hardware._log import CSV_COLUMNS
 from pamjax.hardware.emulator._physics import RIG_PRESETS
 from pamjax.identification._fit import MUSCLE
 from pamjax.identification._identify import IDENTIFIABLE
-from pamjax.identification._record import read_fit
+from pamjax.model._fit_record import read_fit
 
 K = 300.0
 PAPER_RIG = RIG_PRESETS["paper-rig"]

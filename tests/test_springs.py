@@ -13,8 +13,8 @@ import pytest
 import pamjax.cli
 from pamjax._errors import InputError
 from pamjax.analysis._springs import on_cliff, pick_spring
-from pamjax.identification._record import fit_toml, read_fit
 from pamjax.model._config import load_toml
+from pamjax.model._fit_record import fit_toml, read_fit
 
 FIELDS = ("F0", "F1", "K0", "K1", "B0", "B1")
 FITTED = (-716.5299655, 170.1967956, -55.72063936, 4.001031511, 4.489645051, 8.331962512)

@@ -9,7 +9,7 @@ data leave open and evaluates eq 21 at every spring for every draw (common rando
 same draws for every spring), in one compiled program (`costs_at` vmapped over the draws):
 
 1. the identified fields ~ Normal(fitted, covariance) of the scenario's fit record
-   (`identification._record`, the `[fit]` table `identify --toml` writes), each kept inside its
+   (`model._fit_record`, the `[fit]` table `identify --toml` writes), each kept inside its
    hard physical range (F1 > 0, damping >= 0, the rig's effects >= 0; `model._ranges`);
 2. the start angle: the joint starts at the scenario's x1_0 plus the sensor's angle noise (the
    record's `noise_angle_rad`) in absolute value: the stop, or a little above it. A joint that
@@ -38,8 +38,8 @@ import numpy as np
 
 from .. import _limits as limits
 from .._errors import InputError
-from ..identification._record import FitRecord
 from ..model._cost import costs_at
+from ..model._fit_record import FitRecord
 from ..model._ranges import RANGES
 from ..model._scenario import EFFECT_FIELDS, Scenario
 

@@ -205,7 +205,7 @@ def run_identify(args, scenario: Scenario):
         data["k_opt"] = {"k_opt": float(grid.k_opt), "cost": float(grid.cost)}
         lines.append(f"optimal K for the fitted muscle: {float(grid.k_opt):.6g} N/m")
     if args.toml:
-        from ..identification._record import fit_toml
+        from ..model._fit_record import fit_toml
 
         try:
             record = fit_toml(

@@ -15,7 +15,7 @@ import sys
 from .._errors import InputError
 from .._output import jsonable
 from ..analysis._springs import CLIFF_STEP, on_cliff, pick_spring
-from ..identification._record import read_fit
+from ..model._fit_record import read_fit
 from ..model._scenario import Scenario
 
 

@@ -79,7 +79,7 @@ def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
     except (OSError, ValueError) as exc:  # TOMLDecodeError, or an integer of > 4300 digits
         raise InputError(f"cannot read config file {path}: {exc}") from None
     data.pop("meta", None)  # provenance notes, not fields
-    data.pop("fit", None)  # what the fit left uncertain (`identification._record`), not fields
+    data.pop("fit", None)  # what the fit left uncertain (`model._fit_record`), not fields
     return from_dict(data, base)
 
 

@@ -7,7 +7,7 @@ The `[fit]` table beside the scenario's fields (`model._config.load_toml` skips 
     fields = ["F0", "F1", ...]          # the identified fields, in the order of `covariance`
     covariance = [[...], ...]           # their covariance (their units squared), start states
                                         # marginalised, standard errors inflated for the
-                                        # residuals' autocorrelation (`_identifiability`)
+                                        # residuals' autocorrelation (`identification._identifiability`)
     start_angles_rad = [...]            # each recorded run's fitted start angle
     noise_angle_rad = 0.002             # rms residual of the angle (sensor noise and misfit)
     noise_velocity_rad_s = 0.02
@@ -25,7 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._errors import InputError
-from ..model._scenario import NUMERIC_FIELDS
+from ._scenario import NUMERIC_FIELDS
 
 
 class FitRecord(NamedTuple):
