@@ -7,7 +7,7 @@ The `[fit]` table beside the scenario's fields (`model._config.load_toml` skips 
     fields = ["F0", "F1", ...]          # the identified fields, in the order of `covariance`
     covariance = [[...], ...]           # their covariance (their units squared), start states
                                         # marginalised, standard errors inflated for the
-                                        # residuals' autocorrelation (`identification._identifiability`)
+                                        # residuals' autocorrelation (`identification`)
     start_angles_rad = [...]            # each recorded run's fitted start angle
     noise_angle_rad = 0.002             # rms residual of the angle (sensor noise and misfit)
     noise_velocity_rad_s = 0.02
