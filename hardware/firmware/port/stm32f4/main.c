@@ -16,6 +16,7 @@
 #include "usart.h"
 
 #define BAUD 115200u
+#define RX_BURST 4u /* 256 bytes, ~22 ms of line time at 115200 baud, then the tick's turn */
 
 pj_rig g_rig;
 static volatile uint32_t g_periods; /* SysTick wraps since start */
@@ -25,13 +26,13 @@ uint32_t g_overruns; /* periods the loop missed (it ran one tick late instead of
 void SysTick_Handler(void) { g_periods++; }
 
 uint32_t pj_hal_micros(void) {
-    irq_disable();
+    uint32_t primask = irq_save(); /* callers may hold interrupts off already */
     uint32_t periods = g_periods, count = SYST_CVR;
     if (SCB_ICSR & SCB_ICSR_PENDSTSET) { /* wrapped, interrupt not taken yet: re-read after it */
         count = SYST_CVR;
         periods++;
     }
-    irq_enable();
+    irq_restore(primask);
     uint32_t into = (uint32_t)(((uint64_t)(g_reload - count) * PJ_PERIOD_US) / (g_reload + 1u));
     return periods * PJ_PERIOD_US + into;
 }
@@ -56,7 +57,10 @@ int main(void) {
     for (;;) {
         uint8_t chunk[64];
         size_t n;
-        while ((n = usart_read(chunk, sizeof chunk)) > 0) pj_rig_feed(&g_rig, chunk, n);
+        /* At most RX_BURST chunks between looks at the clock: a flood of bytes (a fast link)
+         * cannot hold off the control tick; the rest waits in the ring. */
+        for (unsigned burst = 0; burst < RX_BURST && (n = usart_read(chunk, sizeof chunk)) > 0; burst++)
+            pj_rig_feed(&g_rig, chunk, n);
         uint32_t now = g_periods;
         if (now != done) {
             if (now - done > 1u) g_overruns += now - done - 1u;

@@ -23,6 +23,11 @@
 #define SCB_CPACR REG32(0xE000ED88u)
 #define NVIC_ISER(n) REG32(0xE000E100u + 4u * ((n) / 32u))
 #define NVIC_IPR(n) REG8(0xE000E400u + (n))
+#define SCB_DEMCR REG32(0xE000EDFCu)
+#define SCB_DEMCR_TRCENA (1u << 24)
+#define DWT_CTRL REG32(0xE0001000u)
+#define DWT_CYCCNT REG32(0xE0001004u)
+#define DWT_CTRL_CYCCNTENA (1u << 0)
 #define DBGMCU_APB1_FZ REG32(0xE0042008u)
 #define DBGMCU_IWDG_STOP (1u << 12)
 
@@ -66,6 +71,7 @@
 #define GPIO_OTYPER(port) REG32(GPIO_BASE(port) + 0x04u)
 #define GPIO_OSPEEDR(port) REG32(GPIO_BASE(port) + 0x08u)
 #define GPIO_PUPDR(port) REG32(GPIO_BASE(port) + 0x0Cu)
+#define GPIO_IDR(port) REG32(GPIO_BASE(port) + 0x10u)
 #define GPIO_BSRR(port) REG32(GPIO_BASE(port) + 0x18u)
 #define GPIO_AFR(port, pin) REG32(GPIO_BASE(port) + 0x20u + 4u * ((pin) / 8u))
 #define GPIO_MODE_OUT 1u
@@ -130,6 +136,16 @@
 
 static inline void irq_disable(void) { __asm volatile("cpsid i" ::: "memory"); }
 static inline void irq_enable(void) { __asm volatile("cpsie i" ::: "memory"); }
+/* A critical section that nests: irq_save() masks and returns the previous PRIMASK, which
+ * irq_restore() puts back (interrupts stay off if they were off on entry). */
+static inline uint32_t irq_save(void) {
+    uint32_t primask;
+    __asm volatile("mrs %0, primask\n\tcpsid i" : "=r"(primask)::"memory");
+    return primask;
+}
+static inline void irq_restore(uint32_t primask) {
+    __asm volatile("msr primask, %0" ::"r"(primask) : "memory");
+}
 static inline void wait_for_interrupt(void) { __asm volatile("wfi" ::: "memory"); }
 
 #endif

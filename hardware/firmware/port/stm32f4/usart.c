@@ -7,6 +7,7 @@
 
 #define RX_SIZE 512u  /* > two CONFIG frames */
 #define TX_SIZE 2048u /* ~180 ms of line time at 115200 baud */
+#define TX_BYTE_US 100u /* > 10 bits at 115200 baud (86.8 us) */
 
 static volatile uint8_t rx_buf[RX_SIZE];
 static volatile uint32_t rx_head, rx_tail;
@@ -44,25 +45,47 @@ void USART1_IRQHandler(void) {
     }
 }
 
+static uint32_t tx_room(void) { return (tx_tail + TX_SIZE - tx_head - 1u) % TX_SIZE; }
+
+/* Move one byte from the ring to the data register if it is free (interrupts masked: the TX
+ * interrupt moves bytes too). */
+static void tx_pump(void) {
+    uint32_t primask = irq_save();
+    if ((USART1_SR & USART_SR_TXE) && tx_tail != tx_head) {
+        USART1_DR = tx_buf[tx_tail];
+        tx_tail = (tx_tail + 1u) % TX_SIZE;
+    }
+    irq_restore(primask);
+}
+
 int usart_write(const uint8_t *data, size_t n) {
-    uint32_t head = tx_head;
-    uint32_t room = (tx_tail + TX_SIZE - head - 1u) % TX_SIZE;
-    if (n > room) {
+    if (n > TX_SIZE - 1u) {
         g_usart_stats.tx_dropped++;
         return -1;
     }
+    /* A full ring drains at the line's rate: wait for room (pumping the data register, so
+     * this also works with interrupts masked), for at most the line time of n bytes and 1 ms. */
+    uint32_t t0 = pj_hal_micros(), limit = (uint32_t)n * TX_BYTE_US + 1000u;
+    while (tx_room() < n) {
+        tx_pump();
+        if (pj_hal_micros() - t0 > limit) {
+            g_usart_stats.tx_dropped++;
+            return -1;
+        }
+    }
+    uint32_t head = tx_head;
     for (size_t i = 0; i < n; i++) {
         tx_buf[head] = data[i];
         head = (head + 1u) % TX_SIZE;
     }
-    irq_disable();
+    uint32_t primask = irq_save();
     tx_head = head;
     while ((USART1_SR & USART_SR_TXE) && tx_tail != tx_head) {
         USART1_DR = tx_buf[tx_tail];
         tx_tail = (tx_tail + 1u) % TX_SIZE;
     }
     if (tx_tail != tx_head) USART1_CR1 |= USART_CR1_TXEIE;
-    irq_enable();
+    irq_restore(primask);
     return 0;
 }
 

@@ -11,8 +11,9 @@
 #include <stdint.h>
 
 void usart_init(uint32_t pclk_hz, uint32_t baud);
-/* Queue n bytes (a whole frame): returns 0, or -1 when the ring lacks room (the frame is dropped
- * whole, never cut, and counted). */
+/* Queue n bytes (a whole frame): returns 0. A full ring is waited on (it drains at the line's
+ * rate) for at most the line time of n bytes; only a line that does not drain in that time
+ * (or a frame larger than the ring) gets -1: the frame dropped whole, never cut, and counted. */
 int usart_write(const uint8_t *data, size_t n);
 /* Move up to cap received bytes into out; returns how many. */
 size_t usart_read(uint8_t *out, size_t cap);

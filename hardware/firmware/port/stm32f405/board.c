@@ -114,7 +114,7 @@ void board_init(board_config *cfg) {
     RCC_APB2ENR |= RCC_APB2_USART1;
     gpio_config(PIN_UART_TX, PIN_AF, AF_USART1);
     gpio_config(PIN_UART_RX, PIN_AF, AF_USART1);
-    mpu6050_init(pclk1, (float)PJ_PERIOD_US / 1e6f);
+    mpu6050_init(cfg->hclk_hz, pclk1, (float)PJ_PERIOD_US / 1e6f);
     iwdg_init();
 }
 

@@ -1,4 +1,4 @@
-/* I2C1 master (polled, every wait bounded) and the MPU6050 estimator; see mpu6050.h. The I2C
+/* I2C1 master (polled, every wait bounded in time) and the MPU6050 estimator; see mpu6050.h. The I2C
  * sequences are RM0090's for the F4's I2C v1 (27.3.3 master transmitter, 27.3.3 master receiver
  * with the N > 2 and N = 1 endings). */
 #include "mpu6050.h"
@@ -18,19 +18,74 @@
 #define REG_PWR_MGMT_1 0x6Bu
 #define REG_WHO_AM_I 0x75u
 #define GYRO_LSB_PER_DPS 16.4f
-#define I2C_SPINS 20000u /* ~1 ms at 168 MHz per wait; a byte takes 22.5 us at 400 kHz */
+#define I2C_WAIT_US 1000u /* per flag; a byte takes 22.5 us at 400 kHz */
+#define BUS_HALF_US 5u    /* half an SCL period of the bus recovery (100 kHz) */
 
-static uint32_t g_pclk1;
+static uint32_t g_pclk1, g_cycles_per_us;
 static float g_T;
 static int g_ready;
 
+/* Waits are bounded by time: the DWT cycle counter (core clock), not loop counts. */
+static void cycle_counter_start(uint32_t hclk_hz) {
+    g_cycles_per_us = hclk_hz / 1000000u;
+    SCB_DEMCR |= SCB_DEMCR_TRCENA;
+    DWT_CYCCNT = 0;
+    DWT_CTRL |= DWT_CTRL_CYCCNTENA;
+}
+
+static int expired(uint32_t t0, uint32_t us) { return DWT_CYCCNT - t0 > us * g_cycles_per_us; }
+
+static void delay_us(uint32_t us) {
+    uint32_t t0 = DWT_CYCCNT;
+    while (!expired(t0, us)) {
+    }
+}
+
 static int wait_sr1(uint32_t bits) {
-    for (uint32_t n = I2C_SPINS; n; n--) {
+    uint32_t t0 = DWT_CYCCNT;
+    for (;;) {
         uint32_t sr = I2C1_SR1;
         if (sr & I2C_SR1_ERRORS) return -1;
         if (sr & bits) return 0;
+        if (expired(t0, I2C_WAIT_US)) return -1;
     }
-    return -1;
+}
+
+/* After a STOP: the bus is free (BUSY clear) before the next START may be asked for. */
+static int wait_idle(void) {
+    uint32_t t0 = DWT_CYCCNT;
+    while (I2C1_SR2 & I2C_SR2_BUSY)
+        if (expired(t0, I2C_WAIT_US)) return -1;
+    return 0;
+}
+
+/* A slave cut off mid-byte (a reset during a read) holds SDA low until it is clocked: up to
+ * nine SCL pulses by hand, then a STOP (SDA rising while SCL is high). The pins then go back
+ * to I2C1 and i2c_setup's SWRST clears the BUSY flag the analog filter latched meanwhile
+ * (STM32F4 errata, "I2C analog filter may provide wrong value, locking BUSY flag"). */
+static void bus_recover(void) {
+    I2C1_CR1 = 0;
+    gpio_write(PIN_I2C_SCL, 1);
+    gpio_write(PIN_I2C_SDA, 1);
+    gpio_config(PIN_I2C_SCL, PIN_OUT_OPEN_DRAIN, 0);
+    gpio_config(PIN_I2C_SDA, PIN_OUT_OPEN_DRAIN, 0);
+    delay_us(BUS_HALF_US);
+    for (int i = 0; i < 9 && !gpio_read(PIN_I2C_SDA); i++) {
+        gpio_write(PIN_I2C_SCL, 0);
+        delay_us(BUS_HALF_US);
+        gpio_write(PIN_I2C_SCL, 1);
+        delay_us(BUS_HALF_US);
+    }
+    gpio_write(PIN_I2C_SCL, 0);
+    delay_us(BUS_HALF_US);
+    gpio_write(PIN_I2C_SDA, 0);
+    delay_us(BUS_HALF_US);
+    gpio_write(PIN_I2C_SCL, 1);
+    delay_us(BUS_HALF_US);
+    gpio_write(PIN_I2C_SDA, 1);
+    delay_us(BUS_HALF_US);
+    gpio_config(PIN_I2C_SCL, PIN_AF_OPEN_DRAIN, AF_I2C1);
+    gpio_config(PIN_I2C_SDA, PIN_AF_OPEN_DRAIN, AF_I2C1);
 }
 
 static void i2c_setup(void) {
@@ -45,7 +100,9 @@ static void i2c_setup(void) {
 
 static int fail(void) {
     I2C1_CR1 |= I2C_CR1_STOP;
-    i2c_setup(); /* clears error flags and a confused state machine */
+    (void)wait_idle();
+    bus_recover(); /* whatever the bus was left in */
+    i2c_setup();   /* clears error flags and a confused state machine */
     return -1;
 }
 
@@ -66,7 +123,7 @@ static int write_reg(uint8_t reg, uint8_t value) {
     I2C1_DR = value;
     if (wait_sr1(I2C_SR1_BTF)) return fail();
     I2C1_CR1 |= I2C_CR1_STOP;
-    return 0;
+    return wait_idle() ? fail() : 0;
 }
 
 /* Read n (1 or >= 3) registers from reg on. */
@@ -84,7 +141,7 @@ static int read_regs(uint8_t reg, uint8_t *buf, uint32_t n) {
         I2C1_CR1 |= I2C_CR1_STOP;
         if (wait_sr1(I2C_SR1_RXNE)) return fail();
         buf[0] = (uint8_t)I2C1_DR;
-        return 0;
+        return wait_idle() ? fail() : 0;
     }
     (void)I2C1_SR2;
     for (uint32_t i = 0; i + 3u < n; i++) {
@@ -99,7 +156,7 @@ static int read_regs(uint8_t reg, uint8_t *buf, uint32_t n) {
     buf[n - 2u] = (uint8_t)I2C1_DR;
     if (wait_sr1(I2C_SR1_RXNE)) return fail();
     buf[n - 1u] = (uint8_t)I2C1_DR;
-    return 0;
+    return wait_idle() ? fail() : 0;
 }
 
 static int configure(void) {
@@ -114,14 +171,14 @@ static int configure(void) {
                : 0;
 }
 
-void mpu6050_init(uint32_t pclk1_hz, float period_s) {
+void mpu6050_init(uint32_t hclk_hz, uint32_t pclk1_hz, float period_s) {
+    cycle_counter_start(hclk_hz);
     g_pclk1 = pclk1_hz;
     g_T = period_s;
     RCC_APB1ENR |= RCC_APB1_I2C1;
     RCC_APB1RSTR |= RCC_APB1_I2C1;
     RCC_APB1RSTR &= ~RCC_APB1_I2C1;
-    gpio_config(PIN_I2C_SCL, PIN_AF_OPEN_DRAIN, AF_I2C1);
-    gpio_config(PIN_I2C_SDA, PIN_AF_OPEN_DRAIN, AF_I2C1);
+    bus_recover();
     i2c_setup();
     g_ready = configure() == 0;
 }

@@ -30,9 +30,10 @@
 #endif
 #define PJ_IMU_CAL_PERIODS 32u
 
-/* I2C1 at 400 kHz (pclk1_hz is APB1's clock) and the sensor's configuration; a missing sensor
+/* I2C1 at 400 kHz (pclk1_hz is APB1's clock; hclk_hz the core's, for the DWT cycle counter that
+ * bounds every wait in time), a bus recovery, and the sensor's configuration; a missing sensor
  * is retried at every read. */
-void mpu6050_init(uint32_t pclk1_hz, float period_s);
+void mpu6050_init(uint32_t hclk_hz, uint32_t pclk1_hz, float period_s);
 /* 0 and the estimate, or -1 (bus error, calibrating, saturated). */
 int mpu6050_read(float *angle, float *velocity);
 

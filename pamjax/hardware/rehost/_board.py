@@ -1,0 +1,296 @@
+"""The STM32F405 board the real-board firmware expects: the core, the peripheral models on one
+bus, the pins of `port/stm32f405/pins.h` with the board's resistors, the plant behind them, and
+chip resets (IWDG, SYSRESETREQ) that reset everything but SRAM and the plant.
+
+Reads and writes reach a model only while its RCC clock enable is set (otherwise writes are
+lost and reads give 0, as on the chip); an address no model covers stops the run. A busy-wait
+(`POLL_REPEATS` identical reads of one register within one slice, no write between) is skipped to the next
+event of the polled model (or any earlier event), `POLL_STEP_S` at most at a time, so a wait bounded by time still
+ends within `POLL_STEP_S` of its bound; a loop that only reads the cycle counter (a delay) moves
+on by `DELAY_STEP_S`. (Between these, time inside a slice stands still: the loop would spin to
+the slice's end.)
+"""
+
+from __future__ import annotations
+
+import unicorn as U
+
+from . import _cpu, _gpio_tim, _i2c, _iwdg, _mpu6050, _rcc, _usart
+from ._cpu import ModelError, Peripheral
+
+POLL_REPEATS = 3
+POLL_STEP_S = 100e-6
+DELAY_STEP_S = 1e-6
+HSE_HZ = 8e6
+PIN_PWM, PIN_EXHAUST = ("C", 6), ("B", 0)
+PIN_SCL, PIN_SDA = ("B", 8), ("B", 9)
+PIN_TX, PIN_RX = ("A", 9), ("A", 10)
+AF_TIM3, AF_I2C1, AF_USART1 = 2, 4, 7
+# The board's resistors: 10 kOhm pull-downs on the valve and exhaust pins (the valve at 0 V and
+# the exhaust valve de-energised while the pins float), 4.7 kOhm pull-ups on SDA and SCL.
+PULLS = {PIN_PWM: 0, PIN_EXHAUST: 0, PIN_SCL: 1, PIN_SDA: 1, PIN_RX: 1}
+FAULTS = ("none", "sensor-absent", "sda-low", "hse-dead", "stall")
+
+
+class Dbgmcu(Peripheral):
+    name = "DBGMCU"
+    base = 0xE0042000
+
+    def reset(self) -> None:
+        self.regs = {0x0: 0x10076413, 0x4: 0, 0x8: 0, 0xC: 0}
+
+    def read(self, off: int) -> int:
+        return self.regs[off] if off in self.regs else super().read(off)
+
+    def write(self, off: int, value: int) -> None:
+        if off not in (0x4, 0x8, 0xC):
+            super().write(off, value)
+        self.regs[off] = value
+
+
+class Board:
+    def __init__(self, segments, plant, fault: str = "none"):
+        if fault not in FAULTS:
+            raise ValueError(f"unknown fault {fault!r}")
+        self.fault = fault
+        self.tb = _cpu.Timebase(_rcc.HSI_HZ)
+        self.core = _cpu.Core(segments, self.tb)
+        self.plant = plant
+        self.resets: list[tuple[float, str]] = []
+        self.reset_cause: str | None = None
+        self.rcc = _rcc.Rcc(self.tb, HSE_HZ, fault == "hse-dead", self._reset_i2c)
+        self.flash = _rcc.Flash(self.rcc)
+        self.pwr = _rcc.Pwr()
+        self.gpio = _gpio_tim.Gpio(self._pins_changed, PULLS)
+        self.tim3 = _gpio_tim.Tim3(self._pins_changed)
+        self.bus = _i2c.Bus(stuck_bits=9 if fault == "sda-low" else 0)
+        self.mpu = _mpu6050.Mpu6050(lambda: self.tb.now, plant.sample, fault != "sensor-absent")
+        self.i2c = _i2c.I2c1(self.tb, lambda: self.rcc.pclk(1), self.bus, self.mpu, self._i2c_pins)
+        self.iwdg = _iwdg.Iwdg(self.tb, lambda: self._request_reset("IWDG"))
+        self.usart = _usart.Usart1(self.tb, lambda: self.rcc.pclk(2), self._usart_pin)
+        self.dbg = Dbgmcu()
+        self.gpio.af_source[(*PIN_PWM, AF_TIM3)] = self.tim3.duty
+        for port in self.gpio.ports.values():
+            port.idr = self._idr
+        # (model, RCC enable register, bit); None: always clocked
+        self.models = [
+            (self.rcc, None), (self.flash, None), (self.pwr, (0x40, 28)), (self.tim3, (0x40, 1)),
+            (self.i2c, (0x40, 21)), (self.iwdg, None), (self.usart, (0x44, 4)),
+            *((p, (0x30, i)) for i, p in enumerate(self.gpio.ports.values())),
+            (self.core.scs, None), (self.core.dwt, None), (self.dbg, None),
+        ]  # fmt: skip
+        self.core.nvic.lines[_cpu.IRQ_BASE + 37] = self.usart
+        self._map()
+        self._hook_wfi(segments)
+        self.poll: dict[int, tuple[int, int]] = {}
+        self.wfi_hit = False
+        self.stop_slice = False
+        self.power_on()
+
+    # -- memory map ---------------------------------------------------------------------------
+
+    def _map(self) -> None:
+        pages: dict[int, list] = {}
+        for model, gate in self.models:
+            pages.setdefault(model.base & ~0xFFF, []).append((model, gate))
+        for page, entries in pages.items():
+            self.core.uc.mmio_map(page, 0x1000, self._read, entries, self._write, entries)
+
+    def _find(self, entries, addr):
+        for model, gate in entries:
+            if model.base <= addr < model.base + model.size:
+                clocked = gate is None or self.rcc.enabled(*gate)
+                return model, addr - model.base, clocked
+        raise ModelError(f"access to {addr:#010x}, which no model covers (PC {self.core.pc():#x})")
+
+    def _read(self, uc, offset, size, entries):
+        addr = (entries[0][0].base & ~0xFFF) + offset
+        try:
+            model, off, clocked = self._find(entries, addr)
+            value = model.read(off & ~3) if clocked else 0
+        except ModelError as exc:
+            self.error = exc
+            uc.emu_stop()
+            return 0
+        value = (value >> (8 * (off & 3))) & ((1 << (8 * size)) - 1)
+        self._poll(addr, value, model)
+        return value
+
+    def _write(self, uc, offset, size, value, entries):
+        addr = (entries[0][0].base & ~0xFFF) + offset
+        self.poll.clear()
+        try:
+            model, off, clocked = self._find(entries, addr)
+            if not clocked:
+                return
+            if size != 4:
+                if model is self.core.scs:
+                    model.byte_write(off, value, size)
+                    return
+                old = model.read(off & ~3)
+                off, value = _cpu.masked_write(old, value, size, off)
+            model.write(off, value)
+        except ModelError as exc:
+            self.error = exc
+            uc.emu_stop()
+
+    def _poll(self, addr: int, value: int, model) -> None:
+        last = self.poll.get(addr)
+        n = last[1] + 1 if last and last[0] == value else 1
+        self.poll[addr] = (value, n)
+        if n < POLL_REPEATS:
+            return
+        if model is self.core.dwt:  # a delay loop on the cycle counter: let time pass
+            t = min(self.tb.now + DELAY_STEP_S, self.next_event())
+        else:
+            t = model.next_event()
+            if t is None:
+                return
+            t = min(t, self.next_event(), self.tb.now + POLL_STEP_S)
+        self.tb.advance_to(t)
+        self.update()
+        self.poll.clear()
+        self.stop_slice = True
+        self.core.uc.emu_stop()
+
+    def _hook_wfi(self, segments) -> None:
+        """Hooks at each WFI (the core goes to sleep) and after each CPSIE (an interrupt that
+        was held off by PRIMASK is taken there, not at the end of the slice)."""
+
+        def wfi(uc, address, size, _data):
+            self.wfi_hit = True
+
+        def unmasked(uc, address, size, _data):
+            if self.core.nvic.any_pending():
+                self.stop_slice = True
+                uc.emu_stop()
+
+        for addr, data in segments:
+            for i in range(0, len(data) - 1, 2):
+                op = data[i : i + 2]
+                if op == b"\x30\xbf":
+                    self.core.uc.hook_add(U.UC_HOOK_CODE, wfi, None, addr + i, addr + i)
+                elif op == b"\x62\xb6":
+                    at = addr + i + 2
+                    self.core.uc.hook_add(U.UC_HOOK_CODE, unmasked, None, at, at)
+
+    # -- pins ---------------------------------------------------------------------------------
+
+    def _pin_af(self, pin, af) -> bool:
+        port = self.gpio.ports[pin[0]]
+        return port.mode(pin[1]) == 2 and port.af(pin[1]) == af
+
+    def _i2c_pins(self) -> bool:
+        return self._pin_af(PIN_SCL, AF_I2C1) and self._pin_af(PIN_SDA, AF_I2C1)
+
+    def _usart_pin(self, pin: int) -> bool:
+        return self._pin_af(("A", pin), AF_USART1)
+
+    def _pins_changed(self) -> None:
+        scl = self.gpio.level(*PIN_SCL) if self.gpio.ports["B"].mode(8) == 1 else 1
+        sda = self.gpio.level(*PIN_SDA) if self.gpio.ports["B"].mode(9) == 1 else 1
+        self.bus.gpio_lines(int(scl), int(sda))
+        self.record_valve()
+
+    def _idr(self, port: str) -> int:
+        value = 0
+        for pin in range(16):
+            if (port, pin) == PIN_SCL:
+                level = self.bus.scl() and self.gpio.level(port, pin) != 0
+            elif (port, pin) == PIN_SDA:
+                level = self.bus.sda() and self.gpio.level(port, pin) != 0
+            else:
+                level = self.gpio.level(port, pin) >= 0.5
+            value |= int(bool(level)) << pin
+        return value
+
+    def valve_pins(self) -> tuple[float, int]:
+        """(the valve input's duty, the exhaust pin: 1 = exhaust closed)."""
+        return float(self.gpio.level(*PIN_PWM)), int(self.gpio.level(*PIN_EXHAUST) == 1)
+
+    def record_valve(self) -> None:
+        state = self.valve_pins()
+        if not self.valve_log or self.valve_log[-1][1:] != state:
+            self.valve_log.append((self.tb.now, *state))
+
+    # -- resets and time ----------------------------------------------------------------------
+
+    def _reset_i2c(self) -> None:
+        self.i2c.reset()
+
+    def _request_reset(self, cause: str) -> None:
+        self.reset_cause = cause
+
+    def power_on(self) -> None:
+        self.valve_log: list[tuple[float, float, int]] = []
+        self.error: ModelError | None = None
+        self.stalled = False
+        self.chip_reset("power-on")
+
+    def chip_reset(self, cause: str) -> None:
+        self.resets.append((self.tb.now, cause))
+        for model, _ in self.models:
+            model.reset()
+        self.core.reset()
+        self.stalled = False
+        self.sleeping = False
+        self.reset_cause = None
+        self.record_valve()
+
+    def models_with_events(self):
+        return [m for m, _ in self.models] + [self.core.systick]
+
+    def next_event(self) -> float:
+        times = [m.next_event() for m in self.models_with_events()]
+        times.append(self.plant.next_event())
+        return min(t for t in times if t is not None)
+
+    def update(self) -> None:
+        for model in self.models_with_events():
+            model.update()
+        while self.plant.next_event() <= self.tb.now:
+            duty, closed = self.valve_pins()
+            self.plant.step(self.plant.next_event(), duty, closed)
+        if self.core.reset_request == "SYSRESETREQ":
+            self.reset_cause = "SYSRESETREQ"
+        elif self.core.reset_request:
+            self.error = ModelError(self.core.reset_request)
+        if self.reset_cause:
+            self.chip_reset(self.reset_cause)
+
+    def idle(self) -> bool:
+        """Asleep in WFI (until an enabled interrupt is pending) or stalled."""
+        if self.sleeping and self.core.nvic.any_pending():
+            self.sleeping = False
+        return self.sleeping or self.stalled
+
+    def idle_to(self, t: float) -> None:
+        self.tb.advance_to(t)
+        self.update()
+
+    def run_slice(self, count: int) -> None:
+        """Take a pending exception, then execute up to `count` instructions (or until WFI, an
+        exception return or a skipped busy-wait)."""
+        core = self.core
+        core.nvic.take()
+        self.poll.clear()  # a busy-wait is a loop within one slice
+        self.wfi_hit = self.stop_slice = False
+        core.exception_exit = False
+        pc = core.pc()
+        try:
+            core.uc.emu_start(pc | 1, 0xFFFFFFFF, 0, count)
+        except U.UcError as exc:
+            self.error = ModelError(f"{exc} at PC {core.pc():#010x}")
+            return
+        if core.exception_exit:
+            self.tb.advance(HANDLER_CYCLES)
+            core.nvic.exit()
+        elif self.wfi_hit:
+            self.sleeping = True
+        elif not self.stop_slice:
+            self.tb.advance(count)
+        self.update()
+
+
+#: Cycles counted for a slice that ends at an exception return (it ran one short handler).
+HANDLER_CYCLES = 50
