@@ -51,15 +51,21 @@ def build_parser() -> Parser:
     p = Parser(prog="python -m pamjax.hardware.rehost", description=__doc__.split("\n")[0])
     add_scenario_options(p)
     p.add_argument("--elf", metavar="PATH", help=f"firmware image (default: {DEFAULT_ELF})")
-    p.add_argument("--rig", default="ideal", choices=sorted(RIG_PRESETS), help="non-ideality preset")
+    p.add_argument(
+        "--rig", default="ideal", choices=sorted(RIG_PRESETS), help="non-ideality preset"
+    )
     for name in RigParams._fields:
         p.add_argument("--" + name.replace("_", "-"), type=non_negative_float, metavar="X",
                        help=f"override {name} (>= 0)")  # fmt: skip
     p.add_argument("--fault", default="none", choices=FAULTS, help="fault to inject")
     p.add_argument("--time", default="real", choices=sorted(TIME_SCALES), help="time mode")
     p.add_argument("--seed", type=seed, default=0, metavar="N", help="sensor-noise seed")
-    p.add_argument("--spring-k", type=positive_float, help="installed spring (N/m); default CONFIG's")
-    p.add_argument("--load-kg", type=non_negative_float, help="installed load (kg); default CONFIG's")
+    p.add_argument(
+        "--spring-k", type=positive_float, help="installed spring (N/m); default CONFIG's"
+    )
+    p.add_argument(
+        "--load-kg", type=non_negative_float, help="installed load (kg); default CONFIG's"
+    )
     return p
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import struct
+from pathlib import Path
 
 import unicorn as U
 from unicorn import arm_const as A
@@ -42,10 +43,10 @@ class ModelError(RuntimeError):
 def load_elf(path) -> list[tuple[int, bytes]]:
     """The PT_LOAD segments of a 32-bit little-endian ARM ELF, at their load (physical)
     addresses: what a flasher writes. Raises ValueError if it is not one."""
-    data = open(path, "rb").read()
+    data = Path(path).read_bytes()
     if data[:4] != b"\x7fELF" or data[4] != 1 or data[5] != 1 or data[18:20] != b"\x28\x00":
         raise ValueError("not a 32-bit little-endian ARM ELF image")
-    phoff, = struct.unpack_from("<I", data, 0x1C)
+    (phoff,) = struct.unpack_from("<I", data, 0x1C)
     phentsize, phnum = struct.unpack_from("<HH", data, 0x2A)
     segments = []
     for i in range(phnum):
@@ -463,7 +464,7 @@ class Core:
         self.frames.append(tuple(uc.reg_read(r) for r in FP_REGS))
         uc.reg_write(A.UC_ARM_REG_SP, sp)
         uc.reg_write(A.UC_ARM_REG_LR, 0xFFFFFFF1 if nested else 0xFFFFFFF9)
-        vector, = struct.unpack("<I", uc.mem_read(self.scs.vtor + 4 * n, 4))
+        (vector,) = struct.unpack("<I", uc.mem_read(self.scs.vtor + 4 * n, 4))
         uc.reg_write(A.UC_ARM_REG_PC, vector & ~1)
 
     def leave(self) -> None:

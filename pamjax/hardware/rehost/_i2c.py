@@ -61,6 +61,7 @@ class I2c1(Peripheral):
     def __init__(self, tb: Timebase, pclk1, bus: Bus, slave, pins_ok):
         self.tb, self.pclk1, self.bus, self.slave, self.pins_ok = tb, pclk1, bus, slave, pins_ok
         self.misuses: list[str] = []
+        self.transfers = 0  # transfers that ended in a clean STOP
         self.reset()
 
     def reset(self) -> None:
@@ -161,6 +162,7 @@ class I2c1(Peripheral):
         self._after(1, self._stop_done)
 
     def _stop_done(self) -> None:
+        self.transfers += 1
         self.cr1 &= ~(1 << 9)
         self.sr2 &= ~(MSL | BUSY | TRA)
         self.sr1 &= ~BTF
@@ -298,12 +300,12 @@ class I2c1(Peripheral):
             self._check_setup()
         self.cr1 = value
         if value >> 8 & 1 and not old >> 8 & 1:
-            if self.event or self.receiving and not self.sr1 & BTF:
+            if self.event or (self.receiving and not self.sr1 & BTF):
                 self.pending_start = True
             else:
                 self._start()
         if value >> 9 & 1 and not old >> 9 & 1:
-            if self.sr2 & MSL and (self.event or self.receiving and not self.sr1 & (RXNE | BTF)):
+            if self.sr2 & MSL and (self.event or (self.receiving and not self.sr1 & (RXNE | BTF))):
                 self.pending_stop = True
             elif self.sr2 & MSL:
                 self._stop()

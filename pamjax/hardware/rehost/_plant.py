@@ -52,7 +52,9 @@ class Plant:
         self.scenario, self.rig = scenario, rig
         self.spring_k, self.load_kg = spring_k, load_kg
         self.k = spring_k if spring_k is not None else 300.0  # until a CONFIG names one
-        self.physics_plant = scenario if load_kg is None else dataclasses.replace(scenario, M=load_kg)
+        self.physics_plant = (
+            scenario if load_kg is None else dataclasses.replace(scenario, M=load_kg)
+        )
         self.physics = initial_state(scenario)
         self.key = jax.random.PRNGKey(seed)
         self.valve, self.branch_end = branch_inverse(PWM_COEFFS, float(scenario.u_max))

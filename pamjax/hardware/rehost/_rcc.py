@@ -58,7 +58,11 @@ class Rcc(Peripheral):
         return None
 
     def pll_hz(self) -> float:
-        m, n, p = self.pllcfgr & 0x3F, (self.pllcfgr >> 6) & 0x1FF, 2 * (((self.pllcfgr >> 16) & 3) + 1)
+        m, n, p = (
+            self.pllcfgr & 0x3F,
+            (self.pllcfgr >> 6) & 0x1FF,
+            2 * (((self.pllcfgr >> 16) & 3) + 1),
+        )
         src = self.hse_hz if self.pllcfgr >> 22 & 1 else HSI_HZ
         return src / m * n / p
 

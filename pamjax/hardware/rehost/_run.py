@@ -80,8 +80,12 @@ class Runner:
         b = self.board
         resets = ", ".join(f"{cause} at {t:.3f} s" for t, cause in b.resets)
         misuses = b.i2c.misuses[:1] + b.usart.misuses[:1]
-        print(f"rehost: {b.tb.now:.3f} s emulated, {self.instructions} instructions, resets: "
-              f"{resets}" + (f"; misuse: {misuses}" if misuses else ""), file=out, flush=True)
+        print(
+            f"rehost: {b.tb.now:.3f} s emulated, {self.instructions} instructions, resets: "
+            f"{resets}" + (f"; misuse: {misuses}" if misuses else ""),
+            file=out,
+            flush=True,
+        )
 
     def _wait(self, seconds: float) -> None:
         if seconds > 0:

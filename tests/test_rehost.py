@@ -1,0 +1,161 @@
+"""The real-board image on the rehost (`pamjax.hardware.rehost`): boot, faults, and mutants of
+the drivers that the models must catch.
+
+Each test builds `BOARD=stm32f405` into a temporary directory and runs the board in-process
+(no pty host) for a little emulated time. Needs arm-none-eabi-gcc and unicorn; without them the
+tests skip, unless PAMJAX_REQUIRE_QEMU=1 (as `.ci/run` sets), which makes that a failure.
+"""
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+FIRMWARE = ROOT / "hardware" / "firmware"
+REQUIRED = os.environ.get("PAMJAX_REQUIRE_QEMU") == "1"
+PERIOD_S = 0.035
+
+
+def _need():
+    missing = [t for t in ("make", "arm-none-eabi-gcc") if shutil.which(t) is None]
+    try:
+        import unicorn  # noqa: F401
+    except ImportError:
+        missing.append("unicorn (pip install -e '.[dev]')")
+    if missing:
+        reason = f"needs {', '.join(missing)}"
+        if REQUIRED:
+            pytest.fail(f"{reason}; PAMJAX_REQUIRE_QEMU=1 forbids skipping")
+        pytest.skip(reason)
+
+
+def _build(src: Path, out: Path) -> Path:
+    proc = subprocess.run(["make", "-s", "-C", str(src), "BOARD=stm32f405", f"OUT={out}"],
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out / "firmware.elf"
+
+
+@pytest.fixture(scope="module")
+def elf(tmp_path_factory):
+    _need()
+    return _build(FIRMWARE, tmp_path_factory.mktemp("stm32f405"))
+
+
+def _board(elf_path, fault="none"):
+    from pamjax.hardware.emulator._physics import IDEAL
+    from pamjax.hardware.rehost import _board, _cpu, _plant
+    from pamjax.model._config import preset
+
+    plant = _plant.Plant(preset("paper"), IDEAL, 0)
+    return _board.Board(_cpu.load_elf(elf_path), plant, fault)
+
+
+def _run(board, until_s, stall_at=None):
+    while board.tb.now < until_s:
+        if stall_at is not None and board.tb.now >= stall_at and not board.stalled:
+            board.stalled, stall_at = True, None
+        if board.idle():
+            board.idle_to(min(board.next_event(), until_s))
+        else:
+            board.run_slice(2000)
+        if board.error:
+            raise board.error
+    return board
+
+
+def _sensor_configured(board) -> bool:
+    regs = board.mpu.regs
+    return (regs[0x6B], regs[0x1B], regs[0x1C]) == (0x01, 0x18, 0x08)
+
+
+def _systick_period(board) -> float:
+    st = board.core.systick
+    return (st.rvr + 1) / board.tb.hclk
+
+
+def test_flash_holds_firmware_bin(elf):
+    from pamjax.hardware.rehost._cpu import Core, Timebase, load_elf
+
+    image = (elf.parent / "firmware.bin").read_bytes()
+    assert Core(load_elf(elf), Timebase(16e6)).flash_bytes(len(image)) == image
+
+
+def test_boot_configures_the_sensor_and_keeps_the_valve_vented(elf):
+    b = _run(_board(elf), 0.5)
+    assert b.resets == [(0.0, "power-on")]
+    assert b.tb.hclk == 168e6 and _systick_period(b) == pytest.approx(PERIOD_S, rel=1e-9)
+    assert _sensor_configured(b)
+    assert b.iwdg.refreshes >= 10
+    # From reset on, with no ARM, the exhaust pin never closes the exhaust (muscle vented).
+    assert all(closed == 0 for _, _, closed in b.valve_log)
+    assert b.i2c.misuses == []
+
+
+def test_hse_dead_falls_back_to_hsi_with_the_period_kept(elf):
+    b = _run(_board(elf, "hse-dead"), 0.6)
+    assert not b.rcc.cr >> 17 & 1  # no HSE
+    assert not b.rcc.pllcfgr >> 22 & 1  # the PLL runs from the HSI
+    assert _systick_period(b) == pytest.approx(PERIOD_S, rel=1e-9)
+    assert _sensor_configured(b)
+
+
+def test_sda_held_low_at_boot_is_recovered(elf):
+    b = _run(_board(elf, "sda-low"), 0.3)
+    assert b.bus.stuck_bits == 0 and _sensor_configured(b)
+
+
+def test_absent_sensor_is_not_configured(elf):
+    b = _run(_board(elf, "sensor-absent"), 0.3)
+    assert not _sensor_configured(b) and b.mpu.regs[0x6B] == 0x40
+
+
+def test_stalled_core_is_reset_by_the_iwdg_and_vented(elf):
+    b = _run(_board(elf), 1.6, stall_at=0.5)
+    causes = [(round(t, 2), c) for t, c in b.resets]
+    assert causes[1][1] == "IWDG" and 0.9 < b.resets[1][0] < 1.1  # ~0.5 s after the stall
+    after = [closed for t, _, closed in b.valve_log if t >= b.resets[1][0]]
+    assert after and all(c == 0 for c in after)
+    assert _sensor_configured(b)
+
+
+# Each mutant removes one thing the drivers need; the models must notice.
+MUTANTS = {
+    "stop-wait": ("port/stm32f405/mpu6050.c", "    I2C1_CR1 |= I2C_CR1_STOP;\n    return wait_idle() ? fail() : 0;",
+                  "    I2C1_CR1 |= I2C_CR1_STOP;\n    return 0;", "none"),
+    "btf-wait": ("port/stm32f405/mpu6050.c", "    I2C1_DR = value;\n    if (wait_sr1(I2C_SR1_BTF)) return fail();",
+                 "    I2C1_DR = value;", "none"),
+    "sb-wait": ("port/stm32f405/mpu6050.c", "    if (wait_sr1(I2C_SR1_SB)) return -1;\n", "", "none"),
+    "ack-clear": ("port/stm32f405/mpu6050.c", "    I2C1_CR1 &= ~I2C_CR1_ACK;\n    buf[n - 3u]",
+                  "    buf[n - 3u]", "none"),
+    "bus-recovery": ("port/stm32f405/mpu6050.c", "    bus_recover();\n    i2c_setup();\n    g_ready",
+                     "    i2c_setup();\n    g_ready", "sda-low"),
+    "watchdog-refresh": ("port/stm32f405/board.c", "void board_period_done(void) { IWDG_KR = 0xAAAAu; }",
+                         "void board_period_done(void) {}", "none"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(MUTANTS))
+def test_mutant_fails(name, tmp_path):
+    _need()
+    path, old, new, fault = MUTANTS[name]
+    src = tmp_path / "firmware"
+    shutil.copytree(FIRMWARE, src, ignore=shutil.ignore_patterns("build"))
+    text = (src / path).read_text()
+    assert text.count(old) == 1, f"mutant {name}: the code it removes is gone"
+    (src / path).write_text(text.replace(old, new))
+    assert not _healthy(_run(_board(_build(src, tmp_path / "out"), fault), 1.2)), name
+
+
+def _healthy(b) -> bool:
+    """One boot, the sensor configured, a clean transfer every period, no misuse seen."""
+    periods = b.tb.now / PERIOD_S
+    return (len(b.resets) == 1 and _sensor_configured(b) and not b.i2c.misuses
+            and b.i2c.transfers >= 0.8 * periods)  # fmt: skip
+
+
+def test_real_driver_is_healthy(elf):
+    assert _healthy(_run(_board(elf, "sda-low"), 1.2))
