@@ -123,17 +123,18 @@ def test_stalled_core_is_reset_by_the_iwdg_and_vented(elf):
 
 
 # Each mutant removes one thing the drivers need; the models must notice.
+MC, BC = "port/stm32f405/mpu6050.c", "port/stm32f405/board.c"
+STOP = "    I2C1_CR1 |= I2C_CR1_STOP;\n"
 MUTANTS = {
-    "stop-wait": ("port/stm32f405/mpu6050.c", "    I2C1_CR1 |= I2C_CR1_STOP;\n    return wait_idle() ? fail() : 0;",
-                  "    I2C1_CR1 |= I2C_CR1_STOP;\n    return 0;", "none"),
-    "btf-wait": ("port/stm32f405/mpu6050.c", "    I2C1_DR = value;\n    if (wait_sr1(I2C_SR1_BTF)) return fail();",
+    "stop-wait": (MC, STOP + "    return wait_idle() ? fail() : 0;", STOP + "    return 0;",
+                  "none"),
+    "btf-wait": (MC, "    I2C1_DR = value;\n    if (wait_sr1(I2C_SR1_BTF)) return fail();",
                  "    I2C1_DR = value;", "none"),
-    "sb-wait": ("port/stm32f405/mpu6050.c", "    if (wait_sr1(I2C_SR1_SB)) return -1;\n", "", "none"),
-    "ack-clear": ("port/stm32f405/mpu6050.c", "    I2C1_CR1 &= ~I2C_CR1_ACK;\n    buf[n - 3u]",
-                  "    buf[n - 3u]", "none"),
-    "bus-recovery": ("port/stm32f405/mpu6050.c", "    bus_recover();\n    i2c_setup();\n    g_ready",
+    "sb-wait": (MC, "    if (wait_sr1(I2C_SR1_SB)) return -1;\n", "", "none"),
+    "ack-clear": (MC, "    I2C1_CR1 &= ~I2C_CR1_ACK;\n    buf[n - 3u]", "    buf[n - 3u]", "none"),
+    "bus-recovery": (MC, "    bus_recover();\n    i2c_setup();\n    g_ready",
                      "    i2c_setup();\n    g_ready", "sda-low"),
-    "watchdog-refresh": ("port/stm32f405/board.c", "void board_period_done(void) { IWDG_KR = 0xAAAAu; }",
+    "watchdog-refresh": (BC, "void board_period_done(void) { IWDG_KR = 0xAAAAu; }",
                          "void board_period_done(void) {}", "none"),
 }  # fmt: skip
 

@@ -4,11 +4,11 @@ chip resets (IWDG, SYSRESETREQ) that reset everything but SRAM and the plant.
 
 Reads and writes reach a model only while its RCC clock enable is set (otherwise writes are
 lost and reads give 0, as on the chip); an address no model covers stops the run. A busy-wait
-(`POLL_REPEATS` identical reads of one register within one slice, no write between) is skipped to the next
-event of the polled model (or any earlier event), `POLL_STEP_S` at most at a time, so a wait bounded by time still
-ends within `POLL_STEP_S` of its bound; a loop that only reads the cycle counter (a delay) moves
-on by `DELAY_STEP_S`. (Between these, time inside a slice stands still: the loop would spin to
-the slice's end.)
+(`POLL_REPEATS` identical reads of one register within one slice, no write between) is skipped
+to the next event of the polled model (or any earlier event), `POLL_STEP_S` at most at a time,
+so a wait bounded by time still ends within `POLL_STEP_S` of its bound; a loop that only reads
+the cycle counter (a delay) moves on by `DELAY_STEP_S`. (Otherwise time stands still inside a
+slice, and a loop spins to the slice's end.)
 """
 
 from __future__ import annotations

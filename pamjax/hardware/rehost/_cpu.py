@@ -31,7 +31,7 @@ IRQ_BASE = 16
 EXCP_EXCEPTION_EXIT = 8  # QEMU's exception number for a branch to EXC_RETURN
 FRAME_REGS = (A.UC_ARM_REG_R0, A.UC_ARM_REG_R1, A.UC_ARM_REG_R2, A.UC_ARM_REG_R3,
               A.UC_ARM_REG_R12, A.UC_ARM_REG_LR, A.UC_ARM_REG_PC, A.UC_ARM_REG_XPSR)  # fmt: skip
-FP_REGS = tuple(getattr(A, f"UC_ARM_REG_S{i}") for i in range(16)) + (A.UC_ARM_REG_FPSCR,)
+FP_REGS = (*(getattr(A, f"UC_ARM_REG_S{i}") for i in range(16)), A.UC_ARM_REG_FPSCR)
 PRIO_BITS_MASK = 0xF0  # the STM32F4 implements 4 priority bits
 
 
@@ -340,7 +340,7 @@ class CorePeripherals(Peripheral):
             nvic = self.core.nvic
             nvic.ipr[off - 0x400 : off - 0x400 + size] = value.to_bytes(size, "little")
         elif 0xD18 <= off < 0xD24 and off >= 0xD20:
-            woff, word = masked_write(self.core.nvic.shpr3, value, size, off)
+            _, word = masked_write(self.core.nvic.shpr3, value, size, off)
             self.core.nvic.shpr3 = word
         else:
             raise ModelError(f"SCS: {size}-byte write at +{off:#x}")
@@ -471,9 +471,9 @@ class Core:
         uc = self.uc
         sp = uc.reg_read(A.UC_ARM_REG_SP)
         vals = struct.unpack("<8I", uc.mem_read(sp, 32))
-        for r, v in zip(FRAME_REGS[:6], vals[:6]):
+        for r, v in zip(FRAME_REGS[:6], vals[:6], strict=True):
             uc.reg_write(r, v)
-        for r, v in zip(FP_REGS, self.frames.pop()):
+        for r, v in zip(FP_REGS, self.frames.pop(), strict=True):
             uc.reg_write(r, v)
         sp += 32 + (4 if vals[7] >> 9 & 1 else 0)
         uc.reg_write(A.UC_ARM_REG_SP, sp)

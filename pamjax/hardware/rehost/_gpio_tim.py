@@ -115,7 +115,7 @@ class Tim3(Peripheral):
             if value & 1:
                 self._update_event()
         elif off in self.regs:
-            self.regs[off] = value & 0xFFFF if off != 0x34 else value & 0xFFFF
+            self.regs[off] = value & 0xFFFF
             cr1 = self.regs[0x00]
             if off == 0x2C and not cr1 >> 7 & 1:  # ARR without ARPE: immediate
                 self.active["arr"] = value & 0xFFFF

@@ -26,7 +26,7 @@ TEMP_25C = round((25.0 - 36.53) * 340.0)
 
 
 def _int16(x: float) -> int:
-    return max(-32768, min(32767, int(round(x)))) & 0xFFFF
+    return max(-32768, min(32767, round(x))) & 0xFFFF
 
 
 class Mpu6050:
