@@ -117,8 +117,10 @@ def test_stalled_core_is_reset_by_the_iwdg_and_vented(elf):
     b = _run(_board(elf), 1.6, stall_at=0.5)
     causes = [(round(t, 2), c) for t, c in b.resets]
     assert causes[1][1] == "IWDG" and 0.9 < b.resets[1][0] < 1.1  # ~0.5 s after the stall
-    after = [closed for t, _, closed in b.valve_log if t >= b.resets[1][0]]
-    assert after and all(c == 0 for c in after)
+    reset_at = b.resets[1][0]
+    before = [entry for entry in b.valve_log if entry[0] <= reset_at][-1:]
+    after = before + [entry for entry in b.valve_log if entry[0] > reset_at]
+    assert after and all(closed == 0 for _, _, closed in after)
     assert _sensor_configured(b)
 
 
@@ -132,8 +134,8 @@ MUTANTS = {
                  "    I2C1_DR = value;", "none"),
     "sb-wait": (MC, "    if (wait_sr1(I2C_SR1_SB)) return -1;\n", "", "none"),
     "ack-clear": (MC, "    I2C1_CR1 &= ~I2C_CR1_ACK;\n    buf[n - 3u]", "    buf[n - 3u]", "none"),
-    "bus-recovery": (MC, "    bus_recover();\n    i2c_setup();\n    g_ready",
-                     "    i2c_setup();\n    g_ready", "sda-low"),
+    "bus-recovery": (MC, "static void bus_recover(void) {\n", "static void bus_recover(void) {\n"
+                     "    return;\n", "sda-low"),
     "watchdog-refresh": (BC, "void board_period_done(void) { IWDG_KR = 0xAAAAu; }",
                          "void board_period_done(void) {}", "none"),
 }  # fmt: skip
@@ -155,8 +157,26 @@ def _healthy(b) -> bool:
     """One boot, the sensor configured, a clean transfer every period, no misuse seen."""
     periods = b.tb.now / PERIOD_S
     return (len(b.resets) == 1 and _sensor_configured(b) and not b.i2c.misuses
-            and b.i2c.transfers >= 0.8 * periods)  # fmt: skip
+            and not b.i2c.stuck and b.i2c.transfers >= 0.8 * periods)  # fmt: skip
 
 
 def test_real_driver_is_healthy(elf):
     assert _healthy(_run(_board(elf, "sda-low"), 1.2))
+
+
+def test_readme_image_sizes_are_the_builds(elf, tmp_path):
+    """The firmware README's size table is what `arm-none-eabi-size` says of both builds."""
+    import re
+
+    readme = (FIRMWARE / "README.md").read_text()
+    images = {"stm32f405": elf, "qemu": None}
+    proc = subprocess.run(["make", "-s", "-C", str(FIRMWARE), "BOARD=qemu", f"OUT={tmp_path}"],
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    images["qemu"] = tmp_path / "firmware.elf"
+    for board, path in images.items():
+        out = subprocess.run(["arm-none-eabi-size", str(path)], capture_output=True, text=True)
+        text, data, bss = out.stdout.splitlines()[1].split()[:3]
+        row = re.search(rf"^\| {board} \| (\d+) \| (\d+) \| (\d+) \|$", readme, re.M)
+        assert row, f"no size row for {board} in the README"
+        assert row.groups() == (text, data, bss), f"{board}: README {row.groups()}, build {text}"

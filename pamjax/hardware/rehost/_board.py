@@ -82,7 +82,7 @@ class Board:
         self.core.nvic.lines[_cpu.IRQ_BASE + 37] = self.usart
         self._map()
         self._hook_wfi(segments)
-        self.poll: dict[int, tuple[int, int]] = {}
+        self.poll: dict[int, tuple] = {}  # address -> (value, repeats, model)
         self.wfi_hit = False
         self.stop_slice = False
         self.power_on()
@@ -137,16 +137,18 @@ class Board:
     def _poll(self, addr: int, value: int, model) -> None:
         last = self.poll.get(addr)
         n = last[1] + 1 if last and last[0] == value else 1
-        self.poll[addr] = (value, n)
+        self.poll[addr] = (value, n, model)
         if n < POLL_REPEATS:
             return
-        if model is self.core.dwt:  # a delay loop on the cycle counter: let time pass
-            t = min(self.tb.now + DELAY_STEP_S, self.next_event())
-        else:
-            t = model.next_event()
-            if t is None:
+        # The models polled alongside (a time-bounded wait reads its flag and the cycle counter)
+        polled = {m for _, k, m in self.poll.values() if k >= POLL_REPEATS - 1} - {self.core.dwt}
+        if polled:
+            times = [t for t in (m.next_event() for m in polled) if t is not None]
+            if not times:
                 return
-            t = min(t, self.next_event(), self.tb.now + POLL_STEP_S)
+            t = min(*times, self.next_event(), self.tb.now + POLL_STEP_S)
+        else:  # a delay loop on the cycle counter alone: let time pass
+            t = min(self.tb.now + DELAY_STEP_S, self.next_event())
         self.tb.advance_to(t)
         self.update()
         self.poll.clear()

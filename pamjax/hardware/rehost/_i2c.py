@@ -62,6 +62,7 @@ class I2c1(Peripheral):
         self.tb, self.pclk1, self.bus, self.slave, self.pins_ok = tb, pclk1, bus, slave, pins_ok
         self.misuses: list[str] = []
         self.transfers = 0  # transfers that ended in a clean STOP
+        self.stuck = 0  # STOPs the slave's SDA blocked (the last byte of a read acknowledged)
         self.reset()
 
     def reset(self) -> None:
@@ -156,6 +157,7 @@ class I2c1(Peripheral):
         if self.slave_sending and self.last_acked:
             # the slave drives its next bit; the master cannot raise SDA for the STOP
             self.bus.stuck_bits = 9
+            self.stuck += 1
             self.slave_sending = False
             self.cr1 &= ~(1 << 9)
             return
@@ -193,6 +195,11 @@ class I2c1(Peripheral):
             self._pending()
 
     def _tx_done(self) -> None:
+        if self.pending_stop and self.dr_full:
+            # STOP asked for before the last byte left DR: the STOP follows this byte, and the
+            # byte in DR is never sent
+            self.misuse("STOP set while DR still held a byte (before BTF): the byte is not sent")
+            self.dr_full = False
         if not self.slave.write(self.shift):
             self.sr1 |= AF
             self.shift = None
