@@ -80,6 +80,7 @@ class Board:
             (self.core.scs, None), (self.core.dwt, None), (self.dbg, None),
         ]  # fmt: skip
         self.core.nvic.lines[_cpu.IRQ_BASE + 37] = self.usart
+        self.timed = [self.rcc, self.i2c, self.iwdg, self.usart, self.core.systick]
         self._map()
         self._hook_wfi(segments)
         self.poll: dict[int, tuple] = {}  # address -> (value, repeats, model)
@@ -240,15 +241,19 @@ class Board:
         self.record_valve()
 
     def models_with_events(self):
-        return [m for m, _ in self.models] + [self.core.systick]
+        """The models whose state changes with time (the others only on access)."""
+        return self.timed
 
     def next_event(self) -> float:
-        times = [m.next_event() for m in self.models_with_events()]
-        times.append(self.plant.next_event())
-        return min(t for t in times if t is not None)
+        t = self.plant.next_event()
+        for model in self.timed:
+            e = model.next_event()
+            if e is not None and e < t:
+                t = e
+        return t
 
     def update(self) -> None:
-        for model in self.models_with_events():
+        for model in self.timed:
             model.update()
         while self.plant.next_event() <= self.tb.now:
             duty, closed = self.valve_pins()

@@ -9,8 +9,10 @@ unicorn has no NVIC: exception entry and return are done here. Entry stacks the 
 (r0-r3, r12, lr, pc, xPSR, 8-byte aligned as CCR.STKALIGN = 1 asks) on the main stack, sets LR
 to EXC_RETURN (0xFFFFFFF9 from thread mode, 0xFFFFFFF1 nested) and jumps to the vector; the
 handler's `bx lr` to EXC_RETURN reaches unicorn as CPU exception 8 (EXCP_EXCEPTION_EXIT), where
-the frame is unstacked. The floating-point context (s0-s15, FPSCR) is saved beside the frame
-rather than in an extended frame on the stack (72 bytes of stack the model does not use).
+the registers are restored as they were at entry, the floating-point ones included (saved beside
+the frame rather than in an extended frame on the stack: 72 bytes of stack the model does not
+use; a handler that edits its stacked frame, as an RTOS's context switch does, is not
+supported).
 """
 
 from __future__ import annotations
@@ -31,7 +33,6 @@ IRQ_BASE = 16
 EXCP_EXCEPTION_EXIT = 8  # QEMU's exception number for a branch to EXC_RETURN
 FRAME_REGS = (A.UC_ARM_REG_R0, A.UC_ARM_REG_R1, A.UC_ARM_REG_R2, A.UC_ARM_REG_R3,
               A.UC_ARM_REG_R12, A.UC_ARM_REG_LR, A.UC_ARM_REG_PC, A.UC_ARM_REG_XPSR)  # fmt: skip
-FP_REGS = (*(getattr(A, f"UC_ARM_REG_S{i}") for i in range(16)), A.UC_ARM_REG_FPSCR)
 PRIO_BITS_MASK = 0xF0  # the STM32F4 implements 4 priority bits
 
 
@@ -451,31 +452,22 @@ class Core:
 
     def enter(self, n: int, nested: bool) -> None:
         uc = self.uc
-        vals = [uc.reg_read(r) for r in FRAME_REGS]
+        vals = list(uc.reg_read_batch(FRAME_REGS))
         sp = uc.reg_read(A.UC_ARM_REG_SP) - 32
-        xpsr = vals[7]
         if sp & 4:
             sp -= 4
-            xpsr |= 1 << 9
-        vals[7] = xpsr | (1 << 24)  # the stacked xPSR has T set
+            vals[7] |= 1 << 9
+        vals[7] |= 1 << 24  # the stacked xPSR has T set
         if not SRAM_BASE <= sp < SRAM_BASE + SRAM_SIZE:
             raise ModelError(f"stack overflow: exception frame at {sp:#x}")
         uc.mem_write(sp, struct.pack("<8I", *vals))
-        self.frames.append(tuple(uc.reg_read(r) for r in FP_REGS))
-        uc.reg_write(A.UC_ARM_REG_SP, sp)
-        uc.reg_write(A.UC_ARM_REG_LR, 0xFFFFFFF1 if nested else 0xFFFFFFF9)
+        self.frames.append(uc.context_save())
         (vector,) = struct.unpack("<I", uc.mem_read(self.scs.vtor + 4 * n, 4))
-        uc.reg_write(A.UC_ARM_REG_PC, vector & ~1)
+        uc.reg_write_batch([(A.UC_ARM_REG_SP, sp), (A.UC_ARM_REG_LR, 0xFFFFFFF1 if nested else
+                            0xFFFFFFF9), (A.UC_ARM_REG_PC, vector & ~1)])  # fmt: skip
 
     def leave(self) -> None:
-        uc = self.uc
-        sp = uc.reg_read(A.UC_ARM_REG_SP)
-        vals = struct.unpack("<8I", uc.mem_read(sp, 32))
-        for r, v in zip(FRAME_REGS[:6], vals[:6], strict=True):
-            uc.reg_write(r, v)
-        for r, v in zip(FP_REGS, self.frames.pop(), strict=True):
-            uc.reg_write(r, v)
-        sp += 32 + (4 if vals[7] >> 9 & 1 else 0)
-        uc.reg_write(A.UC_ARM_REG_SP, sp)
-        uc.reg_write(A.UC_ARM_REG_XPSR, vals[7] & ~(1 << 9))
-        uc.reg_write(A.UC_ARM_REG_PC, vals[6] & ~1)
+        """Exception return: the registers as they were at entry (the frame is on the stack as
+        the architecture puts it, but is not read back: a handler that edits it is not
+        supported)."""
+        self.uc.context_restore(self.frames.pop())
