@@ -14,6 +14,7 @@ slice, and a loop spins to the slice's end.)
 from __future__ import annotations
 
 import unicorn as U
+from unicorn import arm_const as A
 
 from . import _cpu, _gpio_tim, _i2c, _iwdg, _mpu6050, _rcc, _usart
 from ._cpu import ModelError, Peripheral
@@ -168,12 +169,14 @@ class Board:
                 self.stop_slice = True
                 uc.emu_stop()
 
+        self.cpsie_at: set[int] = set()
         for addr, data in segments:
             for i in range(0, len(data) - 1, 2):
                 op = data[i : i + 2]
                 if op == b"\x30\xbf":
                     self.core.uc.hook_add(U.UC_HOOK_CODE, wfi, None, addr + i, addr + i)
                 elif op == b"\x62\xb6":
+                    self.cpsie_at.add(addr + i)
                     at = addr + i + 2
                     self.core.uc.hook_add(U.UC_HOOK_CODE, unmasked, None, at, at)
 
@@ -269,6 +272,13 @@ class Board:
         """Asleep in WFI (until an enabled interrupt is pending) or stalled."""
         if self.sleeping and self.core.nvic.any_pending():
             self.sleeping = False
+            core = self.core
+            if core.primask() and core.pc() in self.cpsie_at:
+                # woken in `cpsid; ...; wfi; cpsie`: execute the CPSIE here, so the interrupt
+                # is taken at once rather than after one more slice
+                core.uc.reg_write_batch(
+                    [(A.UC_ARM_REG_PRIMASK, 0), (A.UC_ARM_REG_PC, core.pc() + 2)]
+                )
         return self.sleeping or self.stalled
 
     def idle_to(self, t: float) -> None:
