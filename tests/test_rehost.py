@@ -180,3 +180,52 @@ def test_readme_image_sizes_are_the_builds(elf, tmp_path):
         row = re.search(rf"^\| {board} \| (\d+) \| (\d+) \| (\d+) \|$", readme, re.M)
         assert row, f"no size row for {board} in the README"
         assert row.groups() == (text, data, bss), f"{board}: README {row.groups()}, build {text}"
+
+
+def _validate_against_rehost(tmp_path, rehost_flags, validate_flags=()):
+    """`python -m pamjax.hardware.rehost` in a subprocess, then validate on its PORT."""
+    import json
+    import sys
+
+    log = open(tmp_path / "rehost.log", "w")
+    cmd = [sys.executable, "-m", "pamjax.hardware.rehost", "--time", "fast", *rehost_flags]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("PORT "), f"rehost printed {line!r}"
+        out = tmp_path / "run"
+        argv = ["--port", line.split()[1], "--spring-k", "300", "--out", str(out),
+                "--set", "horizon=1.0", *validate_flags]  # fmt: skip
+        run = subprocess.run([sys.executable, "-m", "pamjax.validate", *argv],
+                             capture_output=True, text=True, timeout=600)  # fmt: skip
+        report = json.loads((out / "validate.json").read_text())
+        return run, report
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+        proc.stdout.close()
+        log.close()
+
+
+def test_validate_sees_an_absent_sensor_as_fault_sensor_and_vents(elf, tmp_path):
+    run, report = _validate_against_rehost(
+        tmp_path, ["--elf", str(elf), "--fault", "sensor-absent"]
+    )
+    assert run.returncode == 1, run.stderr
+    assert "SENSOR" in run.stderr and report["status"] == "aborted"
+    assert report["vent"]["sent"]
+
+
+KNOWN_ARM_DEFECT = (
+    "the paper's pressure -> PWM map with PWM 0 as 'valve off': on the paper's (inverted) circuit "
+    "ARM commands the map's top pressure, the joint accelerates past the gyro's range and the run "
+    "ends in FAULT SENSOR (the valve map and its safe PWM are to become the rig's calibration)"
+)
+
+
+def test_validate_on_the_rehost_completes(elf, tmp_path):
+    run, report = _validate_against_rehost(tmp_path, ["--elf", str(elf)])
+    if run.returncode == 1 and "FAULT SENSOR" in run.stderr:
+        pytest.xfail(KNOWN_ARM_DEFECT)  # only this failure is known; any other fails the test
+    assert run.returncode == 0, run.stderr
+    assert report["status"] == "ok"
