@@ -1,11 +1,12 @@
 """One validation path for every entry point: `pamjax`, `python -m pamjax.validate`, the emulator,
-the QEMU launcher and the rig fit read `--preset/--config/--set` through `cli._common`, so a bad
-value gets the same one-line answer (exit 2, `PROG: error: MESSAGE`) from each of them, before any
-of them touches a port, a pty or QEMU."""
+the QEMU launcher, the rehost and the rig fit read `--preset/--config/--set` through
+`cli._common`, so a bad value gets the same one-line answer (exit 2, `PROG: error: MESSAGE`) from
+each of them, before any of them touches a port, a pty or QEMU."""
 
 import pytest
 
 from pamjax import validate
+from pamjax.cli import _rehost as rehost
 from pamjax.cli import main as pamjax_main
 from pamjax.hardware import qemu
 from pamjax.hardware.emulator import __main__ as emulator
@@ -20,6 +21,7 @@ def _entry_points(tmp_path):
         ("validate", "validate", lambda argv: validate.main([*rig, "--out", "out", *argv])),
         ("emulator", "emulator", emulator.main),
         ("qemu", "qemu", qemu.main),
+        ("rehost", "rehost", rehost.main),
         ("fit_rig", "fit_rig", _fit.main),
     ]
 
