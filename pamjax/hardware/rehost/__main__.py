@@ -1,7 +1,5 @@
-"""`python -m pamjax.hardware.rehost` (the command is in pamjax.cli._rehost)."""
-
-import sys
+"""`python -m pamjax.hardware.rehost`: the command is in `pamjax.cli._rehost`."""
 
 from pamjax.cli._rehost import main
 
-sys.exit(main())
+raise SystemExit(main())

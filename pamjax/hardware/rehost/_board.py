@@ -17,7 +17,8 @@ import unicorn as U
 from unicorn import arm_const as A
 
 from . import _cpu, _gpio_tim, _i2c, _iwdg, _mpu6050, _rcc, _usart
-from ._cpu import ModelError, Peripheral
+from ._bus import ModelError, Peripheral, Timebase, masked_write
+from ._scs import IRQ_BASE
 
 POLL_REPEATS = 3
 POLL_STEP_S = 100e-6
@@ -54,7 +55,7 @@ class Board:
         if fault not in FAULTS:
             raise ValueError(f"unknown fault {fault!r}")
         self.fault = fault
-        self.tb = _cpu.Timebase(_rcc.HSI_HZ)
+        self.tb = Timebase(_rcc.HSI_HZ)
         self.core = _cpu.Core(segments, self.tb)
         self.plant = plant
         self.resets: list[tuple[float, str]] = []
@@ -80,7 +81,7 @@ class Board:
             *((p, (0x30, i)) for i, p in enumerate(self.gpio.ports.values())),
             (self.core.scs, None), (self.core.dwt, None), (self.dbg, None),
         ]  # fmt: skip
-        self.core.nvic.lines[_cpu.IRQ_BASE + 37] = self.usart
+        self.core.nvic.lines[IRQ_BASE + 37] = self.usart
         self.timed = [self.rcc, self.i2c, self.iwdg, self.usart, self.core.systick]
         self._map()
         self._hook_wfi(segments)
@@ -130,7 +131,7 @@ class Board:
                     model.byte_write(off, value, size)
                     return
                 old = model.read(off & ~3)
-                off, value = _cpu.masked_write(old, value, size, off)
+                off, value = masked_write(old, value, size, off)
             model.write(off, value)
         except ModelError as exc:
             self.error = exc

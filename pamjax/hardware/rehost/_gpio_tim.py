@@ -10,7 +10,7 @@ input's mean voltage as a fraction of 3.3 V (the RC filter's average).
 
 from __future__ import annotations
 
-from ._cpu import ModelError, Peripheral
+from ._bus import ModelError, Peripheral
 
 PORTS = "ABC"
 MODER_RESET = {"A": 0xA8000000, "B": 0x00000280, "C": 0}

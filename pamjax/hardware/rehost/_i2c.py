@@ -25,7 +25,7 @@ A setup the bus cannot work with (FREQ not PCLK1, SCL above the slave's 400 kHz)
 
 from __future__ import annotations
 
-from ._cpu import ModelError, Peripheral, Timebase
+from ._bus import ModelError, Peripheral, Timebase
 
 SB, ADDR, BTF, STOPF, RXNE, TXE, BERR, ARLO, AF = 1, 2, 4, 16, 64, 128, 256, 512, 1024
 MSL, BUSY, TRA = 1, 2, 4

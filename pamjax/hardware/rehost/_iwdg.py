@@ -8,7 +8,7 @@ the value crosses into the LSI domain. `on_expire` resets the chip.
 
 from __future__ import annotations
 
-from ._cpu import Peripheral, Timebase
+from ._bus import Peripheral, Timebase
 
 LSI_HZ = 32e3
 SYNC_PERIODS = 5

@@ -12,7 +12,7 @@ flash. Peripheral clock enables (AHB1ENR, APB1ENR, APB2ENR) gate the other model
 
 from __future__ import annotations
 
-from ._cpu import ModelError, Peripheral, Timebase
+from ._bus import ModelError, Peripheral, Timebase
 
 HSI_HZ = 16e6
 HSE_STARTUP_S = 2e-3  # datasheet t_SU(HSE), typical

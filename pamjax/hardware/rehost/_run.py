@@ -14,7 +14,7 @@ import select
 import time
 
 from .. import _protocol as P
-from ._cpu import ModelError
+from ._bus import ModelError
 
 SLICE = 2000  # instructions per emu_start: the interrupt latency bound (12 us at 168 MHz)
 STALL_AFTER_SAMPLES = 20

@@ -19,7 +19,7 @@ import fcntl
 import os
 import tty
 
-from ._cpu import Peripheral, Timebase
+from ._bus import Peripheral, Timebase
 
 LINE_BAUD = 115200
 BAUD_TOLERANCE = 0.03
