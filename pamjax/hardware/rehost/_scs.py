@@ -31,6 +31,7 @@ class SysTick:
         self.base = 0  # the cycle (in counter ticks) at which the count was last 0
         self.countflag = False
         self.fired = 0  # wraps already accounted for since base
+        self.cvr_frozen = 0  # the count while the counter is off
 
     def _div(self) -> int:
         return 1 if self.csr & 4 else 8
@@ -47,8 +48,6 @@ class SysTick:
             return self.cvr_frozen
         e = self._ticks() - self.base
         return 0 if e % (self.rvr + 1) == 0 and e else (self.rvr - (e - 1) % (self.rvr + 1))
-
-    cvr_frozen = 0
 
     def update(self) -> None:
         if not self.csr & 1 or not self.rvr:
@@ -97,7 +96,7 @@ class SysTick:
             raise ModelError(f"SysTick: write +{off:#x}")
 
     def _restart(self, value: int) -> None:
-        # value v at ticks t means the count was 0 (v + 1 ticks before a reload to rvr) ...
+        # the count reads `value` now: it was last 0 (then reloaded) rvr - value + 1 ticks ago
         t = self._ticks()
         if value == 0:
             self.base = t
