@@ -61,6 +61,7 @@ SHIMS = {
     "pamjax.hardware.emulator.__main__": "pamjax.cli._emulator",
     "pamjax.hardware.qemu": "pamjax.cli._qemu",
     "pamjax.hardware.fit_rig": "pamjax.cli._fit_rig",
+    "pamjax.hardware.rehost.__main__": "pamjax.cli._rehost",
 }
 SHIM_LINES = 5
 #: Loaded on first use wherever they are needed: matplotlib (and the modules that draw with it),
