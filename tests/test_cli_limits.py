@@ -222,6 +222,4 @@ def test_undecodable_argv_bytes(tmp_path):
     assert b"plot written to " in proc.stdout and b"\\udcff.png" in proc.stdout
     proc = subprocess.run([*argv, b"cost", b"--k", b"3\xff"], capture_output=True, timeout=300)
     assert proc.returncode == 2
-    assert proc.stderr.splitlines() == [
-        b"pamjax: error: argument --k: not a number: '3\\udcff'"
-    ]
+    assert proc.stderr.splitlines() == [b"pamjax: error: argument --k: not a number: '3\\udcff'"]
