@@ -29,11 +29,11 @@ import sys
 from pathlib import Path
 
 from .._errors import InputError
+from ..hardware._rig_scenario import check_rig_reading
 from ..hardware.emulator._physics import RIG_PRESETS, RigParams
 from ._common import (
     Parser,
     add_scenario_options,
-    check_rig_reading,
     non_negative_float,
     positive_float,
     scenario_from_args,
