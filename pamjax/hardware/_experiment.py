@@ -35,6 +35,7 @@ from ..model._scenario import Scenario
 from . import _protocol as P
 from ._link import Link
 from ._log import Recording, RunLog
+from ._realtime import freeze_heap
 
 SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP"}
 
@@ -153,7 +154,11 @@ class Experiment:
         return frames
 
     def handshake(self) -> P.Info:
-        """HELLO until INFO; InputError for a version mismatch, silence or a line of garbage."""
+        """HELLO until INFO; InputError for a version mismatch, silence or a line of garbage.
+
+        First the heap is frozen (`_realtime.freeze_heap`): whatever the caller did before (JAX
+        imports, compiled simulations) is never walked by a collection during the run."""
+        freeze_heap()
         self.link.reset()
         deadline = time.monotonic() + self.timeouts.handshake
         next_hello = 0.0

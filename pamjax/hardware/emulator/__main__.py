@@ -48,6 +48,7 @@ from ...cli._common import (
     seed,
 )
 from .. import _protocol as P
+from .._realtime import freeze_heap
 from ._firmware import EmulatedRig, Faults
 from ._physics import DELAY_SLOTS, RIG_FITS, RIG_PRESETS, RigParams
 
@@ -249,6 +250,7 @@ def main(argv=None) -> int:
         watchdog_periods=args.watchdog_periods,
     )
     rig.warm_up()  # compile before announcing the port, so the first periods keep time
+    freeze_heap()  # and no full collection of JAX's objects stalls a period later
     master, slave, path = _open_pty()
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, lambda *_: sys.exit(0))
