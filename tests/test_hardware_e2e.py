@@ -384,9 +384,9 @@ def in_process_emulator():
 
 
 def test_version_mismatch_is_bad_input(in_process_emulator, tmp_path, capsys):
-    port = in_process_emulator(protocol_version=2)
+    port = in_process_emulator(protocol_version=9)
     err = _bad(capsys, ["--port", port, "--spring-k", "300", "--out", str(tmp_path)])
-    assert "version mismatch" in err and "v2" in err
+    assert "version mismatch" in err and "v9" in err
 
 
 @pytest.mark.parametrize(

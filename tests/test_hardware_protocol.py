@@ -1,9 +1,7 @@
 """The Python codec: known answers, the shared vectors, and hypothesis fuzzing."""
 
-import dataclasses
 import json
 import math
-import struct
 from pathlib import Path
 
 import pytest
@@ -11,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pamjax.hardware import _protocol as P
+from pamjax.hardware import _wire as W
 
 VECTORS = json.loads(
     (Path(__file__).resolve().parents[1] / "hardware/vectors/protocol_vectors.json").read_text()
@@ -124,9 +123,9 @@ def test_decoder_recovers_after_noise_and_single_byte_damage(seqs, noise, damage
 
 
 def test_other_version_is_reported_not_parsed():
-    wire = P.encode_raw(2, int(P.Type.INFO), 0, 0, bytes([2]) + bytes(30))
+    wire = P.encode_raw(9, int(P.Type.INFO), 0, 0, bytes([9]) + bytes(30))
     frame = P.decode_frame(wire[:-1])
-    assert frame.version == 2 and frame.message is None and frame.payload[0] == 2
+    assert frame.version == 9 and frame.message is None and frame.payload[0] == 9
 
 
 def test_oversized_frame_is_dropped_and_counted():
@@ -136,12 +135,9 @@ def test_oversized_frame_is_dropped_and_counted():
 
 
 def _float_fields(cls):
-    """(name, width) of each float field of a message class, from its struct layout."""
-    codes = cls.FORMAT.format.lstrip("<")
-    fields = dataclasses.fields(cls)
-    return [
-        (f.name, 32 if c == "f" else 64) for f, c in zip(fields, codes, strict=True) if c in "fd"
-    ]
+    """(name, width) of each float field of a message class, from the wire table."""
+    fields = W.MESSAGES[cls.TYPE.name].fields
+    return [(name, int(kind[1:])) for name, kind in fields if kind in ("f32", "f64")]
 
 
 WITH_FLOATS = [cls for cls in P.MESSAGES.values() if _float_fields(cls)]
@@ -153,13 +149,12 @@ def _messages_with_any_floats(draw):
     subnormals, signed zeros; the integer fields within their struct ranges."""
     cls = draw(st.sampled_from(WITH_FLOATS))
     floats = dict(_float_fields(cls))
-    codes = cls.FORMAT.format.lstrip("<")
     values = {}
-    for f, c in zip(dataclasses.fields(cls), codes, strict=True):
-        if f.name in floats:
-            values[f.name] = draw(st.floats(width=floats[f.name], allow_nan=True))
+    for name, kind in W.MESSAGES[cls.TYPE.name].fields:
+        if name in floats:
+            values[name] = draw(st.floats(width=floats[name], allow_nan=True))
         else:
-            values[f.name] = draw(st.integers(0, 2 ** (8 * struct.calcsize(c)) - 1))
+            values[name] = draw(st.integers(0, 2 ** int(kind[1:]) - 1))
     return cls(**values)
 
 

@@ -8,14 +8,13 @@ import pytest
 
 import pamjax
 from pamjax.hardware import _protocol as P
+from pamjax.hardware import _valve
+from pamjax.hardware._experiment import config_message
 from pamjax.hardware.emulator._firmware import EmulatedRig
-from pamjax.hardware.emulator._physics import (
-    IDEAL,
-    RigParams,
-    pressure_to_pwm,
-    rig_cost,
-    rig_rollout,
-)
+from pamjax.hardware.emulator._physics import IDEAL, RigParams, rig_cost, rig_rollout
+
+#: A rig's INFO as the host reads it (the angle limit a little inside the rig's).
+INFO = P.Info(P.PROTOCOL_VERSION, 2, 0, 0, 35000, 200.0, -0.2, 4.0, 40.0, 0.0, 1000, 1)
 
 
 def _frames(rig):
@@ -28,10 +27,9 @@ def _send(rig, message, seq=0):
     rig.feed(P.encode_frame(message, seq))
 
 
-def _config(scenario, k=300.0, n=5, mode=0):
-    fields = {n_: float(getattr(scenario, n_)) for n_ in P.CONFIG_FLOATS if hasattr(scenario, n_)}
-    fields.update(k=k, angle_min=-0.2, angle_max=4.0, vel_max=40.0, g_min=1e-6)
-    return P.Config(**fields, n_samples=n, mode=mode)
+def _config(scenario, k=300.0, n=5, mode=0, watchdog_s=0.105, valve=None):
+    """The host's CONFIG (a 3-period watchdog unless told otherwise)."""
+    return config_message(scenario, k, n, P.Mode(mode), INFO, watchdog_s, valve)
 
 
 @pytest.fixture(scope="module")
@@ -70,17 +68,18 @@ def test_dead_time_delays_the_valve_by_whole_and_fractional_periods(scenario):
     np.testing.assert_allclose(out, [0.0, 0.0, 50.0, 100.0, 100.0])
 
 
-def test_pwm_polynomial_as_printed():
-    assert pressure_to_pwm(0.0) == 789  # 788.89 rounded
-    assert pressure_to_pwm(100.0) == round(-100 + 477 - 654.17 + 788.89)
-    assert pressure_to_pwm(float("nan")) == 0
+def test_paper_valve_map_as_printed():
+    assert _valve.valve_pwm(_valve.PAPER, 0.0) == 789  # 788.89 rounded
+    assert _valve.valve_pwm(_valve.PAPER, 100.0) == round(-100 + 477 - 654.17 + 788.89)
+    assert _valve.valve_pwm(_valve.PAPER, float("nan")) == 0
 
 
 def test_handshake_run_and_watchdog(scenario):
     rig = EmulatedRig(scenario, IDEAL)
     _send(rig, P.Hello())
-    (info,) = _frames(rig)
-    assert info.message.protocol_version == 1 and info.message.period_us == 35000
+    info, build = _frames(rig)
+    assert info.message.protocol_version == P.PROTOCOL_VERSION and info.message.period_us == 35000
+    assert build.message.board == "emulator" and build.message.sensor == "simulated"
     _send(rig, P.Start(), 1)
     assert _frames(rig)[0].message.status == P.Fault.BAD_STATE
     _send(rig, _config(scenario), 2)
@@ -120,10 +119,10 @@ def test_rejects_bad_config_and_out_of_range_pressure(scenario):
 
 
 def test_other_version_answers_hello_only(scenario):
-    rig = EmulatedRig(scenario, IDEAL, protocol_version=2)
+    rig = EmulatedRig(scenario, IDEAL, protocol_version=9)
     rig.feed(P.encode_raw(1, int(P.Type.HELLO), 0, 0, b""))
     (info,) = _frames(rig)
-    assert info.version == 2 and info.payload[0] == 2 and info.message is None
+    assert info.version == 9 and info.payload[0] == 9 and info.message is None
 
 
 def test_the_fit_writes_the_presets_file_it_is_loaded_from(tmp_path):

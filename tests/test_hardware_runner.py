@@ -192,7 +192,7 @@ def test_a_lost_last_sample_is_noticed_at_once(scenario, max_lost):
 class ScriptedRig(FakePort):
     """A rig that ACKs every command, rests after ARM and answers START with given SAMPLEs."""
 
-    INFO = P.Info(1, 1, 0, 0, 35000, 200.0, -0.2, 4.012, 40.0, 789.0, 1000, 1)
+    INFO = P.Info(P.PROTOCOL_VERSION, 2, 0, 0, 35000, 200.0, -0.2, 4.012, 40.0, 0.0, 1000, 1)
 
     def __init__(self, samples):
         super().__init__()

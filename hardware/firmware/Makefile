@@ -42,4 +42,10 @@ clean:
 
 else
 include port/stm32f4/board.mk
+# What the BUILD message says: the board, the commit built, the sensor behind pj_hal_read_imu.
+BUILD_ID ?= $(shell git rev-parse --short=12 HEAD 2>/dev/null || echo unknown)
+SENSOR_stm32f405 := mpu6050
+SENSOR_qemu := simulated
+TARGET_CPPFLAGS += -DPJ_BOARD_NAME='"$(BOARD)"' -DPJ_BUILD_ID='"$(BUILD_ID)"' \
+	-DPJ_SENSOR_NAME='"$(SENSOR_$(BOARD))"'
 endif

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import struct
 import sys
 from pathlib import Path
 
@@ -20,12 +21,14 @@ import numpy as np
 
 import pamjax
 from pamjax.hardware import _protocol as P
-from pamjax.hardware.emulator._physics import pressure_to_pwm
+from pamjax.hardware import _valve
+from pamjax.hardware import _wire as W
 
 #: The CONFIG fields the SMC step reads from the scenario (the spring k and g_min come separately).
 SMC_FIELDS = tuple(n for n in P.CONFIG_FLOATS[: P.CONFIG_FLOATS.index("u_max") + 1] if n != "k")
 
 PATH = Path(__file__).with_name("protocol_vectors.json")
+HEADER = Path(__file__).parents[1] / "firmware" / "include" / "pj_wire.h"
 
 BASE = dict(
     F0=15.0, F1=200.0, K0=40.0, K1=2.0, B0=20.0, B1=9.0, B2=-8.0, B3=-3.0, m=15.0, r=5.0, FL=15.0,
@@ -74,12 +77,12 @@ def _smc_cases() -> list[dict]:
 
 
 def _frames() -> list[dict]:
-    config = P.Config(**{n: float(BASE.get(n, 0.0)) for n in P.CONFIG_FLOATS if n in BASE},
-                      k=300.0, angle_min=-0.2, angle_max=4.012, vel_max=40.0, g_min=1e-6,
-                      n_samples=144, mode=0)  # fmt: skip
+    config = P.Config(**_config_values())
     messages = [
         (P.Hello(), 0, 0),
-        (P.Info(1, 1, 0, 0, 35000, 200.0, -0.2, 4.012, 40.0, 789.0, 1000, 1), 0, 123),
+        (P.Info(2, 2, 0, 0, 35000, 200.0, -0.2, 4.012, 40.0, 789.0, 1000, 1), 0, 123),
+        (P.Build("qemu", "0123456789ab", "simulated"), 1, 124),
+        (P.Build("a-board-name-16c", "b" * 24, ""), 2, 125),
         (config, 1, 0),
         (P.Arm(), 2, 0),
         (P.Start(), 3, 0),
@@ -111,6 +114,76 @@ def _frames() -> list[dict]:
     return out
 
 
+def _config_values(**changes) -> dict:
+    """A CONFIG the rig accepts (the fixed scenario, the linear valve map), with `changes`."""
+    values = {n: float(BASE[n]) for n in P.CONFIG_FLOATS if n in BASE}
+    values.update(k=300.0, angle_min=-0.2, angle_max=4.012, vel_max=40.0, g_min=1e-6)
+    values.update(watchdog_s=1.0, n_samples=144, mode=0)
+    values.update(zip(W.VALVE_FIELDS, _valve.named("linear", 200.0), strict=True))
+    values.update(changes)
+    return values
+
+
+def _config_cases() -> dict:
+    """CONFIGs at, just inside and just outside every bound, non-finite values, the rules between
+    fields, and random ones; `ok` holds `_wire.config_violations`' verdicts, which the C check
+    (pj_config_ok) must repeat. Compact, as changes to `base` ("name=float64 bits in hex;..."):
+    the QEMU board's test reads this file into 192 KiB of RAM."""
+    rng = np.random.default_rng(21)
+    paper = dict(zip(W.VALVE_FIELDS, _valve.PAPER, strict=True))
+    cases: list[dict] = []
+    for name, b in W.CONFIG_BOUNDS.items():
+        if name in ("n_samples", "mode"):
+            # (no negative integer: the C test's double -> unsigned conversion would be undefined)
+            values = [b.lo, b.hi, b.hi + 1] if name == "mode" else [b.lo, b.hi, b.lo - 1]
+        else:
+            values = [b.lo, b.hi, np.nextafter(b.lo, -np.inf), np.nextafter(b.hi, np.inf)]
+            values += [np.nan, np.inf, -np.inf, 1e308, -1e308]
+        cases += [{name: v} for v in values]
+    cases += [
+        dict(xd=-0.2, angle_min=-0.2),  # xd on the limit: refused
+        dict(angle_min=1.0, angle_max=0.5, xd=0.7),
+        dict(K0=-300.0),  # K0 + k = 0
+        dict(K0=-299.999),
+        paper,  # over [0, 200]: not monotonic
+        dict(u_max=100.0, **paper),
+        dict(valve_c0=1000.0, valve_c1=-5.0),  # inverted linear: accepted
+        dict(valve_c1=5.0000001),  # past PWM_MAX at u_max
+        dict(valve_c1=0.004),  # less than one count over the range
+    ]
+    floats = [n for n in W.CONFIG_BOUNDS if n not in ("n_samples", "mode")]
+    for _ in range(40):  # a random field across and beyond its bounds
+        name = str(rng.choice(floats))
+        b = W.CONFIG_BOUNDS[name]
+        span = max(abs(b.lo), abs(b.hi), 1.0)
+        cases.append({name: float(rng.uniform(-2 * span, 2 * span))})
+    base = _config_values()
+    changes, verdicts = [], ""
+    for change in cases:
+        verdicts += "0" if W.config_violations({**base, **change}) else "1"
+        changes.append(
+            ";".join(f"{n}={struct.pack('>d', float(v)).hex()}" for n, v in change.items())
+        )
+    return {"base": P.Config(**base).pack().hex(), "changes": changes, "ok": verdicts}
+
+
+def _valve_cases() -> list[dict]:
+    maps = [_valve.PAPER, _valve.named("linear", 200.0), (1000.0, -5.0, 0.0, 0.0),
+            (0.0, 2.0, 0.02, -1e-4), (0.0, 10.0, -0.1, 0.0003)]  # fmt: skip
+    pressures = [0.0, 1.0, 50.0, 99.9, 100.0, 150.5, 199.99, 200.0, -5.0, 230.0, 1000.0]
+    u_maxes = [50.0, 100.0, 100.048, 100.05, 150.0, 200.0]
+    return [
+        {
+            "coeffs": list(c),
+            "pressures": pressures,
+            "pwm": [_valve.valve_pwm(c, p) for p in pressures],
+            "u_max": u_maxes,
+            "ok": "".join("1" if W.valve_map_problem(c, u) is None else "0" for u in u_maxes),
+        }
+        for c in maps
+    ]
+
+
 def _bad_frames() -> list[dict]:
     good = P.encode_frame(P.Sample(1, 0.5, 0.1, 100.0, 500, 0), 3, 70000)[:-1]
     flipped = bytearray(good)
@@ -132,7 +205,6 @@ def build() -> dict:
     cobs_data = [b"", b"\x00", b"\x00\x00", b"\x11\x22\x00\x33", b"\x11\x00\x00\x00",
                  bytes(range(1, 255)), bytes(range(1, 256)), bytes(range(0, 256)),
                  b"\x01" * 254 + b"\x00", b"\x01" * 253, rng.bytes(300)]  # fmt: skip
-    pressures = [0.0, 1.0, 50.0, 99.9, 100.0, 150.5, 199.99, 200.0, -5.0, 230.0, 1000.0]
     return {
         "protocol_version": P.PROTOCOL_VERSION,
         "crc": [{"data": d.hex(), "crc": P.crc16_ccitt(d)} for d in crc_data],
@@ -140,7 +212,8 @@ def build() -> dict:
         "frames": _frames(),
         "bad_frames": _bad_frames(),
         "smc": _smc_cases(),
-        "pwm": [{"pressure": p, "pwm": pressure_to_pwm(p)} for p in pressures],
+        "valve_maps": _valve_cases(),
+        "configs": _config_cases(),
     }
 
 
@@ -149,11 +222,12 @@ def dumps(vectors: dict) -> str:
 
 
 if __name__ == "__main__":
-    text = dumps(build())
+    outputs = {PATH: dumps(build()), HEADER: W.c_header()}
     if "--check" in sys.argv[1:]:
-        if not PATH.exists() or PATH.read_text() != text:
-            print(f"{PATH} is stale: run {Path(__file__).name} without --check", file=sys.stderr)
-            sys.exit(1)
-        sys.exit(0)
-    PATH.write_text(text)
-    print(f"wrote {PATH}")
+        stale = [p for p, text in outputs.items() if not p.exists() or p.read_text() != text]
+        for p in stale:
+            print(f"{p} is stale: run {Path(__file__).name} without --check", file=sys.stderr)
+        sys.exit(1 if stale else 0)
+    for p, text in outputs.items():
+        p.write_text(text)
+        print(f"wrote {p}")

@@ -33,8 +33,10 @@ from pathlib import Path
 from .._errors import InputError, RunFailed
 from .._output import jsonable, to_json
 from ..hardware import _protocol as P
+from ..hardware import _valve
+from ..hardware import _wire as W
 from ..hardware._compare import markdown, run_entry, summary
-from ..hardware._experiment import Experiment, Interrupted, Signals, Timeouts, config_message
+from ..hardware._experiment import WATCHDOG_S, Experiment, Interrupted, Signals, Timeouts
 from ..hardware._link import open_link
 from ..hardware._log import RunDir, timing_stats
 from ..model._simulate import simulate
@@ -65,6 +67,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--load-kg", type=non_negative_float, metavar="M", help="load M at arm L (kg)")
     p.add_argument("--repeats", type=positive_int, default=1, metavar="N")
     p.add_argument("--mode", choices=("rig", "host"), default="rig", help="who runs the SMC")
+    low, high = W.CONFIG_BOUNDS["watchdog_s"][:2]
+    p.add_argument(
+        "--watchdog",
+        type=positive_float,
+        metavar="S",
+        help=f"host silence (s, {low:g} to {high:g}) after which the rig faults and vents "
+        f"(default {WATCHDOG_S[P.Mode.RIG]:g} in rig mode, {WATCHDOG_S[P.Mode.HOST]:g} in host "
+        "mode)",
+    )
+    p.add_argument(
+        "--valve-map",
+        default="linear",
+        metavar="MAP",
+        help="pressure -> PWM map: linear (0 kPa -> PWM 0), paper (the paper's inverted circuit, "
+        "u_max <= 100 kPa) or a JSON file of `python -m pamjax.hardware.valve fit` "
+        "(default linear)",
+    )
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     add_scenario_options(p)
@@ -155,6 +174,12 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
     out = RunDir(args.out, args.overwrite)
     out.check()
     mode = P.Mode.HOST if args.mode == "host" else P.Mode.RIG
+    valve = _valve.load(args.valve_map, float(scenario.u_max))
+    bound = W.CONFIG_BOUNDS["watchdog_s"]
+    if args.watchdog is not None and not bound.lo <= args.watchdog <= bound.hi:
+        raise InputError(
+            f"--watchdog {args.watchdog:g} s is outside [{bound.lo:g}, {bound.hi:g}] s"
+        )
     # Simulate first: a K with no finite simulation is bad input, and the jit compile must not
     # stall the rig's 35 ms loop later.
     sims = {xd: _simulate(k, scenario.replace(xd=xd)) for xd in xds}
@@ -162,7 +187,14 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
         raise NotStarted(f"interrupted ({signals.first()}) before the run started")
     link = open_link(args.port, args.baud)
     timeouts = Timeouts(args.handshake_timeout, 1.0, args.sample_timeout, args.rest_timeout)
-    exp = Experiment(link, timeouts, max_lost=args.max_lost, interrupted=signals.first)
+    exp = Experiment(
+        link,
+        timeouts,
+        max_lost=args.max_lost,
+        interrupted=signals.first,
+        watchdog_s=args.watchdog,
+        valve=valve,
+    )
     try:
         if signals.first():
             raise Interrupted(f"interrupted ({signals.first()})")
@@ -172,7 +204,7 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
                 f"the rig samples every {info.period_us} us but the scenario has T = {scenario.T} s"
             )
         for xd, sim in sims.items():  # the rig's limits, for every target, before the first step
-            config_message(scenario.replace(xd=xd), k, 1, mode, info)
+            exp.config(scenario.replace(xd=xd), k, 1, mode)
             _check_in_range(sim, info)
         log = out.claim()
     except BaseException as exc:
@@ -197,6 +229,8 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
             "firmware": f"{info.fw_major}.{info.fw_minor}.{info.fw_patch}",
         },
         "rig": P.describe(info),
+        "watchdog_s": exp.config(scenario, k, 1, mode).watchdog_s,
+        "valve_map": {"name": args.valve_map, "coeffs": list(valve)},
     }
     code, reason, bad_input = 0, None, None
     started = time.monotonic()

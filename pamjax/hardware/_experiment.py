@@ -33,6 +33,8 @@ from ..model._controller import smc
 from ..model._plant import State
 from ..model._scenario import Scenario
 from . import _protocol as P
+from . import _valve
+from . import _wire as W
 from ._link import Link
 from ._log import Recording, RunLog
 from ._realtime import freeze_heap
@@ -71,10 +73,26 @@ def fault_text(reason: int, value: float) -> str:
     return f"rig FAULT {_fault_name(reason)} (value {value:g})"
 
 
+#: The host silence the rig allows by default (s). Rig mode: the rig runs the controller, the
+#: host only logs, so the watchdog only has to notice a host that is gone; 1 s survives ordinary
+#: host stalls (a busy machine, a slow disk). Host mode: the host's PRESSURE is the controller, so
+#: a few periods (3: 105 ms) and then the valve vents.
+WATCHDOG_S = {P.Mode.RIG: 1.0, P.Mode.HOST: 0.105}
+
+
 def config_message(
-    scenario: Scenario, k: float, n_samples: int, mode: P.Mode, info: P.Info
+    scenario: Scenario,
+    k: float,
+    n_samples: int,
+    mode: P.Mode,
+    info: P.Info,
+    watchdog_s: float | None = None,
+    valve: tuple[float, float, float, float] | None = None,
 ) -> P.Config:
-    """CONFIG for `scenario` (controller model, joint, gains, target) within the rig's limits."""
+    """CONFIG for `scenario` (controller model, joint, gains, target) within the rig's limits,
+    with the watchdog (`WATCHDOG_S[mode]` by default) and the valve map (`_valve`, `linear` by
+    default). Checked by the rig's own rule (`_wire.config_violations`): InputError naming each
+    field the rig would refuse."""
     muscle = scenario.controller_muscle()
     values = {n: float(getattr(muscle, n)) for n in ("F0", "F1", "K0", "K1", "B0", "B1")}
     for n in ("m", "r", "FL", "M", "L", "g0", "C1", "C2", "C3", "xd", "u_max", "g_min"):
@@ -82,16 +100,14 @@ def config_message(
     for n in ("angle_min", "angle_max", "vel_max"):
         values[n] = float(getattr(info, n))
     values["k"] = float(k)
-    if values["u_max"] > info.u_max * (1 + 1e-6):
-        raise InputError(
-            f"u_max = {values['u_max']:g} exceeds the rig's valve limit {info.u_max:g}"
-        )
-    if not info.angle_min < values["xd"] < info.angle_max:
-        raise InputError(
-            f"target xd = {values['xd']:g} rad is outside the rig's range "
-            f"[{info.angle_min:g}, {info.angle_max:g}] rad"
-        )
-    return P.Config(**values, n_samples=int(n_samples), mode=int(mode))
+    values["watchdog_s"] = float(WATCHDOG_S[mode] if watchdog_s is None else watchdog_s)
+    coeffs = valve if valve is not None else _valve.named("linear", values["u_max"])
+    values.update({n: float(c) for n, c in zip(W.VALVE_FIELDS, coeffs, strict=True)})
+    values.update(n_samples=int(n_samples), mode=int(mode))
+    problems = W.config_violations(values)
+    if problems:
+        raise InputError(f"the rig would refuse this CONFIG: {'; '.join(problems)}")
+    return P.Config(**values)
 
 
 def _is_ack(frame: P.Frame, seq: int) -> bool:
@@ -111,8 +127,12 @@ class Experiment:
         timeouts: Timeouts | None = None,
         max_lost: int = 0,
         interrupted: Callable[[], str | None] = lambda: None,
+        watchdog_s: float | None = None,
+        valve: tuple[float, float, float, float] | None = None,
     ):
         self.link = link
+        self.watchdog_s = watchdog_s
+        self.valve = valve
         self.timeouts = timeouts or Timeouts()
         self.max_lost = max_lost
         self.interrupted = interrupted
@@ -239,6 +259,10 @@ class Experiment:
 
     # -- runs -------------------------------------------------------------------------------
 
+    def config(self, scenario: Scenario, k: float, n_samples: int, mode: P.Mode) -> P.Config:
+        """This experiment's CONFIG for one run (`config_message` with its watchdog and map)."""
+        return config_message(scenario, k, n_samples, mode, self.info, self.watchdog_s, self.valve)
+
     def wait_rest(self, tol_angle: float = 0.01, tol_velocity: float = 0.05) -> float:
         """Until the joint is still, wherever it is; returns its angle (the mean of the window).
 
@@ -282,7 +306,7 @@ class Experiment:
             if not self.info.capabilities & P.CAP_HOST_MODE:
                 raise InputError("this rig's firmware has no host-in-the-loop mode")
             _host_smc(0.0, 0.0, float(k), scenario).block_until_ready()  # compile before START
-        self.command(config_message(scenario, k, n_samples, mode, self.info))
+        self.command(self.config(scenario, k, n_samples, mode))
         self.command(P.Arm())
         rest = self.wait_rest()
         record = Recording(step, float(scenario.xd), repeat, n_samples, scenario.T, rest)

@@ -17,7 +17,9 @@ import math
 import struct
 from typing import Any, ClassVar
 
-PROTOCOL_VERSION = 1
+from . import _wire as W
+from ._wire import PROTOCOL_VERSION
+
 HEADER = struct.Struct("<BBHI")
 CRC = struct.Struct("<H")
 #: Largest payload: keeps a decoded frame within 255 bytes, so a rig needs one small buffer.
@@ -31,35 +33,10 @@ class ProtocolError(ValueError):
     carrying a non-finite float (no message of this protocol has a use for NaN or inf)."""
 
 
-class Type(enum.IntEnum):
-    """Message types (header byte 1)."""
-
-    HELLO = 0x01  # host -> rig: who are you? (answered by INFO whatever the version)
-    INFO = 0x02  # rig -> host: versions, sample period, limits, capabilities
-    CONFIG = 0x03  # host -> rig: controller gains, muscle model, K, target, limits, samples, mode
-    ARM = 0x04  # host -> rig: enable the valve and the watchdog; clears a latched fault
-    START = 0x05  # host -> rig: run one step response of CONFIG's n_samples samples
-    SAMPLE = 0x06  # rig -> host: one period's measurement and command
-    STOP = 0x07  # host -> rig: end the run, valve to 0 (stays armed)
-    VENT = 0x08  # host -> rig: valve to 0, exhaust open, disarm (the safe state)
-    FAULT = 0x09  # rig -> host: a safety trip (reason), valve to 0, latched until ARM
-    HEARTBEAT = 0x0A  # both ways: host keeps the watchdog fed; rig answers with its status
-    ACK = 0x0B  # rig -> host: a command was accepted (status 0) or rejected (status != 0)
-    PRESSURE = 0x0C  # host -> rig (host-in-the-loop mode): the pressure for one sample
-
-
-class Fault(enum.IntEnum):
-    """FAULT reasons (also ACK rejection statuses)."""
-
-    NONE = 0
-    WATCHDOG = 1  # no valid frame from the host within three periods
-    SENSOR = 2  # the IMU did not answer or gave a non-finite reading
-    ANGLE_LIMIT = 3  # measured angle outside [angle_min, angle_max]
-    VELOCITY_LIMIT = 4  # |measured velocity| > vel_max
-    PRESSURE_LIMIT = 5  # a commanded pressure outside [0, u_max] or not finite
-    BAD_CONFIG = 6  # CONFIG rejected (non-finite, out of the rig's limits, wrong length)
-    BAD_STATE = 7  # command not allowed now (e.g. START before CONFIG/ARM)
-    VERSION = 8  # frame with another protocol version
+#: Message types (header byte 1), from `_wire.MESSAGES`.
+Type = enum.IntEnum("Type", {name: spec.id for name, spec in W.MESSAGES.items()})
+#: FAULT reasons (also ACK rejection statuses); what each means and what to do: docs/hardware.md.
+Fault = enum.IntEnum("Fault", W.FAULTS)
 
 
 class Mode(enum.IntEnum):
@@ -78,11 +55,14 @@ class RigState(enum.IntEnum):
     FAULTED = 3  # latched fault, valve at 0, until ARM
 
 
-# SAMPLE flag bits
-FLAG_SATURATED = 0x01  # eq 14 asked for a pressure outside [0, u_max]
-FLAG_SINGULAR = 0x02  # |g(x)| < g_min: the controller saturated instead of dividing
-FLAG_HOST_LATE = 0x04  # host-in-the-loop: no PRESSURE for the previous sample, last one held
-FLAG_LAST = 0x08  # the last sample of the run (n_samples reached)
+# SAMPLE flag bits: eq 14 asked for a pressure outside [0, u_max]; |g(x)| < g_min (saturated
+# instead of dividing); host mode: no PRESSURE for the previous sample (last one held); the last
+# sample of the run.
+FLAG_SATURATED = W.FLAGS["SATURATED"]
+FLAG_SINGULAR = W.FLAGS["SINGULAR"]
+FLAG_HOST_LATE = W.FLAGS["HOST_LATE"]
+FLAG_LAST = W.FLAGS["LAST"]
+CAP_HOST_MODE = W.CAPABILITIES["HOST_MODE"]
 
 
 def crc16_ccitt(data: bytes, crc: int = 0xFFFF) -> int:
@@ -126,13 +106,18 @@ def cobs_decode(data: bytes) -> bytes:
 
 @dataclasses.dataclass(frozen=True)
 class Message:
-    """Base of the payload classes: `FORMAT` is the struct layout, fields in the same order."""
+    """Base of the payload classes: `FORMAT` is the struct layout, fields in the same order; text
+    fields (`sN`) are `str` here, NUL-padded ASCII on the wire."""
 
     TYPE: ClassVar[Type]
     FORMAT: ClassVar[struct.Struct] = struct.Struct("<")
 
     def pack(self) -> bytes:
-        return self.FORMAT.pack(*dataclasses.astuple(self))
+        values = (v.encode("ascii", "replace") if isinstance(v, str) else v for v in self._values())
+        return self.FORMAT.pack(*values)
+
+    def _values(self) -> tuple:
+        return dataclasses.astuple(self)
 
     @classmethod
     def unpack(cls, payload: bytes) -> Message:
@@ -140,7 +125,8 @@ class Message:
             raise ProtocolError(
                 f"{cls.TYPE.name} payload has {len(payload)} bytes, expected {cls.FORMAT.size}"
             )
-        return cls(*cls.FORMAT.unpack(payload))
+        values = cls.FORMAT.unpack(payload)
+        return cls(*(_text(v) if isinstance(v, bytes) else v for v in values))
 
     def nonfinite_field(self) -> str | None:
         """The name of the first float field that is NaN or infinite, or None."""
@@ -151,140 +137,49 @@ class Message:
         return None
 
 
-def message(type_: Type, layout: str | None):
-    """Class decorator: a frozen dataclass message of type `type_` whose payload is the struct
-    `layout` of its fields, in order."""
-
-    def make(cls):
-        cls.TYPE = type_
-        if layout is not None:
-            cls.FORMAT = struct.Struct(layout)
-        return dataclasses.dataclass(frozen=True)(cls)
-
-    return make
+def _text(raw: bytes) -> str:
+    return raw.split(b"\x00", 1)[0].decode("ascii", "replace")
 
 
-def _empty(name: str, type_: Type) -> type[Message]:
-    """A message without payload (its meaning is in `Type`)."""
-    namespace = {"TYPE": type_}
-    return dataclasses.make_dataclass(name, [], bases=(Message,), frozen=True, namespace=namespace)
+_PY_TYPES = {"u8": int, "u16": int, "u32": int, "f32": float, "f64": float}
 
 
-Hello = _empty("Hello", Type.HELLO)
-Arm = _empty("Arm", Type.ARM)
-Start = _empty("Start", Type.START)
-Stop = _empty("Stop", Type.STOP)
-Vent = _empty("Vent", Type.VENT)
+def _message_class(class_name: str, type_name: str) -> type[Message]:
+    """The frozen dataclass of message `type_name` in `_wire.MESSAGES`; a message both sides
+    send has defaults (the host's HEARTBEAT is empty)."""
+    spec = W.MESSAGES[type_name]
+    fields = []
+    for name, kind in spec.fields:
+        py = str if kind.startswith("s") else _PY_TYPES[kind]
+        default = py()
+        fields.append(
+            (name, py, dataclasses.field(default=default)) if spec.sender == "both" else (name, py)
+        )
+    namespace = {"TYPE": Type[type_name], "FORMAT": struct.Struct(spec.layout), "__doc__": spec.doc}
+    return dataclasses.make_dataclass(
+        class_name, fields, bases=(Message,), frozen=True, namespace=namespace
+    )
 
 
-@message(Type.INFO, "<BBBBIfffffHB")
-class Info(Message):
-    """Rig description. Angles in rad, velocity rad/s, pressure in the scenario's unit (kPa)."""
+Hello = _message_class("Hello", "HELLO")
+Info = _message_class("Info", "INFO")
+Config = _message_class("Config", "CONFIG")
+Arm = _message_class("Arm", "ARM")
+Start = _message_class("Start", "START")
+Sample = _message_class("Sample", "SAMPLE")
+Stop = _message_class("Stop", "STOP")
+Vent = _message_class("Vent", "VENT")
+FaultMsg = _message_class("FaultMsg", "FAULT")
+Heartbeat = _message_class("Heartbeat", "HEARTBEAT")
+Ack = _message_class("Ack", "ACK")
+Pressure = _message_class("Pressure", "PRESSURE")
+Build = _message_class("Build", "BUILD")
 
-    protocol_version: int
-    fw_major: int
-    fw_minor: int
-    fw_patch: int
-    period_us: int
-    u_max: float
-    angle_min: float
-    angle_max: float
-    vel_max: float
-    pwm_at_zero: float  # Y(0) of the pressure -> PWM polynomial (tells which map is flashed)
-    pwm_max: int
-    capabilities: int  # bit 0: host-in-the-loop mode
-
-
-CAP_HOST_MODE = 0x01
-
-
-@message(Type.CONFIG, None)  # the layout follows from the fields, below
-class Config(Message):
-    """Everything the rig's SMC step needs (eq 14) plus the run length and the mode.
-
-    The float64 fields, in wire order: the controller's muscle model (eq 14 uses F0 F1 K0 K1 B0
-    B1 only), the joint, the gains, the spring and the target, then the rig limits for this run.
-    """
-
-    F0: float
-    F1: float
-    K0: float
-    K1: float
-    B0: float
-    B1: float
-    m: float
-    r: float
-    FL: float
-    M: float
-    L: float
-    g0: float
-    C1: float
-    C2: float
-    C3: float
-    k: float
-    xd: float
-    u_max: float
-    angle_min: float
-    angle_max: float
-    vel_max: float
-    g_min: float
-    n_samples: int
-    mode: int
-
-
-#: CONFIG's float64 fields, in wire order (every field but the last two).
-CONFIG_FLOATS = tuple(f.name for f in dataclasses.fields(Config) if f.type == "float")
-Config.FORMAT = struct.Struct("<" + "d" * len(CONFIG_FLOATS) + "IB")
-
-
-@message(Type.SAMPLE, "<IfffHB")
-class Sample(Message):
-    """One period: sample index i, measured angle (rad) and velocity (rad/s), pressure command."""
-
-    index: int
-    angle: float
-    velocity: float
-    pressure: float
-    pwm: int
-    flags: int
-
-
-@message(Type.FAULT, "<Bf")
-class FaultMsg(Message):
-    """A safety trip: reason (`Fault`) and the offending value (angle, velocity, pressure, ...)."""
-
-    reason: int
-    value: float
-
-
-@message(Type.HEARTBEAT, "<BBff")
-class Heartbeat(Message):
-    """Host -> rig: empty payload is allowed too; rig -> host: its state and last measurement."""
-
-    state: int = 0
-    fault: int = 0
-    angle: float = 0.0
-    velocity: float = 0.0
-
-
-@message(Type.ACK, "<BHB")
-class Ack(Message):
-    """The answer to the host's command of type `acked_type`, sequence number `acked_seq`."""
-
-    acked_type: int
-    acked_seq: int
-    status: int
-
-
-@message(Type.PRESSURE, "<If")
-class Pressure(Message):
-    """Host-in-the-loop: the pressure to apply after sample `index` (scenario unit, kPa)."""
-
-    index: int
-    pressure: float
-
+#: CONFIG's float64 fields, in wire order.
+CONFIG_FLOATS = tuple(n for n, kind in W.MESSAGES["CONFIG"].fields if kind == "f64")
 
 MESSAGES: dict[Type, type[Message]] = {cls.TYPE: cls for cls in Message.__subclasses__()}
+assert set(MESSAGES) == set(Type), "every message of _wire.MESSAGES has its class here"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,12 +17,12 @@ its parent goes), and the launcher exits when QEMU does.
 
 `--time real` (default): 35 ms periods in real time (QEMU's SysTick follows the host clock).
 `--time fast`: FAST_SCALE periods per 35 ms of wall time. The rig's timestamps and INFO still
-count 35 ms periods, so the host's analysis is unchanged, and its watchdog still trips after
-105 ms of silence in wall time (3 x FAST_SCALE periods): a host answers in wall time, whatever
+count 35 ms periods, so the host's analysis is unchanged, and its watchdog still counts the
+CONFIG's watchdog_s in wall time (x FAST_SCALE periods): a host answers in wall time, whatever
 the rig's clock. A host-in-the-loop PRESSURE must then arrive within 35 / FAST_SCALE ms.
 
-`--watchdog-periods N` (default 3, the firmware's): silent 35 ms periods of wall time before the
-firmware's watchdog trips. Tests on a loaded machine give the host more; 3 is what a rig does.
+`--watchdog-periods N` (default: none, each CONFIG's watchdog_s, as on a rig): silent 35 ms
+periods of wall time that trip the firmware's watchdog instead (tests on a loaded machine).
 
 Exit codes: 0 stopped by a signal; 1 QEMU failed or exited by itself; 2 bad input (a bad option
 value, QEMU not installed, the firmware not built), one line on stderr.
@@ -91,9 +91,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--watchdog-periods",
         type=watchdog_periods,
-        default=3,
+        default=0,
         metavar="N",
-        help="silent 35 ms periods before the watchdog trips (3; more for a loaded host)",
+        help="silent 35 ms periods of wall time that trip the watchdog in place of each CONFIG's "
+        "watchdog_s (default: the CONFIG's)",
     )
     p.add_argument("--qemu", default=QEMU, metavar="PATH", help=f"QEMU binary (default: {QEMU})")
     return p

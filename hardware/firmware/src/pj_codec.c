@@ -3,6 +3,8 @@
 
 #include <string.h>
 
+#include "pj_pwm.h"
+
 uint16_t pj_crc16(const uint8_t *data, size_t len) {
     uint16_t crc = 0xFFFFu;
     for (size_t i = 0; i < len; i++) {
@@ -14,9 +16,10 @@ uint16_t pj_crc16(const uint8_t *data, size_t len) {
     return crc;
 }
 
-size_t pj_cobs_encode(const uint8_t *in, size_t len, uint8_t *out) {
+size_t pj_cobs_encode(const uint8_t *in, size_t len, uint8_t *out, size_t cap) {
     size_t code_at = 0, o = 1;
     uint8_t code = 1;
+    if (cap < len + len / 254u + 1u) return 0;
     for (size_t i = 0; i < len; i++) {
         if (in[i] == 0) {
             out[code_at] = code;
@@ -55,22 +58,68 @@ int pj_cobs_decode(const uint8_t *in, size_t len, uint8_t *out, size_t cap) {
     return (int)o;
 }
 
+/* memcpy keeps the IEEE-754 bits; the STM32 and x86-64 are both little-endian. */
+static void put_u8(uint8_t *p, uint8_t v) { p[0] = v; }
 static void put_u16(uint8_t *p, uint16_t v) { p[0] = (uint8_t)v; p[1] = (uint8_t)(v >> 8); }
 static void put_u32(uint8_t *p, uint32_t v) {
     for (int i = 0; i < 4; i++) p[i] = (uint8_t)(v >> (8 * i));
 }
+static void put_f32(uint8_t *p, float v) { memcpy(p, &v, 4); }
+static void put_f64(uint8_t *p, double v) { memcpy(p, &v, 8); }
+static uint8_t get_u8(const uint8_t *p) { return p[0]; }
 static uint16_t get_u16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
 static uint32_t get_u32(const uint8_t *p) {
     return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
 }
-/* memcpy keeps the IEEE-754 bits; the STM32 and x86-64 are both little-endian. */
-static void put_f32(uint8_t *p, float v) { memcpy(p, &v, 4); }
-static void put_f64(uint8_t *p, double v) { memcpy(p, &v, 8); }
 static float get_f32(const uint8_t *p) { float v; memcpy(&v, p, 4); return v; }
 static double get_f64(const uint8_t *p) { double v; memcpy(&v, p, 8); return v; }
 
+#define SIZE_u8 1u
+#define SIZE_u16 2u
+#define SIZE_u32 4u
+#define SIZE_f32 4u
+#define SIZE_f64 8u
+#define SIZE_s16 16u
+#define SIZE_s24 24u
+/* Text fields: NUL-padded bytes, copied whole (the struct's array is the wire field). */
+#define PUT_TEXT(kind, name) memcpy(out + o, m->name, SIZE_##kind);
+#define GET_TEXT(kind, name) memcpy(m->name, p + o, SIZE_##kind);
+#define PUT_NUM(kind, name) put_##kind(out + o, m->name);
+#define GET_NUM(kind, name) m->name = get_##kind(p + o);
+#define PUT_u8 PUT_NUM
+#define PUT_u16 PUT_NUM
+#define PUT_u32 PUT_NUM
+#define PUT_f32 PUT_NUM
+#define PUT_f64 PUT_NUM
+#define PUT_s16 PUT_TEXT
+#define PUT_s24 PUT_TEXT
+#define GET_u8 GET_NUM
+#define GET_u16 GET_NUM
+#define GET_u32 GET_NUM
+#define GET_f32 GET_NUM
+#define GET_f64 GET_NUM
+#define GET_s16 GET_TEXT
+#define GET_s24 GET_TEXT
+#define PUT(kind, name) PUT_##kind(kind, name) o += SIZE_##kind;
+#define GET(kind, name) GET_##kind(kind, name) o += SIZE_##kind;
+
+#define DEFINE_CODEC(lower, UPPER)                                                           \
+    size_t pj_pack_##lower(const pj_##lower *m, uint8_t *out, size_t cap) {                 \
+        size_t o = 0;                                                                         \
+        if (cap < PJ_##UPPER##_SIZE) return 0;                                                \
+        PJ_##UPPER##_FIELDS(PUT)                                                              \
+        return o;                                                                             \
+    }                                                                                         \
+    int pj_unpack_##lower(const uint8_t *p, size_t len, pj_##lower *m) {                      \
+        size_t o = 0;                                                                         \
+        if (len != PJ_##UPPER##_SIZE) return PJ_ERR_LENGTH;                                   \
+        PJ_##UPPER##_FIELDS(GET)                                                              \
+        return PJ_OK;                                                                         \
+    }
+PJ_PAYLOAD_MESSAGES(DEFINE_CODEC)
+
 size_t pj_encode_frame(uint8_t type, uint16_t seq, uint32_t t_us, const uint8_t *payload,
-                       size_t payload_len, uint8_t *out) {
+                       size_t payload_len, uint8_t *out, size_t cap) {
     uint8_t body[PJ_MAX_FRAME];
     if (payload_len > PJ_MAX_PAYLOAD) return 0;
     body[0] = PJ_PROTOCOL_VERSION;
@@ -81,7 +130,9 @@ size_t pj_encode_frame(uint8_t type, uint16_t seq, uint32_t t_us, const uint8_t 
     size_t n = PJ_HEADER_SIZE + payload_len;
     put_u16(body + n, pj_crc16(body, n));
     n += PJ_CRC_SIZE;
-    size_t m = pj_cobs_encode(body, n, out);
+    if (cap == 0) return 0;
+    size_t m = pj_cobs_encode(body, n, out, cap - 1u);
+    if (m == 0) return 0;
     out[m++] = 0;
     return m;
 }
@@ -101,90 +152,15 @@ int pj_decode_frame(const uint8_t *in, size_t len, pj_frame *f) {
     return PJ_OK;
 }
 
-size_t pj_pack_info(const pj_info *m, uint8_t *out) {
-    out[0] = m->protocol_version; out[1] = m->fw_major; out[2] = m->fw_minor; out[3] = m->fw_patch;
-    put_u32(out + 4, m->period_us);
-    put_f32(out + 8, m->u_max);
-    put_f32(out + 12, m->angle_min);
-    put_f32(out + 16, m->angle_max);
-    put_f32(out + 20, m->vel_max);
-    put_f32(out + 24, m->pwm_at_zero);
-    put_u16(out + 28, m->pwm_max);
-    out[30] = m->capabilities;
-    return 31;
-}
-
-size_t pj_pack_sample(const pj_sample *m, uint8_t *out) {
-    put_u32(out, m->index);
-    put_f32(out + 4, m->angle);
-    put_f32(out + 8, m->velocity);
-    put_f32(out + 12, m->pressure);
-    put_u16(out + 16, m->pwm);
-    out[18] = m->flags;
-    return PJ_SAMPLE_SIZE;
-}
-
-int pj_unpack_sample(const uint8_t *p, size_t len, pj_sample *m) {
-    if (len != PJ_SAMPLE_SIZE) return PJ_ERR_LENGTH;
-    m->index = get_u32(p);
-    m->angle = get_f32(p + 4);
-    m->velocity = get_f32(p + 8);
-    m->pressure = get_f32(p + 12);
-    m->pwm = get_u16(p + 16);
-    m->flags = p[18];
-    return PJ_OK;
-}
-
-size_t pj_pack_fault(uint8_t reason, float value, uint8_t *out) {
-    out[0] = reason;
-    put_f32(out + 1, value);
-    return 5;
-}
-
-size_t pj_pack_ack(uint8_t acked_type, uint16_t acked_seq, uint8_t status, uint8_t *out) {
-    out[0] = acked_type;
-    put_u16(out + 1, acked_seq);
-    out[3] = status;
-    return 4;
-}
-
-size_t pj_pack_heartbeat(uint8_t state, uint8_t fault, float angle, float velocity, uint8_t *out) {
-    out[0] = state;
-    out[1] = fault;
-    put_f32(out + 2, angle);
-    put_f32(out + 6, velocity);
-    return 10;
-}
-
-#define CONFIG_FIELDS(X) X(F0) X(F1) X(K0) X(K1) X(B0) X(B1) X(m) X(r) X(FL) X(M) X(L) X(g0) \
-    X(C1) X(C2) X(C3) X(k) X(xd) X(u_max) X(angle_min) X(angle_max) X(vel_max) X(g_min)
-
-size_t pj_pack_config(const pj_config *m, uint8_t *out) {
-    size_t o = 0;
-#define PUT(name) put_f64(out + o, m->name); o += 8;
-    CONFIG_FIELDS(PUT)
-#undef PUT
-    put_u32(out + o, m->n_samples);
-    out[o + 4] = m->mode;
-    return o + 5;
-}
-
-int pj_unpack_config(const uint8_t *p, size_t len, pj_config *m) {
-    size_t o = 0;
-    if (len != PJ_CONFIG_SIZE) return PJ_ERR_LENGTH;
-#define GET(name) m->name = get_f64(p + o); o += 8;
-    CONFIG_FIELDS(GET)
-#undef GET
-    m->n_samples = get_u32(p + o);
-    m->mode = p[o + 4];
-    return PJ_OK;
-}
-
-int pj_unpack_pressure(const uint8_t *p, size_t len, uint32_t *index, float *pressure) {
-    if (len != 8) return PJ_ERR_LENGTH;
-    *index = get_u32(p);
-    *pressure = get_f32(p + 4);
-    return PJ_OK;
+int pj_config_ok(const pj_config *c) {
+    /* (double) v >= lo is false for NaN: a non-finite value is out of bounds. */
+#define IN_BOUNDS(name, lo, hi) \
+    if (!((double)c->name >= (lo) && (double)c->name <= (hi))) return 0;
+    PJ_CONFIG_BOUNDS(IN_BOUNDS)
+#undef IN_BOUNDS
+    double valve[4] = {c->valve_c0, c->valve_c1, c->valve_c2, c->valve_c3};
+    return c->angle_min < c->xd && c->xd < c->angle_max && c->K0 + c->k > 0 &&
+           pj_valve_map_ok(valve, c->u_max, PJ_PWM_MAX);
 }
 
 void pj_splitter_init(pj_splitter *s) { s->len = 0; s->overflow = 0; }

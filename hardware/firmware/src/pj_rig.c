@@ -8,52 +8,61 @@
 #include "pj_pwm.h"
 
 static void send(pj_rig *rig, uint8_t type, const uint8_t *payload, size_t len) {
-    uint8_t wire[PJ_MAX_ENCODED + 1];
-    size_t n = pj_encode_frame(type, rig->seq++, pj_hal_micros(), payload, len, wire);
+    uint8_t wire[PJ_MAX_WIRE];
+    size_t n = pj_encode_frame(type, rig->seq++, pj_hal_micros(), payload, len, wire, sizeof wire);
     pj_hal_uart_write(wire, n);
 }
 
 static void ack(pj_rig *rig, const pj_frame *f, uint8_t status) {
-    uint8_t p[4];
-    send(rig, PJ_ACK, p, pj_pack_ack(f->type, f->seq, status, p));
+    pj_ack m = {f->type, f->seq, status};
+    uint8_t p[PJ_ACK_SIZE];
+    send(rig, PJ_ACK, p, pj_pack_ack(&m, p, sizeof p));
 }
 
+static void send_heartbeat(pj_rig *rig) {
+    pj_heartbeat m = {rig->state, rig->fault, (float)rig->angle, (float)rig->velocity};
+    uint8_t p[PJ_HEARTBEAT_SIZE];
+    send(rig, PJ_HEARTBEAT, p, pj_pack_heartbeat(&m, p, sizeof p));
+}
+
+static uint16_t pwm_of(const pj_rig *rig, double p_kpa) {
+    return pj_valve_pwm(rig->valve, p_kpa, PJ_PWM_MAX);
+}
+
+/* 0 kPa through the loaded map: PWM 0 on a normally wired valve, its Y(0) on an inverted one. */
 static void valve_off(pj_rig *rig) {
-    pj_hal_set_pwm(0);
+    pj_hal_set_pwm(pwm_of(rig, 0.0));
     rig->pressure = 0.0;
 }
 
 void pj_rig_init(pj_rig *rig) {
     memset(rig, 0, sizeof *rig);
     pj_splitter_init(&rig->split);
-    rig->watchdog_periods = PJ_WATCHDOG_PERIODS;
+    rig->time_scale = 1u;
     valve_off(rig);
     pj_hal_vent(1);
 }
 
+void pj_rig_clock(pj_rig *rig, uint32_t time_scale, uint32_t override_periods) {
+    rig->time_scale = time_scale ? time_scale : 1u;
+    rig->watchdog_override = override_periods * rig->time_scale;
+}
+
 void pj_rig_fault(pj_rig *rig, uint8_t reason, float value) {
-    uint8_t p[5];
+    pj_fault m = {reason, value};
+    uint8_t p[PJ_FAULT_SIZE];
     valve_off(rig);
     pj_hal_vent(1); /* the safe state: no air held in the muscle while nobody is in charge */
     rig->state = PJ_STATE_FAULTED;
     rig->fault = reason;
-    send(rig, PJ_FAULT, p, pj_pack_fault(reason, value, p));
+    send(rig, PJ_FAULT, p, pj_pack_fault(&m, p, sizeof p));
 }
 
-/* A limit as the host may send it back: the larger (or smaller) of the constant and its float32
- * INFO value, so -0.2 rad returned as -0.2000000029 is accepted. */
-static double hi(double limit) { double f = (double)(float)limit; return f > limit ? f : limit; }
-static double lo(double limit) { double f = (double)(float)limit; return f < limit ? f : limit; }
-
-static int config_ok(const pj_config *c) {
-    const double *v = &c->F0;
-    for (int i = 0; i < PJ_CONFIG_FLOATS; i++)
-        if (!isfinite(v[i])) return 0;
-    return c->m > 0 && c->r > 0 && c->k > 0 && c->u_max > 0 && c->u_max <= hi(PJ_RIG_U_MAX) &&
-           c->angle_min >= lo(PJ_RIG_ANGLE_MIN) && c->angle_max <= hi(PJ_RIG_ANGLE_MAX) &&
-           c->angle_min < c->angle_max && c->xd > c->angle_min && c->xd < c->angle_max &&
-           c->vel_max > 0 && c->vel_max <= hi(PJ_RIG_VEL_MAX) && c->g_min > 0 && c->n_samples >= 1 &&
-           c->mode <= 1;
+/* CONFIG's watchdog_s in periods of wall time, to the nearest period (as the emulator). */
+static uint32_t watchdog_ticks(const pj_rig *rig, double watchdog_s) {
+    if (rig->watchdog_override) return rig->watchdog_override;
+    double ticks = floor(watchdog_s * rig->time_scale / (PJ_PERIOD_US * 1e-6) + 0.5);
+    return ticks < 1.0 ? 1u : (uint32_t)ticks;
 }
 
 static void use_config(pj_rig *rig, const pj_config *c) {
@@ -63,16 +72,25 @@ static void use_config(pj_rig *rig, const pj_config *c) {
     s->m = c->m; s->r = c->r; s->FL = c->FL; s->M = c->M; s->L = c->L; s->g0 = c->g0;
     s->C1 = c->C1; s->C2 = c->C2; s->C3 = c->C3;
     s->k = c->k; s->xd = c->xd; s->u_max = c->u_max; s->g_min = c->g_min;
+    rig->valve[0] = c->valve_c0; rig->valve[1] = c->valve_c1;
+    rig->valve[2] = c->valve_c2; rig->valve[3] = c->valve_c3;
+    rig->watchdog_ticks = watchdog_ticks(rig, c->watchdog_s);
     rig->configured = 1;
+    valve_off(rig); /* not running (CONFIG is refused then): 0 kPa through the new map */
 }
 
 static void send_info(pj_rig *rig) {
-    pj_info info = {PJ_PROTOCOL_VERSION, PJ_FW_MAJOR, PJ_FW_MINOR, PJ_FW_PATCH, PJ_PERIOD_US,
-                    (float)PJ_RIG_U_MAX, (float)PJ_RIG_ANGLE_MIN, (float)PJ_RIG_ANGLE_MAX,
-                    (float)PJ_RIG_VEL_MAX, (float)pj_pressure_to_pwm(0.0, PJ_PWM_MAX), PJ_PWM_MAX,
-                    PJ_CAP_HOST_MODE};
-    uint8_t p[PJ_INFO_SIZE];
-    send(rig, PJ_INFO, p, pj_pack_info(&info, p));
+    pj_info m = {PJ_PROTOCOL_VERSION, PJ_FW_MAJOR, PJ_FW_MINOR, PJ_FW_PATCH, PJ_PERIOD_US,
+                 (float)PJ_RIG_U_MAX, (float)PJ_RIG_ANGLE_MIN, (float)PJ_RIG_ANGLE_MAX,
+                 (float)PJ_RIG_VEL_MAX, (float)pwm_of(rig, 0.0), PJ_PWM_MAX, PJ_CAP_HOST_MODE};
+    pj_build b;
+    uint8_t p[PJ_INFO_SIZE], q[PJ_BUILD_SIZE];
+    send(rig, PJ_INFO, p, pj_pack_info(&m, p, sizeof p));
+    memset(&b, 0, sizeof b);
+    strncpy(b.board, PJ_BOARD_NAME, sizeof b.board - 1);
+    strncpy(b.build, PJ_BUILD_ID, sizeof b.build - 1);
+    strncpy(b.sensor, PJ_SENSOR_NAME, sizeof b.sensor - 1);
+    send(rig, PJ_BUILD, q, pj_pack_build(&b, q, sizeof q));
 }
 
 static void handle(pj_rig *rig, const pj_frame *f) {
@@ -89,7 +107,7 @@ static void handle(pj_rig *rig, const pj_frame *f) {
     case PJ_CONFIG: {
         pj_config c;
         if (rig->state == PJ_STATE_RUNNING) { ack(rig, f, PJ_FAULT_BAD_STATE); break; }
-        if (pj_unpack_config(f->payload, f->payload_len, &c) != PJ_OK || !config_ok(&c)) {
+        if (pj_unpack_config(f->payload, f->payload_len, &c) != PJ_OK || !pj_config_ok(&c)) {
             ack(rig, f, PJ_FAULT_BAD_CONFIG);
             break;
         }
@@ -124,19 +142,19 @@ static void handle(pj_rig *rig, const pj_frame *f) {
         ack(rig, f, PJ_FAULT_NONE);
         break;
     case PJ_HEARTBEAT: /* feeds the watchdog (above); the rig sends its own once per period */
+        if (rig->state == PJ_STATE_IDLE) send_heartbeat(rig); /* a reading without arming */
         break;
     case PJ_PRESSURE: {
-        uint32_t index;
-        float u;
+        pj_pressure m;
         if (rig->state != PJ_STATE_RUNNING || rig->cfg.mode != 1) break;
-        if (pj_unpack_pressure(f->payload, f->payload_len, &index, &u) != PJ_OK) break;
-        if (!isfinite(u) || u < 0.0f || u > (float)rig->cfg.u_max) {
-            pj_rig_fault(rig, PJ_FAULT_PRESSURE_LIMIT, u);
+        if (pj_unpack_pressure(f->payload, f->payload_len, &m) != PJ_OK) break;
+        if (!isfinite(m.pressure) || m.pressure < 0.0f || m.pressure > (float)rig->cfg.u_max) {
+            pj_rig_fault(rig, PJ_FAULT_PRESSURE_LIMIT, m.pressure);
             break;
         }
-        pj_hal_set_pwm(pj_pressure_to_pwm(u, PJ_PWM_MAX)); /* applied on arrival */
-        rig->pressure = u;
-        rig->host_index = index + 1;
+        pj_hal_set_pwm(pwm_of(rig, m.pressure)); /* applied on arrival */
+        rig->pressure = m.pressure;
+        rig->host_index = m.index + 1;
         break;
     }
     default:
@@ -167,12 +185,10 @@ void pj_rig_tick(pj_rig *rig) {
     if (rig->state == PJ_STATE_ARMED || rig->state == PJ_STATE_FAULTED) {
         /* Status once per period; the host answers each SAMPLE or HEARTBEAT with a frame, so the
          * watchdog follows the rig's clock, not the host's. */
-        uint8_t hb[10];
-        send(rig, PJ_HEARTBEAT, hb, pj_pack_heartbeat(rig->state, rig->fault, (float)rig->angle,
-                                                   (float)rig->velocity, hb));
+        send_heartbeat(rig);
     }
     if (!live) return;
-    if (++rig->idle_ticks >= rig->watchdog_periods) {
+    if (++rig->idle_ticks >= rig->watchdog_ticks) {
         pj_rig_fault(rig, PJ_FAULT_WATCHDOG, (float)rig->idle_ticks);
         return;
     }
@@ -197,7 +213,7 @@ void pj_rig_tick(pj_rig *rig) {
         u = rig->pressure; /* the host's last command, applied when it arrived */
     }
     s.pressure = (float)u;
-    s.pwm = pj_pressure_to_pwm(s.pressure, PJ_PWM_MAX); /* from what SAMPLE says, as the host */
+    s.pwm = pwm_of(rig, s.pressure); /* from what SAMPLE says, as the host */
     rig->index++;
     if (rig->index >= rig->cfg.n_samples) s.flags |= PJ_FLAG_LAST;
     if (rig->cfg.mode == 0) {
@@ -205,7 +221,7 @@ void pj_rig_tick(pj_rig *rig) {
         rig->pressure = u;
     }
     uint8_t p[PJ_SAMPLE_SIZE];
-    send(rig, PJ_SAMPLE, p, pj_pack_sample(&s, p));
+    send(rig, PJ_SAMPLE, p, pj_pack_sample(&s, p, sizeof p));
     if (s.flags & PJ_FLAG_LAST) {
         valve_off(rig);
         rig->state = PJ_STATE_ARMED;

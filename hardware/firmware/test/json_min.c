@@ -104,7 +104,10 @@ double json_num(const jnode *obj, const char *key) {
 }
 
 int json_hex(const jnode *obj, const char *key, unsigned char *out, size_t cap) {
-    jnode *n = json_get(obj, key);
+    return json_hex_str(json_get(obj, key), out, cap);
+}
+
+int json_hex_str(const jnode *n, unsigned char *out, size_t cap) {
     if (!n || n->type != J_STR || n->len % 2 || n->len / 2 > cap) return -1;
     for (size_t i = 0; i < n->len / 2; i++) {
         char b[3] = {n->str[2 * i], n->str[2 * i + 1], 0};

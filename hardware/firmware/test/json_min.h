@@ -22,5 +22,7 @@ jnode *json_get(const jnode *obj, const char *key);
 double json_num(const jnode *obj, const char *key);
 /* Hex string member decoded into out; returns its byte length or -1. */
 int json_hex(const jnode *obj, const char *key, unsigned char *out, size_t cap);
+/* The same for a string node itself (an array element). */
+int json_hex_str(const jnode *n, unsigned char *out, size_t cap);
 
 #endif

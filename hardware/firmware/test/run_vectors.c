@@ -37,77 +37,107 @@ static void cobs_vectors(jnode *root) {
     for (jnode *v = json_get(root, "cobs")->child; v; v = v->next, i++) {
         unsigned char raw[1024], enc[1100], out[1100], back[1024];
         int n = json_hex(v, "raw", raw, sizeof raw), m = json_hex(v, "encoded", enc, sizeof enc);
-        size_t k = pj_cobs_encode(raw, (size_t)n, out);
+        size_t k = pj_cobs_encode(raw, (size_t)n, out, sizeof out);
         check(k == (size_t)m && !memcmp(out, enc, k), "cobs encode", i);
+        check(n == 0 || pj_cobs_encode(raw, (size_t)n, out, (size_t)n) == 0, "cobs encode capacity", i);
         int d = pj_cobs_decode(enc, (size_t)m, back, sizeof back);
         check(d == n && !memcmp(back, raw, (size_t)n), "cobs decode", i);
     }
 }
 
+/* A message's fields from the vector's JSON object, by the X-macro of pj_wire.h. */
+#define FILL_NUM(kind, name) m.name = json_num(fields, #name);
+#define FILL_TEXT(kind, name)                                                  \
+    {                                                                          \
+        jnode *t = json_get(fields, #name);                                    \
+        memcpy(m.name, t->str, t->len < sizeof m.name ? t->len : sizeof m.name); \
+    }
+#define FILL_u8 FILL_NUM
+#define FILL_u16 FILL_NUM
+#define FILL_u32 FILL_NUM
+#define FILL_f32 FILL_NUM
+#define FILL_f64 FILL_NUM
+#define FILL_s16 FILL_TEXT
+#define FILL_s24 FILL_TEXT
+#define FILL(kind, name) FILL_##kind(kind, name)
+
+/* Pack the vector's fields (must give its payload), unpack its payload and pack that again (must
+ * give the same bytes), and refuse a buffer one byte short. */
+#define CHECK_MESSAGE(lower, UPPER)                                                              \
+    if (type == PJ_##UPPER && n > 0) {                                                           \
+        pj_##lower m, back;                                                                      \
+        unsigned char again[PJ_MAX_PAYLOAD];                                                     \
+        memset(&m, 0, sizeof m);                                                                 \
+        PJ_##UPPER##_FIELDS(FILL)                                                                \
+        plen = pj_pack_##lower(&m, packed, sizeof packed);                                       \
+        check(pj_unpack_##lower(payload, (size_t)n, &back) == PJ_OK &&                           \
+                  pj_pack_##lower(&back, again, sizeof again) == (size_t)n &&                    \
+                  !memcmp(again, payload, (size_t)n),                                            \
+              "payload unpack " #lower, i);                                                      \
+        check(pj_pack_##lower(&m, packed, PJ_##UPPER##_SIZE - 1u) == 0, "pack capacity", i);      \
+        check(pj_unpack_##lower(payload, (size_t)n - 1u, &back) == PJ_ERR_LENGTH, "unpack length", i); \
+    }
+
 static void frame_vectors(jnode *root) {
     int i = 0;
     for (jnode *v = json_get(root, "frames")->child; v; v = v->next, i++) {
-        unsigned char payload[PJ_MAX_PAYLOAD], wire[PJ_MAX_ENCODED + 1], out[PJ_MAX_ENCODED + 1];
+        unsigned char payload[PJ_MAX_PAYLOAD], wire[PJ_MAX_WIRE], out[PJ_MAX_WIRE];
         int n = json_hex(v, "payload", payload, sizeof payload);
         int w = json_hex(v, "wire", wire, sizeof wire);
         uint8_t type = (uint8_t)json_num(v, "type_code");
-        size_t k = pj_encode_frame(type, (uint16_t)json_num(v, "seq"), (uint32_t)json_num(v, "t_us"),
-                                   payload, (size_t)n, out);
+        uint16_t seq = (uint16_t)json_num(v, "seq");
+        uint32_t t_us = (uint32_t)json_num(v, "t_us");
+        size_t k = pj_encode_frame(type, seq, t_us, payload, (size_t)n, out, sizeof out);
         check(k == (size_t)w && !memcmp(out, wire, k), "frame encode", i);
+        check(pj_encode_frame(type, seq, t_us, payload, (size_t)n, out, k - 1u) == 0,
+              "frame encode capacity", i);
         pj_frame f;
         int st = pj_decode_frame(wire, (size_t)w - 1, &f);
-        check(st == PJ_OK && f.type == type && f.seq == (uint16_t)json_num(v, "seq") &&
-                  f.t_us == (uint32_t)json_num(v, "t_us") && f.payload_len == (size_t)n &&
-                  !memcmp(f.payload, payload, (size_t)n),
+        check(st == PJ_OK && f.type == type && f.seq == seq && f.t_us == t_us &&
+                  f.payload_len == (size_t)n && !memcmp(f.payload, payload, (size_t)n),
               "frame decode", i);
         jnode *fields = json_get(v, "fields");
         unsigned char packed[PJ_MAX_PAYLOAD];
         size_t plen = 0;
-        if (type == PJ_SAMPLE) {
-            pj_sample s = {(uint32_t)json_num(fields, "index"), (float)json_num(fields, "angle"),
-                           (float)json_num(fields, "velocity"), (float)json_num(fields, "pressure"),
-                           (uint16_t)json_num(fields, "pwm"), (uint8_t)json_num(fields, "flags")};
-            plen = pj_pack_sample(&s, packed);
-        } else if (type == PJ_CONFIG) {
-            pj_config c, back;
-            double *d = &c.F0;
-            static const char *names[PJ_CONFIG_FLOATS] = {
-                "F0", "F1", "K0", "K1", "B0", "B1", "m", "r", "FL", "M", "L", "g0", "C1", "C2",
-                "C3", "k", "xd", "u_max", "angle_min", "angle_max", "vel_max", "g_min"};
-            for (int j = 0; j < PJ_CONFIG_FLOATS; j++) d[j] = json_num(fields, names[j]);
-            c.n_samples = (uint32_t)json_num(fields, "n_samples");
-            c.mode = (uint8_t)json_num(fields, "mode");
-            plen = pj_pack_config(&c, packed);
-            check(pj_unpack_config(payload, (size_t)n, &back) == PJ_OK && !memcmp(&back.F0, &c.F0, 8 * PJ_CONFIG_FLOATS),
-                  "config unpack", i);
-        } else if (type == PJ_INFO) {
-            pj_info m = {(uint8_t)json_num(fields, "protocol_version"), (uint8_t)json_num(fields, "fw_major"),
-                         (uint8_t)json_num(fields, "fw_minor"), (uint8_t)json_num(fields, "fw_patch"),
-                         (uint32_t)json_num(fields, "period_us"), (float)json_num(fields, "u_max"),
-                         (float)json_num(fields, "angle_min"), (float)json_num(fields, "angle_max"),
-                         (float)json_num(fields, "vel_max"), (float)json_num(fields, "pwm_at_zero"),
-                         (uint16_t)json_num(fields, "pwm_max"), (uint8_t)json_num(fields, "capabilities")};
-            plen = pj_pack_info(&m, packed);
-        } else if (type == PJ_FAULT) {
-            plen = pj_pack_fault((uint8_t)json_num(fields, "reason"), (float)json_num(fields, "value"), packed);
-        } else if (type == PJ_ACK) {
-            plen = pj_pack_ack((uint8_t)json_num(fields, "acked_type"), (uint16_t)json_num(fields, "acked_seq"),
-                               (uint8_t)json_num(fields, "status"), packed);
-        } else if (type == PJ_HEARTBEAT && n > 0) {
-            plen = pj_pack_heartbeat((uint8_t)json_num(fields, "state"), (uint8_t)json_num(fields, "fault"),
-                                     (float)json_num(fields, "angle"), (float)json_num(fields, "velocity"), packed);
-        } else {
-            memcpy(packed, payload, (size_t)n); /* no packer on the rig side (host -> rig only) */
-            plen = (size_t)n;
-            if (type == PJ_PRESSURE) {
-                uint32_t idx;
-                float u;
-                check(pj_unpack_pressure(payload, (size_t)n, &idx, &u) == PJ_OK &&
-                          idx == (uint32_t)json_num(fields, "index") && u == (float)json_num(fields, "pressure"),
-                      "pressure unpack", i);
-            }
-        }
+        PJ_PAYLOAD_MESSAGES(CHECK_MESSAGE)
         check(plen == (size_t)n && !memcmp(packed, payload, plen), "payload pack", i);
+    }
+}
+
+/* Set CONFIG field `key` (len bytes) to v; 0 for an unknown name. */
+static int set_field(pj_config *c, const char *key, size_t len, double v) {
+#define SET(kind, name) \
+    if (len == sizeof #name - 1 && !memcmp(key, #name, len)) { c->name = v; return 1; }
+    PJ_CONFIG_FIELDS(SET)
+#undef SET
+    return 0;
+}
+
+/* CONFIGs the Python side accepts or refuses (pamjax.hardware._wire.config_violations): the
+ * firmware's pj_config_ok must say the same of each. A case is `base` with changes
+ * "name=<float64 bits, hex, big-endian>;...". */
+static void config_vectors(jnode *root) {
+    jnode *cases = json_get(root, "configs"), *ok = json_get(cases, "ok");
+    unsigned char base[PJ_MAX_PAYLOAD];
+    int n = json_hex(cases, "base", base, sizeof base), i = 0;
+    pj_config c0;
+    check(pj_unpack_config(base, (size_t)n, &c0) == PJ_OK && pj_config_ok(&c0), "config base", 0);
+    for (jnode *v = json_get(cases, "changes")->child; v; v = v->next, i++) {
+        pj_config c = c0;
+        int known = 1;
+        for (size_t at = 0; at < v->len;) {
+            const char *key = v->str + at, *eq = memchr(key, '=', v->len - at);
+            if (!eq || (size_t)(eq - v->str) + 17 > v->len) { known = 0; break; }
+            char hex[17];
+            memcpy(hex, eq + 1, 16);
+            hex[16] = 0;
+            uint64_t bits = strtoull(hex, NULL, 16);
+            double value;
+            memcpy(&value, &bits, 8);
+            known &= set_field(&c, key, (size_t)(eq - key), value);
+            at = (size_t)(eq - v->str) + 18; /* past the hex and the ';' */
+        }
+        check(known && (size_t)i < ok->len && pj_config_ok(&c) == (ok->str[i] == '1'), "config check", i);
     }
 }
 
@@ -141,10 +171,29 @@ static void smc_vectors(jnode *root) {
     }
 }
 
+static void read_list(jnode *v, const char *key, double *out, int cap) {
+    int j = 0;
+    for (jnode *e = json_get(v, key)->child; e && j < cap; e = e->next) out[j++] = e->num;
+}
+
+/* Each map: its PWM at each pressure, and whether the rig accepts it over each u_max. */
 static void pwm_vectors(jnode *root) {
     int i = 0;
-    for (jnode *v = json_get(root, "pwm")->child; v; v = v->next, i++)
-        check(pj_pressure_to_pwm(json_num(v, "pressure"), PJ_PWM_MAX) == (uint16_t)json_num(v, "pwm"), "pwm", i);
+    for (jnode *v = json_get(root, "valve_maps")->child; v; v = v->next, i++) {
+        double c[4], p[16], pwm[16], u[16];
+        jnode *ok = json_get(v, "ok");
+        read_list(v, "coeffs", c, 4);
+        read_list(v, "pressures", p, 16);
+        read_list(v, "pwm", pwm, 16);
+        read_list(v, "u_max", u, 16);
+        int np = 0, nu = 0;
+        for (jnode *e = json_get(v, "pressures")->child; e; e = e->next) np++;
+        for (jnode *e = json_get(v, "u_max")->child; e; e = e->next) nu++;
+        for (int j = 0; j < np && j < 16; j++)
+            check(pj_valve_pwm(c, p[j], PJ_PWM_MAX) == (uint16_t)pwm[j], "pwm", i);
+        for (int j = 0; j < nu && j < 16; j++)
+            check(pj_valve_map_ok(c, u[j], PJ_PWM_MAX) == (ok->str[j] == '1'), "valve map", i);
+    }
 }
 
 int main(int argc, char **argv) {
@@ -178,6 +227,7 @@ int main(int argc, char **argv) {
     cobs_vectors(root);
     frame_vectors(root);
     bad_frame_vectors(root);
+    config_vectors(root);
     smc_vectors(root);
     pwm_vectors(root);
     printf("%d checks, %d failures\n", checks, failures);

@@ -1,5 +1,6 @@
-/* State-machine tests of the rig firmware on the host HAL: handshake, a run, the watchdog
- * (three silent periods -> valve 0 and a latched fault until ARM), the limits and the sensor. */
+/* State-machine tests of the rig firmware on the host HAL: handshake (INFO, BUILD), a run, the
+ * watchdog (CONFIG's watchdog_s in periods of wall time -> valve at 0 kPa and a latched fault
+ * until ARM), the CONFIG bounds, the valve map, the limits and the sensor. */
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
@@ -22,8 +23,8 @@ static int checks, failures;
 static uint16_t host_seq;
 
 static void send(pj_rig *rig, uint8_t type, const uint8_t *payload, size_t n) {
-    uint8_t wire[PJ_MAX_ENCODED + 1];
-    size_t w = pj_encode_frame(type, host_seq++, 0, payload, n, wire);
+    uint8_t wire[PJ_MAX_WIRE];
+    size_t w = pj_encode_frame(type, host_seq++, 0, payload, n, wire, sizeof wire);
     pj_rig_feed(rig, wire, w);
 }
 
@@ -44,16 +45,67 @@ static int received(uint8_t type, pj_frame *last) {
     return count;
 }
 
+/* The paper's joint and gains, a 3-period watchdog, the linear valve map (5 counts per kPa). */
 static pj_config config(void) {
-    pj_config c = {15, 200, 40, 2, 20, 9, 15, 5, 15, 0, 1, 9.81, 3, 250, 4.5, 300, 0.877, 200,
-                   -0.2, 4.0, 40.0, 1e-6, 5, 0};
+    pj_config c = {.F0 = 15, .F1 = 200, .K0 = 40, .K1 = 2, .B0 = 20, .B1 = 9, .m = 15, .r = 5,
+                   .FL = 15, .M = 0, .L = 1, .g0 = 9.81, .C1 = 3, .C2 = 250, .C3 = 4.5, .k = 300,
+                   .xd = 0.877, .u_max = 200, .angle_min = -0.2, .angle_max = 4.0, .vel_max = 40.0,
+                   .g_min = 1e-6, .watchdog_s = 0.105, .valve_c0 = 0, .valve_c1 = 5, .valve_c2 = 0,
+                   .valve_c3 = 0, .n_samples = 5, .mode = 0};
     return c;
 }
 
-static void configure_and_arm(pj_rig *rig, pj_config c) {
+static void send_config(pj_rig *rig, pj_config c) {
     uint8_t p[PJ_CONFIG_SIZE];
-    send(rig, PJ_CONFIG, p, pj_pack_config(&c, p));
+    send(rig, PJ_CONFIG, p, pj_pack_config(&c, p, sizeof p));
+}
+
+static void configure_and_arm(pj_rig *rig, pj_config c) {
+    send_config(rig, c);
     send(rig, PJ_ARM, NULL, 0);
+}
+
+static uint16_t pwm_of(const pj_config *c, double p) {
+    double v[4] = {c->valve_c0, c->valve_c1, c->valve_c2, c->valve_c3};
+    return pj_valve_pwm(v, p, PJ_PWM_MAX);
+}
+
+/* Periods of silence until the watchdog trips a run configured with c (0: not within 1000). */
+static int silent_periods_to_fault(pj_rig *rig, pj_config c) {
+    configure_and_arm(rig, c);
+    send(rig, PJ_START, NULL, 0);
+    received(PJ_ACK, NULL);
+    for (int i = 1; i <= 1000; i++) {
+        pj_rig_tick(rig);
+        pj_frame f;
+        if (received(PJ_FAULT, &f)) return f.payload[0] == PJ_FAULT_WATCHDOG ? i : -i;
+        if (rig->state != PJ_STATE_RUNNING) { /* n_samples ran out first */
+            send(rig, PJ_START, NULL, 0);
+        }
+    }
+    return 0;
+}
+
+/* Each CONFIG field at a value past its bounds is refused. */
+static void bounds_are_refused(pj_rig *rig) {
+    pj_frame f;
+    double tiny = 1e-300, huge = 1e308;
+    struct { const char *name; pj_config c; } cases[8];
+    for (int i = 0; i < 8; i++) cases[i].c = config();
+    cases[0].c.m = tiny; cases[1].c.r = tiny; cases[2].c.F0 = huge; cases[3].c.FL = -huge;
+    cases[4].c.B0 = huge; cases[5].c.C1 = huge; cases[6].c.M = huge; cases[7].c.watchdog_s = 10.0;
+    for (int i = 0; i < 8; i++) {
+        send_config(rig, cases[i].c);
+        CHECK(received(PJ_ACK, &f) == 1 && f.payload[3] == PJ_FAULT_BAD_CONFIG);
+    }
+    pj_config c = config();
+    c.valve_c0 = 788.89, c.valve_c1 = -6.5417, c.valve_c2 = 0.0477, c.valve_c3 = -0.0001;
+    send_config(rig, c); /* the paper's map over [0, 200]: not monotonic */
+    CHECK(received(PJ_ACK, &f) == 1 && f.payload[3] == PJ_FAULT_BAD_CONFIG);
+    c.u_max = 100.0; /* on its monotonic range */
+    send_config(rig, c);
+    CHECK(received(PJ_ACK, &f) == 1 && f.payload[3] == PJ_FAULT_NONE);
+    CHECK(hal_host.pwm == 789); /* 0 kPa on the paper's inverted circuit */
 }
 
 int main(void) {
@@ -70,10 +122,25 @@ int main(void) {
     uint16_t crc = pj_crc16(body, 8);
     body[8] = (uint8_t)crc;
     body[9] = (uint8_t)(crc >> 8);
-    w = pj_cobs_encode(body, 10, wire);
+    w = pj_cobs_encode(body, 10, wire, sizeof wire);
     wire[w++] = 0;
     pj_rig_feed(&rig, wire, w);
+    hal_host_t copy = hal_host;
     CHECK(received(PJ_INFO, &f) == 1 && f.payload[0] == PJ_PROTOCOL_VERSION && f.payload_len == PJ_INFO_SIZE);
+    hal_host = copy;
+    pj_build b;
+    CHECK(received(PJ_BUILD, &f) == 1 && pj_unpack_build(f.payload, f.payload_len, &b) == PJ_OK &&
+          !strcmp(b.board, "host"));
+
+    /* Idle: a host HEARTBEAT gets the rig's (state and reading), with nothing armed. */
+    hal_host.angle = 0.25;
+    pj_rig_tick(&rig);
+    CHECK(received(PJ_HEARTBEAT, NULL) == 0);
+    send(&rig, PJ_HEARTBEAT, NULL, 0);
+    pj_heartbeat hb;
+    CHECK(received(PJ_HEARTBEAT, &f) == 1 && pj_unpack_heartbeat(f.payload, f.payload_len, &hb) == PJ_OK &&
+          hb.state == PJ_STATE_IDLE && hb.angle == 0.25f && hal_host.vent == 1);
+    hal_host.angle = 0.0;
 
     /* START before CONFIG/ARM is rejected. */
     send(&rig, PJ_START, NULL, 0);
@@ -82,9 +149,9 @@ int main(void) {
     /* A bad CONFIG (angle limit beyond the rig's range) is rejected. */
     pj_config bad = config();
     bad.angle_max = 10.0;
-    uint8_t p[PJ_CONFIG_SIZE];
-    send(&rig, PJ_CONFIG, p, pj_pack_config(&bad, p));
+    send_config(&rig, bad);
     CHECK(received(PJ_ACK, &f) == 1 && f.payload[3] == PJ_FAULT_BAD_CONFIG);
+    bounds_are_refused(&rig);
 
     /* A run of 5 samples: SMC pressure, PWM from the polynomial, LAST flag, valve 0 at the end. */
     configure_and_arm(&rig, config());
@@ -97,7 +164,8 @@ int main(void) {
         pj_rig_tick(&rig);
         pj_sample s;
         CHECK(received(PJ_SAMPLE, &f) == 1 && pj_unpack_sample(f.payload, f.payload_len, &s) == PJ_OK);
-        CHECK(s.index == (uint32_t)i && s.pwm == pj_pressure_to_pwm(s.pressure, PJ_PWM_MAX));
+        pj_config c = config();
+        CHECK(s.index == (uint32_t)i && s.pwm == pwm_of(&c, s.pressure));
         CHECK(s.pressure >= 0 && s.pressure <= 200);
         CHECK(((s.flags & PJ_FLAG_LAST) != 0) == (i == 4));
         send(&rig, PJ_HEARTBEAT, NULL, 0); /* the host answers every SAMPLE */
@@ -123,16 +191,25 @@ int main(void) {
     CHECK(received(PJ_ACK, &f) == 1 && f.payload[3] == 0 && rig.state == PJ_STATE_ARMED);
     CHECK(hal_host.vent == 0); /* ARM closes the exhaust again */
 
-    /* A board that runs faster than real time scales the watchdog: 4 periods, not 3. */
-    rig.watchdog_periods = 4;
-    send(&rig, PJ_START, NULL, 0);
-    received(PJ_ACK, NULL);
-    for (int i = 0; i < 3; i++) pj_rig_tick(&rig);
-    CHECK(received(PJ_FAULT, NULL) == 0 && rig.state == PJ_STATE_RUNNING);
-    pj_rig_tick(&rig);
-    CHECK(received(PJ_FAULT, &f) == 1 && f.payload[0] == PJ_FAULT_WATCHDOG);
-    rig.watchdog_periods = PJ_WATCHDOG_PERIODS;
+    /* The watchdog is CONFIG's watchdog_s to the nearest period of wall time: 3 periods for
+     * 0.105 s, 29 for 1 s; a board running 4 periods per 35 ms counts 4 times as many; a board
+     * override replaces CONFIG's. */
+    pj_config wc = config();
+    wc.n_samples = 100000;
+    CHECK(silent_periods_to_fault(&rig, wc) == 3);
+    wc.watchdog_s = 1.0;
+    CHECK(silent_periods_to_fault(&rig, wc) == 29);
+    wc.watchdog_s = 0.07;
+    CHECK(silent_periods_to_fault(&rig, wc) == 2);
+    pj_rig_clock(&rig, 4, 0);
+    wc.watchdog_s = 0.105;
+    CHECK(silent_periods_to_fault(&rig, wc) == 12);
+    pj_rig_clock(&rig, 1, 5);
+    CHECK(silent_periods_to_fault(&rig, wc) == 5);
+    pj_rig_clock(&rig, 1, 0);
     send(&rig, PJ_ARM, NULL, 0);
+    received(PJ_ACK, NULL);
+    configure_and_arm(&rig, config());
     received(PJ_ACK, NULL);
 
     /* Angle limit. */
@@ -162,7 +239,7 @@ int main(void) {
     float u = 120.0f;
     memcpy(pp + 4, &u, 4);
     send(&rig, PJ_PRESSURE, pp, 8);
-    CHECK(hal_host.pwm == pj_pressure_to_pwm(120.0, PJ_PWM_MAX));
+    CHECK(hal_host.pwm == pwm_of(&hc, 120.0));
     pj_rig_tick(&rig);
     pj_sample s;
     CHECK(received(PJ_SAMPLE, &f) == 2 && pj_unpack_sample(f.payload, f.payload_len, &s) == PJ_OK &&
@@ -174,7 +251,26 @@ int main(void) {
 
     /* VENT opens the exhaust. */
     send(&rig, PJ_VENT, NULL, 0);
-    CHECK(hal_host.vent == 1 && hal_host.pwm == 0);
+    CHECK(hal_host.vent == 1 && hal_host.pwm == 0 && received(PJ_ACK, NULL) == 1);
+
+    /* An inverted valve (the paper's map): every way to "valve off" drives its Y(0) = 789. */
+    pj_config inv = config();
+    inv.valve_c0 = 788.89, inv.valve_c1 = -6.5417, inv.valve_c2 = 0.0477, inv.valve_c3 = -0.0001;
+    inv.u_max = 100.0;
+    configure_and_arm(&rig, inv);
+    CHECK(received(PJ_ACK, &f) == 2 && f.payload[3] == 0 && hal_host.pwm == 789);
+    send(&rig, PJ_HELLO, NULL, 0);
+    pj_info info;
+    CHECK(received(PJ_INFO, &f) == 1 && pj_unpack_info(f.payload, f.payload_len, &info) == PJ_OK &&
+          info.pwm_at_zero == 789.0f);
+    send(&rig, PJ_START, NULL, 0);
+    pj_rig_tick(&rig);
+    CHECK(hal_host.pwm < 789); /* pressure asked for: fewer counts on this circuit */
+    hal_host.imu_fail = 1;
+    pj_rig_tick(&rig);
+    CHECK(received(PJ_FAULT, &f) == 1 && f.payload[0] == PJ_FAULT_SENSOR && hal_host.pwm == 789 &&
+          hal_host.vent == 1);
+    hal_host.imu_fail = 0;
 
     printf("%d checks, %d failures\n", checks, failures);
     return failures ? 1 : 0;

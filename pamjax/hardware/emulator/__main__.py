@@ -107,9 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--watchdog-periods",
         type=positive_int,
-        default=3,
         metavar="N",
-        help="silent periods before the watchdog trips (the firmware's 3; more for a loaded host)",
+        help="silent 35 ms periods of wall time that trip the watchdog, in place of each "
+        "CONFIG's watchdog_s (for a loaded test host)",
     )
     p.add_argument("--not-a-rig", action="store_true", help="only ever write random bytes")
     p.add_argument("--log", metavar="FILE", help="append received frames as JSON lines")
@@ -248,6 +248,7 @@ def main(argv=None) -> int:
         load_kg=args.load_kg,
         log=log,
         watchdog_periods=args.watchdog_periods,
+        time_scale=args.time_scale,
     )
     rig.warm_up()  # compile before announcing the port, so the first periods keep time
     freeze_heap()  # and no full collection of JAX's objects stalls a period later

@@ -24,14 +24,13 @@ from ...model._controller import smc
 from ...model._plant import State
 from ...model._scenario import Scenario
 from .. import _protocol as P
-from ._physics import RigParams, initial_state, measure, pressure_to_pwm, rig_step
+from .. import _wire as W
+from .._valve import valve_pwm
+from ._physics import RigParams, initial_state, measure, rig_step
 
-FW_VERSION = (1, 0, 0)
-RIG_U_MAX = 200.0
-RIG_ANGLE_MIN = -0.2
-RIG_ANGLE_MAX = 4.012
-RIG_VEL_MAX = 40.0
-WATCHDOG_PERIODS = 3
+FW_VERSION = (2, 0, 0)
+#: What BUILD says (board, build id, sensor).
+BUILD = ("emulator", "pamjax", "simulated")
 
 
 @dataclasses.dataclass
@@ -73,7 +72,8 @@ class EmulatedRig:
         spring_k: float | None = None,
         load_kg: float | None = None,
         log=None,
-        watchdog_periods: int = WATCHDOG_PERIODS,
+        watchdog_periods: int | None = None,
+        time_scale: float = 1.0,
     ):
         self.plant = plant
         self.rig = rig
@@ -83,7 +83,12 @@ class EmulatedRig:
         self.spring_k = spring_k
         self.load_kg = load_kg
         self.log = log
+        # The watchdog counts wall time: CONFIG's watchdog_s, or `watchdog_periods` periods of
+        # 35 ms in its place; `time_scale` ticks make one period of wall time (as the firmware).
         self.watchdog_periods = watchdog_periods
+        self.time_scale = time_scale
+        self.watchdog_ticks = 1
+        self.valve = (0.0, 0.0, 0.0, 0.0)  # the valve map until a CONFIG: PWM 0
         self.outbox = bytearray()
         # As the C firmware: non-finite values are decoded and rejected by the handlers below.
         self.decoder = P.Decoder(finite=False)
@@ -150,6 +155,8 @@ class EmulatedRig:
     def _handle(self, f: P.Frame) -> None:
         if f.type == P.Type.HELLO:
             self._send(self._info())
+            if self.version == P.PROTOCOL_VERSION:  # another version's firmware: its own INFO only
+                self._send(P.Build(*BUILD))
             return
         if f.version != self.version:
             self._ack(f, P.Fault.VERSION)
@@ -187,6 +194,8 @@ class EmulatedRig:
             if self.state != P.RigState.FAULTED:
                 self.state = P.RigState.IDLE
             self._ack(f)
+        elif f.type == P.Type.HEARTBEAT and self.state == P.RigState.IDLE:
+            self._send(P.Heartbeat(int(self.state), int(self.fault), *self.last))
         elif f.type == P.Type.PRESSURE and isinstance(msg, P.Pressure):
             if self.state != P.RigState.RUNNING or self.config.mode != P.Mode.HOST:
                 return
@@ -201,12 +210,9 @@ class EmulatedRig:
             self.version,
             *FW_VERSION,
             round(self.plant.T * 1e6),
-            RIG_U_MAX,
-            RIG_ANGLE_MIN,
-            RIG_ANGLE_MAX,
-            RIG_VEL_MAX,
-            float(pressure_to_pwm(0.0)),
-            1000,
+            *(W.limit(n) for n in ("u_max", "angle_min", "angle_max", "vel_max")),
+            float(valve_pwm(self.valve, 0.0)),
+            W.PWM_MAX,
             P.CAP_HOST_MODE,
         )
 
@@ -221,6 +227,14 @@ class EmulatedRig:
         fields.update(M=c.M, L=c.L, g0=c.g0, C1=c.C1, C2=c.C2, C3=c.C3, xd=c.xd, u_max=c.u_max)
         self.control_scenario = dataclasses.replace(self.plant, **fields, model=None)
         self.control_k = c.k
+        self.valve = (c.valve_c0, c.valve_c1, c.valve_c2, c.valve_c3)
+        self.watchdog_ticks = self._watchdog_ticks(c.watchdog_s)
+
+    def _watchdog_ticks(self, watchdog_s: float) -> int:
+        """Silent ticks that trip the watchdog: pj_rig.c's rule (nearest period of wall time)."""
+        if self.watchdog_periods is not None:
+            return max(1, round(self.watchdog_periods * self.time_scale))
+        return max(1, math.floor(watchdog_s * self.time_scale / self.plant.T + 0.5))
 
     def _fault(self, reason: P.Fault, value: float) -> None:
         self.command = 0.0
@@ -259,7 +273,7 @@ class EmulatedRig:
         if not live:
             return
         self.idle_ticks += 1
-        if self.idle_ticks >= self.watchdog_periods:
+        if self.idle_ticks >= self.watchdog_ticks:
             self._fault(P.Fault.WATCHDOG, float(self.idle_ticks))
             return
         if self.state != P.RigState.RUNNING:
@@ -290,7 +304,7 @@ class EmulatedRig:
             flags |= P.FLAG_LAST
         u32 = float(np.float32(u))
         angle = math.nan if n == self.faults.nan_at else x1m
-        sample = P.Sample(self.index - 1, angle, x2m, u32, pressure_to_pwm(u32), flags)
+        sample = P.Sample(self.index - 1, angle, x2m, u32, valve_pwm(self.valve, u32), flags)
         mangle = {self.faults.drop_at: "drop", self.faults.corrupt_at: "corrupt"}.get(n)
         self._send(sample, mangle)
         self.samples_sent += 1
@@ -304,26 +318,6 @@ class EmulatedRig:
             self.disconnected = True
 
 
-def _f32(x: float) -> float:
-    return float(np.float32(x))
-
-
 def _config_ok(c: P.Config) -> bool:
-    """The firmware's CONFIG check. Limits compare against their float32 INFO values, which is
-    what a host copies back (e.g. -0.2 rad arrives as -0.2000000029...)."""
-    values = [getattr(c, n) for n in P.CONFIG_FLOATS]
-    if not all(math.isfinite(v) for v in values):
-        return False
-    return (
-        c.m > 0
-        and c.r > 0
-        and c.k > 0
-        and 0 < c.u_max <= max(RIG_U_MAX, _f32(RIG_U_MAX))
-        and min(RIG_ANGLE_MIN, _f32(RIG_ANGLE_MIN)) <= c.angle_min < c.angle_max
-        and c.angle_max <= max(RIG_ANGLE_MAX, _f32(RIG_ANGLE_MAX))
-        and c.angle_min < c.xd < c.angle_max
-        and 0 < c.vel_max <= max(RIG_VEL_MAX, _f32(RIG_VEL_MAX))
-        and c.g_min > 0
-        and c.n_samples >= 1
-        and c.mode in (0, 1)
-    )
+    """The firmware's CONFIG check (`_wire.config_violations`, as pj_config_ok)."""
+    return not W.config_violations({n: getattr(c, n) for n in W.CONFIG_BOUNDS})

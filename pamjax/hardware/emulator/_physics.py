@@ -26,7 +26,6 @@ data, written by the fit: `paper-rig`), whose `fit` entries are in `RIG_FITS`.
 from __future__ import annotations
 
 import json
-import math
 from importlib import resources
 from typing import NamedTuple
 
@@ -40,22 +39,6 @@ from ...model._smooth import step_error
 
 #: Length of the valve's delay line in periods (dead times up to (DELAY_SLOTS - 1) T).
 DELAY_SLOTS = 24
-
-#: The paper's pressure -> PWM polynomial (Y = -0.0001 P^3 + 0.0477 P^2 - 6.5417 P + 788.89, kPa).
-PWM_COEFFS = (-0.0001, 0.0477, -6.5417, 788.89)
-PWM_MAX = 1000
-
-
-def pressure_to_pwm(p_kpa: float, pwm_max: int = PWM_MAX) -> int:
-    """The rig's PWM value for pressure `p_kpa`: the polynomial by Horner, rounded, clamped.
-
-    Same operations as `pj_pressure_to_pwm` in the firmware, so the two agree bit for bit.
-    """
-    if p_kpa != p_kpa:  # NaN
-        return 0
-    c0, c1, c2, c3 = PWM_COEFFS
-    y = math.floor(((c0 * p_kpa + c1) * p_kpa + c2) * p_kpa + c3 + 0.5)
-    return int(min(max(y, 0), pwm_max))
 
 
 class RigParams(NamedTuple):

@@ -6,11 +6,11 @@
  *
  * Launch parameters: `python -m pamjax.hardware.qemu` loads a qemu_params block at 0x2002 0000
  * (above the 128 KiB the linker script gives the firmware; QEMU's SRAM is 192 KiB) with QEMU's
- * `-device loader`: the time scale, the watchdog (in 35 ms periods of wall time, 3 as on the real
- * board unless a loaded test host asks for more), the noise seed, the emulated rig's
+ * `-device loader`: the time scale, a watchdog override (in 35 ms periods of wall time, for a
+ * loaded test host; 0: each CONFIG's watchdog_s, as on the real board), the noise seed, the emulated rig's
  * non-idealities and the simulated joint (the launcher's scenario). Without it (QEMU started by
- * hand) the rig is ideal, its joint the CONFIG's model, and it runs in real time with the
- * 3-period watchdog. */
+ * hand) the rig is ideal, its joint the CONFIG's model, and it runs in real time with CONFIG's
+ * watchdog. */
 #include <math.h>
 #include <stdint.h>
 
@@ -40,7 +40,7 @@ void board_period_done(void) {}
 static int params_ok(const volatile qemu_params *q) {
     if (q->magic != QEMU_PARAMS_MAGIC || q->version != 2u) return 0;
     if (q->time_scale < 1u || q->time_scale > QEMU_MAX_SCALE) return 0;
-    if (q->watchdog_periods < 1u || q->watchdog_periods > QEMU_MAX_WATCHDOG) return 0;
+    if (q->watchdog_periods > QEMU_MAX_WATCHDOG) return 0;
     for (int i = 0; i < PLANT_RIG_FIELDS; i++)
         if (!(q->rig[i] >= 0.0 && isfinite(q->rig[i]))) return 0;
     for (int i = 0; i < PLANT_JOINT_FIELDS; i++)
@@ -58,7 +58,7 @@ void board_init(board_config *cfg) {
     cfg->hclk_hz = 168000000u;
     cfg->pclk2_hz = 84000000u; /* QEMU ignores the baud register */
     cfg->time_scale = 1u;
-    cfg->watchdog_periods = PJ_WATCHDOG_PERIODS;
+    cfg->watchdog_periods = 0u;
     if (params_ok(q)) {
         double *r = &rig.dead_time;
         for (int i = 0; i < PLANT_RIG_FIELDS; i++) r[i] = q->rig[i];

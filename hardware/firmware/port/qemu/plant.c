@@ -71,6 +71,13 @@ void plant_step(plant *p, double u, const pj_config *cfg) {
         x1 = 0.0;
         x2 = max2(x2, 0.0);
     }
+    if (!(isfinite(x1) && isfinite(x2) && isfinite(P))) {
+        /* An unstable joint (a CONFIG inside its bounds can still make forward Euler diverge
+         * over many periods) would stay non-finite for good: it restarts from rest instead, as a
+         * real joint ends on its stops. */
+        x1 = x2 = P = 0.0;
+        memset(p->delay, 0, sizeof p->delay);
+    }
     p->x1 = x1;
     p->x2 = x2;
     p->pressure = P;

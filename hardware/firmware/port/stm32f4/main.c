@@ -48,7 +48,7 @@ int main(void) {
     board_config cfg;
     board_init(&cfg);
     pj_rig_init(&g_rig); /* valve 0, exhaust open */
-    g_rig.watchdog_periods = cfg.watchdog_periods * cfg.time_scale; /* counted in wall time */
+    pj_rig_clock(&g_rig, cfg.time_scale, cfg.watchdog_periods); /* counted in wall time */
     usart_init(cfg.pclk2_hz, BAUD);
     systick_start(cfg.hclk_hz, cfg.time_scale);
     irq_enable();

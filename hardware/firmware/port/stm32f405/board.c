@@ -108,7 +108,7 @@ void board_init(board_config *cfg) {
     cfg->hclk_hz = clock_init(&pclk1, &pclk2);
     cfg->pclk2_hz = pclk2;
     cfg->time_scale = 1u;
-    cfg->watchdog_periods = PJ_WATCHDOG_PERIODS;
+    cfg->watchdog_periods = 0u; /* the host silence each CONFIG allows (watchdog_s) */
     /* APB timers run at 2 x PCLK when the APB prescaler is not 1 */
     pwm_init(pclk1 == cfg->hclk_hz ? pclk1 : 2u * pclk1);
     RCC_APB2ENR |= RCC_APB2_USART1;
