@@ -24,6 +24,7 @@ import serial
 import pamjax
 import pamjax.cli
 from pamjax import validate
+from pamjax.hardware import _protocol as P
 from pamjax.hardware._log import RUN_FILES
 
 SCALE = "3"
@@ -112,7 +113,10 @@ def test_ideal_rig_matches_simulation_despite_garbage(emulators, tmp_path):
     rig = report["runs"][0]["rig"]
     assert rig["total_error_rad"] == pytest.approx(sim.metrics["total_error_rad"], rel=1e-5)
     assert report["status"] == "ok" and report["link"]["garbage_bytes"] > 0
-    assert report["link"]["lost_samples"] == 0 and report["versions"]["protocol_rig"] == 1
+    assert (
+        report["link"]["lost_samples"] == 0
+        and report["versions"]["protocol_rig"] == P.PROTOCOL_VERSION
+    )
     assert report["timing"]["rig_sample_interval"]["mean_ms"] == pytest.approx(35.0)
     assert "Total error (rad)" in (tmp_path / "report.md").read_text()
     assert _received(log)[-1] == "VENT"
@@ -547,3 +551,30 @@ def test_identify_recovers_the_emulated_muscle(emulators, tmp_path, capsys):
     # Stated bound: 0.1 % on every coefficient (the SAMPLEs carry float32 angle and velocity).
     for name, value in fitted.items():
         assert value == pytest.approx(truth[name], rel=1e-3), name
+
+
+def test_readme_two_target_recording_survives_a_busy_machine(tmp_path):
+    # The README's own-muscle workflow, step 1, against the emulator line it prints, in real
+    # time, with CONFIG's default watchdog (1 s in rig mode) and two busy processes beside it.
+    busy = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(2)]
+    emulator = subprocess.Popen(
+        [sys.executable, "-m", "pamjax.hardware.emulator", "--rig", "paper-rig"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        port = emulator.stdout.readline().split()[1]
+        out = tmp_path / "run1"
+        argv = ["--port", port, "--spring-k", "300", "--xd", "0.698", "1.047", "--out", str(out)]
+        assert validate.main(argv) == 0
+        report = json.loads((out / "validate.json").read_text())
+        assert report["watchdog_s"] == 1.0 and len(report["runs"]) == 2
+        assert [(r["samples"], r["complete"]) for r in report["runs"]] == [(144, True)] * 2
+        # What kept it on time: no arrival gap near the watchdog (a full garbage collection of
+        # the JAX heap used to stall the host 120-480 ms in the second step).
+        assert report["timing"]["host_arrival_interval"]["max_ms"] < 500
+    finally:
+        for proc in (emulator, *busy):
+            proc.send_signal(signal.SIGTERM)
+            proc.wait(timeout=10)
+        emulator.stdout.close()

@@ -40,7 +40,7 @@ REQUIRED = os.environ.get("PAMJAX_REQUIRE_QEMU") == "1"
 HORIZON = ["--set", "horizon=1.0"]
 PERIOD_US = 35000
 # A loaded CI machine may pause the host for more than the firmware's 105 ms: every launcher but
-# the watchdog test's gets 40 periods (1.4 s). The 3-period watchdog is tested on its own.
+# the watchdog test's gets 40 periods (1.4 s). CONFIG's watchdog is tested on its own.
 WATCHDOG = ["--watchdog-periods", "40"]
 LAUNCHERS = {
     "ideal": WATCHDOG,
@@ -308,9 +308,14 @@ def _request(link, message, timeout=2.0):
     raise AssertionError(f"no ACK for {message.TYPE.name}")
 
 
-@pytest.mark.parametrize("time_mode", ["real", "fast"])
-def test_a_silent_host_sees_the_firmware_vent_within_three_periods(launchers, time_mode):
+@pytest.mark.parametrize(
+    "time_mode, watchdog_s", [("real", 0.105), ("fast", 0.105), ("real", 0.35)]
+)
+def test_a_silent_host_sees_the_firmware_vent_after_the_configured_watchdog(
+    launchers, time_mode, watchdog_s
+):
     scale = qemu.TIME_SCALES[time_mode]
+    periods = round(watchdog_s / 0.035)
     link = open_link(launchers["watchdog" if time_mode == "real" else "watchdog-fast"].port)
     try:
         link.reset()
@@ -321,7 +326,8 @@ def test_a_silent_host_sees_the_firmware_vent_within_three_periods(launchers, ti
             info = next((f.message for f in link.poll(0.25) if f.type == P.Type.INFO), None)
         assert info is not None and info.period_us == PERIOD_US
         scenario = pamjax.paper_scenario().replace(horizon=2.0)
-        _request(link, config_message(scenario, 300.0, scenario.n_steps + 1, P.Mode.RIG, info))
+        config = config_message(scenario, 300.0, scenario.n_steps + 1, P.Mode.RIG, info, watchdog_s)
+        _request(link, config)
         _request(link, P.Arm())
         _request(link, P.Start())
         answered, last_t, frames = 0, None, []
@@ -342,11 +348,13 @@ def test_a_silent_host_sees_the_firmware_vent_within_three_periods(launchers, ti
         i = kinds.index(P.Type.FAULT)
         fault, arrived = frames[i]
         assert fault.message.reason == P.Fault.WATCHDOG
-        # The rig's clock: the fault comes at the third silent period (scaled in fast mode) ...
-        assert (fault.t_us - last_t) == pytest.approx(3 * scale * PERIOD_US, abs=PERIOD_US / 2)
-        assert kinds[:i] == [P.Type.SAMPLE] * (3 * scale - 1)
-        # ... which is 105 ms of wall time in both modes (not early; late only by the host).
-        assert 0.07 < arrived - silent_since < 1.0
+        # The rig's clock: the fault comes at CONFIG's watchdog_s in periods (scaled in fast
+        # mode) ...
+        n = periods * scale
+        assert (fault.t_us - last_t) == pytest.approx(n * PERIOD_US, abs=PERIOD_US / 2)
+        assert kinds[:i] == [P.Type.SAMPLE] * (n - 1)
+        # ... which is watchdog_s of wall time in both modes (not early; late only by the host).
+        assert watchdog_s - 0.035 < arrived - silent_since < watchdog_s + 0.9
         after = [f.message for f, _ in frames[i + 1 :] if f.type == P.Type.HEARTBEAT]
         assert after and all(hb.state == P.RigState.FAULTED for hb in after)
         assert all(hb.fault == P.Fault.WATCHDOG for hb in after)
@@ -418,7 +426,7 @@ def _fake_arm_elf(path):
         (["--seed", "-1"], "argument --seed: must be >= 0"),
         (["--seed", "4294967296"], "argument --seed: must be at most 4294967295"),
         (["--seed", "1.5"], "argument --seed: not an integer"),
-        (["--watchdog-periods", "0"], "argument --watchdog-periods: must be >= 1"),
+        (["--watchdog-periods", "-1"], "argument --watchdog-periods: must be >= 0"),
         (["--watchdog-periods", "1001"], "argument --watchdog-periods: must be at most 1000"),
         (["--watchdog-periods", "nan"], "argument --watchdog-periods: not an integer"),
         (["--elf"], "expected one argument"),
