@@ -291,6 +291,18 @@ def test_garbage_on_the_line_then_a_clean_run(launchers, tmp_path):
     _within_float32(_column(_rows(tmp_path), "angle_rad"), _sim().trajectory.angle)
 
 
+def test_bringup_names_the_qemu_image_without_arming(launchers, capsys):
+    from pamjax.cli import _bringup
+
+    assert _bringup.main(["--port", launchers["ideal"].port, "--samples", "10", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert (r["board"], r["sensor"], r["firmware"]) == ("qemu", "simulated", "2.0.0")
+    assert len(r["build"]) >= 7 and r["armed"] is False  # the commit the image was built from
+    # The ideal joint rests at 0 with no noise; the valve map is not loaded: PWM 0 at 0 kPa.
+    assert r["imu_at_rest"]["angle_rad"] == 0.0 and r["imu_at_rest"]["angle_noise_rad"] == 0.0
+    assert r["pwm_at_zero_now"] == 0.0
+
+
 # -- the watchdog, through the protocol --------------------------------------------------------
 
 

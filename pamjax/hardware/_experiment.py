@@ -137,6 +137,7 @@ class Experiment:
         self.max_lost = max_lost
         self.interrupted = interrupted
         self.info: P.Info | None = None
+        self.build: P.Build | None = None  # the BUILD that came with INFO (firmware v2 on)
         self.rig_version: int | None = None
         self.lost_samples = 0
         self.vent_attempted = False
@@ -189,7 +190,11 @@ class Experiment:
                 self.link.write(b"\x00")
                 self.link.send(P.Hello())
                 next_hello = time.monotonic() + 0.25
-            for f in self.link.poll(0.05):
+            frames = self.link.poll(0.05)
+            for f in frames:  # BUILD follows INFO, usually in the same read
+                if f.type == P.Type.BUILD and isinstance(f.message, P.Build):
+                    self.build = f.message
+            for f in frames:
                 if f.type != P.Type.INFO:
                     continue
                 version = f.payload[0] if f.payload else f.version

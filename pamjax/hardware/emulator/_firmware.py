@@ -13,6 +13,7 @@ firmware bug or a corrupted float that still has a valid CRC).
 from __future__ import annotations
 
 import dataclasses
+import importlib.metadata
 import json
 import math
 
@@ -29,8 +30,17 @@ from .._valve import valve_pwm
 from ._physics import RigParams, initial_state, measure, rig_step
 
 FW_VERSION = (2, 0, 0)
+
+
+def _build_id() -> str:
+    try:
+        return "pamjax " + importlib.metadata.version("pamjax")
+    except importlib.metadata.PackageNotFoundError:
+        return "pamjax"
+
+
 #: What BUILD says (board, build id, sensor).
-BUILD = ("emulator", "pamjax", "simulated")
+BUILD = ("emulator", _build_id(), "simulated")
 
 
 @dataclasses.dataclass
