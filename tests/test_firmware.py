@@ -11,12 +11,14 @@ import shutil
 import subprocess
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
 import pamjax
 from pamjax.hardware import qemu
 from pamjax.hardware.emulator._physics import IDEAL, RIG_PRESETS, RigParams, rig_rollout
+from pamjax.model._metrics import step_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRMWARE = ROOT / "hardware" / "firmware"
@@ -152,3 +154,38 @@ def test_qemu_plant_non_idealities_are_the_emulators(build, paper, preset):
     assert np.max(np.abs(np.asarray(angle) - ideal)) > 1e-3  # the rig is not the simulation
     np.testing.assert_allclose(trace[:, 0], angle, rtol=0, atol=1e-12)
     np.testing.assert_allclose(trace[:, 2], u, rtol=1e-9, atol=1e-9)
+
+
+def test_qemu_paper_rig_scatter_is_the_noisy_loops_not_the_clocks(build, paper):
+    # The QEMU board's paper-rig repeats scatter (K = 300, xd = 0.877: totals from 17.5 to 19.4
+    # rad) because the sampled SMC with friction and sensor noise has two behaviours, a smooth
+    # rise and a period-3 chatter, and the noise picks one. The plant has no clock in it: the C
+    # plant under the C SMC (no QEMU, no wall time) and the emulator's JAX plant, each over 40
+    # noise seeds, span the same range with a like share of chattering runs.
+    rig = RIG_PRESETS["paper-rig"]
+    s = paper.replace(xd=0.877)
+    t = np.arange(s.n_steps + 1) * s.T
+    alpha = float(s.alpha)
+
+    def total(angle):
+        return step_metrics(t, np.asarray(angle), 0.877, alpha)["total_error_rad"]
+
+    values = [float(getattr(s, n)) for n in MODEL]
+    values += [300.0, 0.877, float(s.u_max), *map(float, rig)]
+    values += [float(getattr(s, n)) for n in qemu.JOINT_FIELDS]
+    c_totals = []
+    for seed in range(40):
+        proc = subprocess.run(
+            [build / "plant_trace", str(s.n_steps + 1), *map(repr, values), str(seed + 1)],
+            capture_output=True, text=True, check=True,
+        )  # fmt: skip
+        c_totals.append(total([float(line.split()[0]) for line in proc.stdout.splitlines()]))
+    keys = jax.random.split(jax.random.PRNGKey(0), 40)
+    angles, _ = jax.jit(jax.vmap(lambda key: rig_rollout(300.0, s, rig, key)))(keys)
+    jax_totals = [total(a) for a in angles]
+    c_totals, jax_totals = np.array(c_totals), np.array(jax_totals)
+    for totals in (c_totals, jax_totals):
+        assert 17.3 < totals.min() < 17.8 and 18.5 < totals.max() < 19.6  # both modes occur
+    # the share of chattering runs agrees within what 40 draws allow (binomial, ~3 sigma)
+    share_c, share_jax = np.mean(c_totals > 18.3), np.mean(jax_totals > 18.3)
+    assert abs(share_c - share_jax) < 3 * np.sqrt(0.25 / 40 * 2)

@@ -3,7 +3,7 @@
  * "angle velocity pressure" (%.17g). tests/test_firmware.py compares it with pamjax.
  *
  * Usage: plant_trace N F0 F1 K0 K1 B0 B1 m r FL M L g0 C1 C2 C3 k xd u_max [9 rig parameters
- *        [12 joint parameters]]
+ *        [12 joint parameters [noise seed]]]
  * (the rig parameters in pamjax.hardware.emulator._physics.RigParams order, default all 0, the
  * ideal rig; the joint's F0 F1 K0 K1 B0 B1 m r FL L g0 u_max, default the model's). */
 #include <stdio.h>
@@ -16,7 +16,7 @@
 
 int main(int argc, char **argv) {
     int with_rig = 2 + N_MODEL + PLANT_RIG_FIELDS, with_joint = with_rig + PLANT_JOINT_FIELDS;
-    if (argc != 2 + N_MODEL && argc != with_rig && argc != with_joint) {
+    if (argc != 2 + N_MODEL && argc != with_rig && argc != with_joint && argc != with_joint + 1) {
         fprintf(stderr, "usage: plant_trace N F0 F1 K0 K1 B0 B1 m r FL M L g0 C1 C2 C3 k xd u_max "
                         "[rig x9 [joint x12]]\n");
         return 2;
@@ -31,12 +31,13 @@ int main(int argc, char **argv) {
         for (int i = 0; i < PLANT_RIG_FIELDS; i++) r[i] = strtod(argv[2 + N_MODEL + i], NULL);
     plant_joint joint;
     double *j = &joint.F0;
-    if (argc == with_joint)
+    if (argc >= with_joint)
         for (int i = 0; i < PLANT_JOINT_FIELDS; i++) j[i] = strtod(argv[with_rig + i], NULL);
+    uint64_t seed = argc == with_joint + 1 ? strtoull(argv[with_joint], NULL, 10) : 0;
     pj_smc_params s = {c.F0, c.F1, c.K0, c.K1, c.B0, c.B1, c.m, c.r, c.FL, c.M, c.L, c.g0,
                        c.C1, c.C2, c.C3, c.k, c.xd, c.u_max, 1e-6};
     plant p;
-    plant_init(&p, &rig, argc == with_joint ? &joint : NULL, 0, 0.035);
+    plant_init(&p, &rig, argc >= with_joint ? &joint : NULL, seed, 0.035);
     double u = 0.0;
     for (long i = 0; i < n; i++) {
         double angle, velocity;
