@@ -189,3 +189,17 @@ def test_qemu_paper_rig_scatter_is_the_noisy_loops_not_the_clocks(build, paper):
     # the share of chattering runs agrees within what 40 draws allow (binomial, ~3 sigma)
     share_c, share_jax = np.mean(c_totals > 18.3), np.mean(jax_totals > 18.3)
     assert abs(share_c - share_jax) < 3 * np.sqrt(0.25 / 40 * 2)
+
+
+def test_the_core_survives_fuzzing_under_sanitizers(build):
+    # AddressSanitizer and UBSan on the state machine, the codec and the CONFIG check, fed random
+    # bytes, CONFIGs across and past their bounds (NaN, infinities, 1e308), every command and
+    # random IMU readings; test/fuzz_rig.c checks the safety invariants after every step.
+    subprocess.run(
+        ["make", "-s", f"BUILD={build}", "CC=gcc", f"{build}/fuzz_rig"],
+        cwd=FIRMWARE, check=True, capture_output=True,
+    )  # fmt: skip
+    proc = subprocess.run([build / "fuzz_rig", "100000", "7"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    words = proc.stdout.split()
+    assert "0 failures" in proc.stdout and int(words[words.index("SAMPLEs,") - 1]) > 0

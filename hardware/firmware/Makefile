@@ -28,6 +28,14 @@ $(BUILD)/test_rig: test/test_rig.c src/pj_rig.c port/host/hal_host.c $(CORE) | $
 $(BUILD)/plant_trace: test/plant_trace.c port/qemu/plant.c $(CORE) | $(BUILD)
 	$(CC) $(CPPFLAGS) -Iport/qemu $(CFLAGS) -o $@ $^ $(LDLIBS)
 
+# The core under AddressSanitizer and UBSan, fed random bytes and frames (test/fuzz_rig.c).
+SANITIZE := -fsanitize=address,undefined -fno-sanitize-recover=all -g
+$(BUILD)/fuzz_rig: test/fuzz_rig.c src/pj_rig.c port/host/hal_host.c $(CORE) | $(BUILD)
+	$(CC) $(CPPFLAGS) $(CFLAGS) $(SANITIZE) -o $@ $^ $(LDLIBS)
+
+fuzz: $(BUILD)/fuzz_rig
+	$(BUILD)/fuzz_rig 200000
+
 $(BUILD):
 	mkdir -p $@
 
@@ -38,7 +46,7 @@ check: all
 clean:
 	rm -rf $(BUILD)
 
-.PHONY: all check clean
+.PHONY: all check clean fuzz
 
 else
 include port/stm32f4/board.mk
