@@ -220,7 +220,7 @@ def test_validate_against_the_firmware_matches_the_simulation(launchers, tmp_pat
     _within_float32(_column(rows, "pressure_kpa"), sim.trajectory.pressure)
     run = report["runs"][0]
     _assert_metrics_match(run["rig"], sim.metrics)
-    assert report["status"] == "ok" and report["versions"]["firmware"] == "1.0.0"
+    assert report["status"] == "ok" and report["versions"]["firmware"] == "2.0.0"
     assert report["link"]["lost_samples"] == 0 and report["link"]["crc_errors"] == 0
     # QEMU's SysTick follows the host clock: samples 35 ms apart on the rig's clock and on arrival.
     timing = report["timing"]
