@@ -37,10 +37,7 @@ static double wild(double lo, double hi) {
 
 static pj_config random_config(void) {
     pj_config c;
-#define DRAW(name, lo, hi) c.name = wild(lo, hi);
-#define DRAW_F(kind, name)
     memset(&c, 0, sizeof c);
-    PJ_CONFIG_FIELDS(DRAW_F)
     c.F0 = wild(-50, 50); c.F1 = wild(1, 400); c.K0 = wild(0, 100); c.K1 = wild(0, 5);
     c.B0 = wild(0, 40); c.B1 = wild(0, 20); c.m = wild(1, 30); c.r = wild(1, 10); c.FL = wild(0, 30);
     c.M = wild(0, 1); c.L = wild(0, 2); c.g0 = wild(0, 10); c.C1 = wild(0, 10); c.C2 = wild(0, 400);
@@ -54,8 +51,6 @@ static pj_config random_config(void) {
         c.valve_c0 = (next() & 1) ? 0.0 : 999.0, c.valve_c1 = c.valve_c0 > 0 ? -slope : slope;
         c.valve_c2 = c.valve_c3 = 0.0;
     }
-#undef DRAW
-#undef DRAW_F
     return c;
 }
 
