@@ -62,6 +62,8 @@ SHIMS = {
     "pamjax.hardware.qemu": "pamjax.cli._qemu",
     "pamjax.hardware.fit_rig": "pamjax.cli._fit_rig",
     "pamjax.hardware.rehost.__main__": "pamjax.cli._rehost",
+    "pamjax.hardware.bringup": "pamjax.cli._bringup",
+    "pamjax.hardware.valve": "pamjax.cli._valve",
 }
 SHIM_LINES = 5
 #: Loaded on first use wherever they are needed: matplotlib (and the modules that draw with it),

@@ -28,6 +28,14 @@ $(BUILD)/test_rig: test/test_rig.c src/pj_rig.c port/host/hal_host.c $(CORE) | $
 $(BUILD)/plant_trace: test/plant_trace.c port/qemu/plant.c $(CORE) | $(BUILD)
 	$(CC) $(CPPFLAGS) -Iport/qemu $(CFLAGS) -o $@ $^ $(LDLIBS)
 
+# The core under AddressSanitizer and UBSan, fed random bytes and frames (test/fuzz_rig.c).
+SANITIZE := -fsanitize=address,undefined -fno-sanitize-recover=all -g
+$(BUILD)/fuzz_rig: test/fuzz_rig.c src/pj_rig.c port/host/hal_host.c $(CORE) | $(BUILD)
+	$(CC) $(CPPFLAGS) $(CFLAGS) $(SANITIZE) -o $@ $^ $(LDLIBS)
+
+fuzz: $(BUILD)/fuzz_rig
+	$(BUILD)/fuzz_rig 200000
+
 $(BUILD):
 	mkdir -p $@
 
@@ -38,8 +46,14 @@ check: all
 clean:
 	rm -rf $(BUILD)
 
-.PHONY: all check clean
+.PHONY: all check clean fuzz
 
 else
 include port/stm32f4/board.mk
+# What the BUILD message says: the board, the commit built, the sensor behind pj_hal_read_imu.
+BUILD_ID ?= $(shell git rev-parse --short=12 HEAD 2>/dev/null || echo unknown)
+SENSOR_stm32f405 := mpu6050
+SENSOR_qemu := simulated
+TARGET_CPPFLAGS += -DPJ_BOARD_NAME='"$(BOARD)"' -DPJ_BUILD_ID='"$(BUILD_ID)"' \
+	-DPJ_SENSOR_NAME='"$(SENSOR_$(BOARD))"'
 endif

@@ -61,6 +61,8 @@ def run(args, signals: Signals | None = None) -> tuple[int, dict]:
         timeouts=Timeouts(args.handshake_timeout, 1.0, args.sample_timeout, args.rest_timeout),
         max_lost=args.max_lost,
         max_samples=args.max_samples,
+        watchdog=args.watchdog,
+        valve_map=args.valve_map,
         progress=not args.json,
     )
     return validate(scenario, request, signals)

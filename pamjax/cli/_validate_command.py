@@ -12,6 +12,8 @@ from pathlib import Path
 from .._errors import InputError, RunFailed
 from .._limits import MAX_SAMPLES
 from .._output import to_json
+from ..hardware import _protocol as P
+from ..hardware import _wire as W
 from ._common import (
     Parser,
     add_scenario_options,
@@ -39,6 +41,23 @@ def add_arguments(p) -> None:
         "--repeats", type=positive_int, default=1, metavar="N", help="step responses per target"
     )
     p.add_argument("--mode", choices=("rig", "host"), default="rig", help="who runs the SMC")
+    low, high = W.CONFIG_BOUNDS["watchdog_s"][:2]
+    p.add_argument(
+        "--watchdog",
+        type=positive_float,
+        metavar="S",
+        help=f"host silence (s, {low:g} to {high:g}) after which the rig faults and vents "
+        f"(default {P.WATCHDOG_S[P.Mode.RIG]:g} in rig mode, {P.WATCHDOG_S[P.Mode.HOST]:g} in "
+        "host mode)",
+    )
+    p.add_argument(
+        "--valve-map",
+        default="linear",
+        metavar="MAP",
+        help="pressure -> PWM map: linear (0 kPa -> PWM 0), paper (the paper's inverted circuit, "
+        "u_max <= 100 kPa) or a JSON file of `python -m pamjax.hardware.valve fit` "
+        "(default linear)",
+    )
     p.add_argument(
         "--reversals",
         action="store_true",

@@ -26,8 +26,10 @@ from .._version import __version__
 from ..model._scenario import Scenario
 from ..model._simulate import simulate
 from . import _protocol as P
+from . import _valve
+from . import _wire as W
 from ._compare import markdown, run_entry, summary
-from ._experiment import Experiment, Timeouts, config_message
+from ._experiment import Experiment, Timeouts
 from ._link import open_link
 from ._log import RUN_FILES, claim_log, timing_stats
 from ._rig_scenario import check_rig_reading
@@ -40,8 +42,9 @@ class Request:
     or on the host (`mode` "rig" or "host"; with `reversals`, host mode only, the host's
     controller steers back to half the target half-way through each run), the files into `out`
     (`overwrite` replaces an earlier run's), the link's `baud` and `timeouts`, the samples it may
-    lose (`max_lost`) and take (`max_samples`), and whether a progress bar shows on stderr
-    (`progress`)."""
+    lose (`max_lost`) and take (`max_samples`), the host silence after which the rig vents
+    (`watchdog`, s; None: the mode's default, `_protocol.WATCHDOG_S`), the valve map
+    (`valve_map`, `_valve.load`), and whether a progress bar shows on stderr (`progress`)."""
 
     port: str
     k: float
@@ -56,6 +59,8 @@ class Request:
     max_lost: int = 0
     max_samples: int = MAX_SAMPLES
     progress: bool = False
+    watchdog: float | None = None
+    valve_map: str = "linear"
 
 
 def _check_work(scenario, xds, repeats: int, limit: int) -> None:
@@ -129,13 +134,19 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     _check_work(scenario, xds, request.repeats, request.max_samples)
     out = RunDir(request.out, RUN_FILES, request.overwrite).check()
     mode = P.Mode.HOST if request.mode == "host" else P.Mode.RIG
+    valve = _valve.load(request.valve_map, float(scenario.u_max))
+    bound = W.CONFIG_BOUNDS["watchdog_s"]
+    if request.watchdog is not None and not bound.lo <= request.watchdog <= bound.hi:
+        raise InputError(
+            f"--watchdog {request.watchdog:g} s is outside [{bound.lo:g}, {bound.hi:g}] s"
+        )
     # Simulate first: a K with no finite simulation is bad input, and the jit compile must not
     # stall the rig's 35 ms loop later.
     sims = {xd: _simulate(k, scenario.replace(xd=xd)) for xd in xds}
     if signals.first():
         raise NotStarted(f"interrupted ({signals.first()}) before the run started")
-    link, exp, log = _connect(request, scenario, sims, mode, out, signals)
-    report = _header(request, scenario, xds, exp)
+    link, exp, log = _connect(request, scenario, sims, mode, out, signals, valve)
+    report = _header(request, scenario, xds, exp, mode, valve)
     code, reason, bad_input = 0, None, None
     started = time.monotonic()
     bar = Progress(
@@ -187,12 +198,21 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
 
 
-def _connect(request: Request, scenario: Scenario, sims: dict, mode: P.Mode, out: RunDir, signals):
+def _connect(
+    request: Request, scenario: Scenario, sims: dict, mode: P.Mode, out: RunDir, signals, valve
+):
     """Open the link, shake hands and check the rig against every target's CONFIG and simulated
     range, then claim `out`: (link, experiment, the log writer). On any failure the valve is
     vented (if the rig answered) and the link closed; a signal is `NotStarted`."""
     link = open_link(request.port, request.baud)
-    exp = Experiment(link, request.timeouts, max_lost=request.max_lost, interrupted=signals.first)
+    exp = Experiment(
+        link,
+        request.timeouts,
+        max_lost=request.max_lost,
+        interrupted=signals.first,
+        watchdog_s=request.watchdog,
+        valve=valve,
+    )
     try:
         if signals.first():
             raise Interrupted(signals.first())
@@ -202,7 +222,7 @@ def _connect(request: Request, scenario: Scenario, sims: dict, mode: P.Mode, out
                 f"the rig samples every {info.period_us} us but the scenario has T = {scenario.T} s"
             )
         for xd, sim in sims.items():  # the rig's limits, for every target, before the first step
-            config_message(scenario.replace(xd=xd), float(request.k), 1, mode, info)
+            exp.config(scenario.replace(xd=xd), float(request.k), 1, mode)
             _check_in_range(sim, info)
         return link, exp, claim_log(out)
     except BaseException as exc:
@@ -214,7 +234,9 @@ def _connect(request: Request, scenario: Scenario, sims: dict, mode: P.Mode, out
         raise
 
 
-def _header(request: Request, scenario: Scenario, xds: list, exp: Experiment) -> dict:
+def _header(
+    request: Request, scenario: Scenario, xds: list, exp: Experiment, mode: P.Mode, valve
+) -> dict:
     """validate.json's first keys: what runs, on which rig, with which versions."""
     info = exp.info
     return {
@@ -232,6 +254,8 @@ def _header(request: Request, scenario: Scenario, xds: list, exp: Experiment) ->
             "firmware": f"{info.fw_major}.{info.fw_minor}.{info.fw_patch}",
         },
         "rig": P.describe(info),
+        "watchdog_s": exp.config(scenario, float(request.k), 1, mode).watchdog_s,
+        "valve_map": {"name": request.valve_map, "coeffs": list(valve)},
     }
 
 

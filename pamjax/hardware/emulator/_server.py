@@ -23,6 +23,7 @@ import tty
 import numpy as np
 
 from ..._errors import InputError
+from .._realtime import freeze_heap
 from ._firmware import EmulatedRig
 from ._physics import DELAY_SLOTS, RIG_FITS, RIG_PRESETS, RigParams
 
@@ -135,6 +136,7 @@ def run(rig: EmulatedRig, period_s: float, seed: int, garbage: int, not_a_rig: b
     serve every `period_s` of wall time, and let the host read what was sent before a
     disconnect."""
     rig.warm_up()
+    freeze_heap()  # and no full collection of JAX's objects stalls a period later
     master, slave, path = open_pty()
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, lambda *_: sys.exit(0))
