@@ -5,7 +5,8 @@ sample indices 0 ... n-1. `map_chunks` evaluates it `chunk` indices at a time, e
 on a 1-D `jax.sharding.Mesh` over every device JAX sees (axis "samples"), and hands the results
 back to the host chunk by chunk. So:
 
-- device memory is bounded by the chunk, whatever n is;
+- device memory is bounded by the chunk, whatever n is; on a CPU each device runs its shard
+  `BLOCK` samples at a time (`lax.map`), so that a block's arrays stay in cache;
 - the chunk boundaries depend only on `chunk`, not on the device count: a chunk is padded up to a
   multiple of the device count and the padding is dropped, so the host sees the same arrays in
   the same order on 1 device or on 4 (the per-sample function must not reduce over samples);
@@ -30,6 +31,9 @@ from ._output import Progress
 
 AXIS = "samples"
 LANES = 64
+#: Samples per block inside a chunk on a CPU: the block's working arrays stay in cache for the
+#: whole rollout (an accelerator gets the chunk at once).
+BLOCK = 1024
 
 
 def sample_mesh(devices=None) -> Mesh:
@@ -43,13 +47,15 @@ def _compiled(fn: Callable, static: tuple, mesh: Mesh):
     """One jitted, vmapped, sharded program per (function, static settings, mesh): repeated
     sweeps with the same settings reuse it instead of tracing a new closure each time."""
     sharding = NamedSharding(mesh, PartitionSpec(AXIS))
+    block = BLOCK if mesh.devices.flat[0].platform == "cpu" else None
 
     def local(indices, operands):
-        # Every row of the operands holds the same shared values: take this device's first one,
-        # so inside the vmap they are unbatched scalars (the plant's `lax.cond` on the load stays
-        # a branch, loop invariants stay scalars) in the same program on every device.
+        # Each device holds one row of the shared operands: inside the vmap they are unbatched
+        # scalars (the plant's `lax.cond` on the load stays a branch, loop invariants stay
+        # scalars) in the same program on every device.
         shared = jax.tree.map(lambda a: a[0], operands)
-        return jax.vmap(lambda i: fn(i, shared, **dict(static)))(indices)
+        one = lambda i: fn(i, shared, **dict(static))  # noqa: E731
+        return jax.lax.map(one, indices, batch_size=block)
 
     spec = PartitionSpec(AXIS)
     batch = jax.shard_map(local, mesh=mesh, in_specs=(spec, spec), out_specs=spec)
@@ -71,9 +77,9 @@ def map_chunks(
 
     `fn(index, operands, **dict(static))` maps one int64 index (scalar) to a pytree of arrays.
     `operands` is a pytree of arrays shared by all samples (the same values on every process;
-    each device gets a per-sample copy for its shard); `static` is a hashable tuple of (name,
+    each device gets one copy, sent once per call); `static` is a hashable tuple of (name,
     value) settings. `fn` should be a module-level function, so that the compiled program is
-    cached across calls. It is vmapped, jitted and sharded over `mesh` (default
+    cached across calls. It is vmapped (in blocks on a CPU), jitted and sharded over `mesh` (default
     `sample_mesh()`). `outputs` is the pytree as numpy arrays with a leading axis of
     `stop - start`.
     """
@@ -98,16 +104,17 @@ def map_chunks(
         # Padding indices run past n: harmless extra samples, dropped on the host.
         idx = np.arange(start, start + padded, dtype=np.int64)
         arr = jax.make_array_from_callback((padded,), sharding, lambda s: idx[s])
-        # The shared operands travel as per-sample copies, sharded like the indices: with them
-        # replicated, XLA compiles the 1-device and the 4-device program differently and the
-        # results differ in the last bit; as per-sample data both are the same elementwise code.
-        ops = jax.tree.map(
-            lambda a: jax.make_array_from_callback(
-                (padded, *a.shape), sharding, lambda s: np.broadcast_to(a, (padded, *a.shape))[s]
-            ),
-            operands,
-        )
         return start, min(start + chunk, n), run(arr, ops)
+
+    # The shared operands travel once, one copy per device, sharded like the indices: with them
+    # replicated, XLA compiles the 1-device and the 4-device program differently and the
+    # results differ in the last bit; as one row per device both are the same elementwise code.
+    ops = jax.tree.map(
+        lambda a: jax.make_array_from_callback(
+            (n_dev, *a.shape), sharding, lambda s: np.broadcast_to(a, (n_dev, *a.shape))[s]
+        ),
+        operands,
+    )
 
     pending = dispatch(0)
     try:
