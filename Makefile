@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test lint bench clean
+.PHONY: reproduce readings-record test lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -14,6 +14,11 @@ $(STAMP): pyproject.toml
 
 reproduce: $(STAMP)
 	$(BIN)/pamjax reproduce --out results/paper --overwrite
+
+# The stored evaluation `pamjax reproduce` quotes (every reading; rewrite it after changing the
+# model, the optimisers or the readings: tests/test_readings_record.py says when it is stale).
+readings-record: $(STAMP)
+	$(BIN)/pamjax readings --record pamjax/presets/readings_record.json
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

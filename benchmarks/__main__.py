@@ -28,6 +28,7 @@ from . import (
     _floor,
     _gradients,
     _optimise,
+    _reproduce,
     _rollouts,
     _sensitivity,
     _steps,
@@ -48,6 +49,7 @@ SECTION_NAMES = (
     "compile",
     "steps",
     "cli",
+    "reproduce",
     "diagnose",
 )
 
@@ -68,6 +70,8 @@ def _run_section(name: str, cfg: Config, scenario, sections: dict, info: dict):
         return _steps.run(cfg)
     if name == "cli":
         return _cli.run(cfg)
+    if name == "reproduce":
+        return _reproduce.run(cfg)
     if name == "rollouts":
         return _rollouts.run(cfg, scenario)
     if name == "floor":

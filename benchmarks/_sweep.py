@@ -7,6 +7,11 @@ The NumPy baseline does the same rollouts, in cache-sized blocks. `pamjax_cold` 
 process whose first call is the N-sample sweep (compile included); on an accelerator a 1e8-sample
 sweep (cold) is added.
 
+The target beside NumPy is pamjax's own cost path: `cost` children roll out N spring constants
+(`jit(vmap(total_cost))`, section 1's form) in the same way, warm and cold, alternating with the
+pamjax sweep's children (`cfg.cold_runs` pairs, the best of each kept), so that both see the same
+load; `sweep_over_cost` is the sweep's time per sample over the cost path's per rollout.
+
 Each child first runs a one-chunk sweep twice: the first call's time includes tracing and
 compiling, the second is the fixed cost per call once compiled. `steady_rollouts_per_s` removes
 that fixed cost from the N-sample sweep: (N - chunk) / (t_N - t_chunk).
@@ -31,16 +36,34 @@ def _child(impl: str, samples: int, timeout: float, *extra: str) -> dict[str, An
     return run_child(cmd, timeout, f"{impl} sweep of {samples} samples")
 
 
+def _pairs(cfg: Config, n: int, figure: str, *extra: str) -> tuple[dict, dict]:
+    """The pamjax sweep and the cost path at `n`, alternately, `cfg.cold_runs` times each: the
+    run with the least `figure` of each."""
+    runs: dict[str, list] = {"pamjax": [], "cost": []}
+    for _ in range(cfg.cold_runs):
+        for impl, found in runs.items():
+            found.append(_child(impl, n, 300, *extra))
+    best = []
+    for found in runs.values():
+        done = [c for c in found if "skipped" not in c]
+        best.append(min(done, key=lambda c: c[figure]) if done else found[0])
+    return best[0], best[1]
+
+
 def run(cfg: Config) -> dict[str, Any]:
-    """pamjax at N, N/10 (and 3N in a full run), NumPy at N; ratios of wall time."""
+    """pamjax at N, N/10 (and 3N in a full run), NumPy and the cost path at N; ratios of wall
+    time."""
     if getattr(pamjax, "sweep", None) is None:
         return skipped("pamjax.sweep is not exported yet")
     n = cfg.sweep_samples
     chunk = ("--chunk", str(cfg.sweep_chunk))
     out: dict[str, Any] = {"load_before": load_average(), "samples": n, "k": K_SWEEP}
-    out["chunk"] = cfg.sweep_chunk
-    out["pamjax"] = _child("pamjax", n, 300, *chunk)
-    out["pamjax_cold"] = _child("pamjax", n, 300, "--cold", *chunk)
+    out["chunk"], out["pairs"] = cfg.sweep_chunk, cfg.cold_runs
+    for key, flags, figure in (("", (), "sweep_s"), ("_cold", ("--cold",), "cold_s")):
+        pair = _pairs(cfg, n, figure, *flags, *chunk)
+        out["pamjax" + key], out["cost" + key] = pair
+        if not any("skipped" in c for c in pair):
+            out["sweep_over_cost" + key] = pair[0][figure] / pair[1][figure]
     out["pamjax_tenth"] = _child("pamjax", n // 10, 120, *chunk)
     if not cfg.quick:
         out["pamjax_triple"] = _child("pamjax", 3 * n, 300, *chunk)

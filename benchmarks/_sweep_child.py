@@ -9,12 +9,15 @@ pamjax: `pamjax.sweep(paper, N, seed, k=K, optimum=False, keep_samples=False)` (
 the default spec: K0 K1 B0 B1 F0 F1 uniform within +-10 %), i.e. the cost at a fixed K, chunked.
 numpy: the same distribution drawn with NumPy and the same rollouts, as a careful NumPy user
 would write it (`benchmarks/baselines/numpy_vec.py`: in place, in cache-sized blocks).
+cost: pamjax's cost path on N rollouts instead, `jit(vmap(total_cost))` over N log-spaced K (as
+benchmark section 1 times it), the per-rollout figure the sweep's per-sample one is set against.
 `--cold` first times the N-sample sweep in the fresh process (compile included).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import resource
 import time
@@ -74,9 +77,35 @@ def _pamjax_sweep(scenario, samples: int, seed: int, k: float, chunk: int) -> di
     return {"cost_mean": float(result.cost["mean"]), "cost_std": float(result.cost["std"])}
 
 
+@functools.cache
+def _batched_cost():
+    import jax
+
+    import pamjax
+
+    return jax.jit(jax.vmap(pamjax.total_cost, in_axes=(0, None)))
+
+
+@functools.cache
+def _spring_constants(samples: int):
+    import numpy as np
+
+    return np.geomspace(10.0, 10000.0, samples)
+
+
+def _cost_path(scenario, samples: int, seed: int, k: float, chunk: int) -> dict[str, float]:
+    import numpy as np
+
+    costs = np.asarray(_batched_cost()(_spring_constants(samples), scenario))
+    return {"cost_mean": float(costs.mean())}
+
+
+IMPLS = {"pamjax": _pamjax_sweep, "numpy": _numpy_sweep, "cost": _cost_path}
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--impl", choices=("pamjax", "numpy"), required=True)
+    parser.add_argument("--impl", choices=tuple(IMPLS), required=True)
     parser.add_argument("--samples", type=int, required=True)
     parser.add_argument("--k", type=float, required=True)
     parser.add_argument("--seed", type=int, default=0)
@@ -90,12 +119,14 @@ def main(argv=None) -> None:
     import pamjax
 
     scenario = pamjax.paper_scenario()
-    impl = _pamjax_sweep if args.impl == "pamjax" else _numpy_sweep
+    impl = IMPLS[args.impl]
 
     def sweep(scenario, samples, seed, k):
         return impl(scenario, samples, seed, k, args.chunk)
 
     out = {"impl": args.impl, "samples": args.samples, "k": args.k, "devices": jax.device_count()}
+    for n in (args.samples, args.warmup):  # the cost path's K, made before any timing
+        _spring_constants(n)
     out["rss_after_import_mib"] = _rss_mib()
     if args.cold:  # what a fresh process pays for its first N-sample sweep, compile included
         t0 = time.perf_counter()

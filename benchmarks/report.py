@@ -317,17 +317,19 @@ def _sensitivity(sec: dict[str, Any]) -> list[str]:
 
 def _sweep(sec: dict[str, Any]) -> list[str]:
     rows = []
-    for name in ("pamjax", "pamjax_cold", "pamjax_tenth", "pamjax_triple", "pamjax_big", "numpy"):
+    names = ("pamjax", "pamjax_cold", "pamjax_tenth", "pamjax_triple", "pamjax_big", "numpy")
+    for name in (*names, "cost", "cost_cold"):
         if name not in sec:
             continue
         c = sec[name]
         if "skipped" in c:
             rows.append([name, "skipped: " + c["skipped"]] + ["-"] * 5)
             continue
-        cold = name in ("pamjax_cold", "pamjax_big")
+        cold = name in ("pamjax_cold", "pamjax_big", "cost_cold")
+        impl = "cost path (rollouts)" if c["impl"] == "cost" else c["impl"]
         rows.append(
             [
-                c["impl"] + (", cold" if cold else ""),
+                impl + (", cold" if cold else ""),
                 f"{c['samples']:,}",
                 _t(c["cold_s"] if cold else c["sweep_s"]),
                 _r(c["samples"] / c["cold_s"] if cold else c["rollouts_per_s"]),
@@ -362,6 +364,15 @@ def _sweep(sec: dict[str, Any]) -> list[str]:
             f"pamjax vs NumPy (wall, same N): {_x(sec['speedup_vs_numpy'])} warm"
             + ("" if cold is None else f", {_x(cold)} cold (both processes' first call)")
             + ".",
+        ]
+    if "sweep_over_cost" in sec:
+        cold = sec.get("sweep_over_cost_cold")
+        lines += [
+            "",
+            f"Sweep per sample / cost path per rollout (same N, best of {sec.get('pairs', 1)} "
+            f"alternating pairs of processes): {sec['sweep_over_cost']:.2f} warm"
+            + ("" if cold is None else f", {cold:.2f} cold")
+            + " (the target: at most 1.5).",
         ]
     return lines
 
@@ -484,6 +495,28 @@ def _steps(sec: dict[str, Any]) -> list[str]:
     ]
 
 
+def _reproduce(sec: dict[str, Any]) -> list[str]:
+    runs = {k: v for k, v in sec.items() if isinstance(v, dict) and "skipped" not in v}
+    names = list(next(iter(runs.values()))["sections_s"]) if runs else []
+    rows = [[name, *(_t(r["sections_s"].get(name)) for r in runs.values())] for name in names]
+    rows.append(["**wall, the whole command**", *(_t(r["wall_s"]) for r in runs.values())])
+    heads = ["`" + " ".join(["pamjax reproduce", *r["flags"]]) + "`" for r in runs.values()]
+    live = [
+        f"{k}: {len(r['readings']['live'])} readings live, {len(r['readings']['stored'])} stored"
+        f" ({r['readings']['why_all_live'] or 'the stored evaluation checked by the live ones'})"
+        for k, r in runs.items()
+        if r.get("readings")
+    ]
+    loads = ", ".join(f"{k} {r['load_before']} / {r['load_after']}" for k, r in runs.items())
+    return [
+        "A fresh process with a fresh compile-cache directory, as `make reproduce` on a fresh "
+        f"clone after the install; the sections' times from its report.json. Load average "
+        f"before / after: {loads}. " + "; ".join(live) + ".",
+        "",
+        *_table(["section", *heads], rows),
+    ]
+
+
 def _cli(sec: dict[str, Any]) -> list[str]:
     rows = [['`python -c "import pamjax"`', "-", _t(sec["import_s"]), "-"]]
     for name, c in sec["commands"].items():
@@ -515,6 +548,7 @@ SECTIONS = (
     ("compile", "6. Compile times", _compile),
     ("steps", "Cost per Euler step at small batches", _steps),
     ("cli", "CLI latency with the compile cache", _cli),
+    ("reproduce", "`pamjax reproduce`, per section", _reproduce),
     ("diagnose", "Hot-path diagnosis", _diagnose),
 )
 

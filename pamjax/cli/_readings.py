@@ -31,6 +31,13 @@ def register(sub, common) -> None:
     p.add_argument(
         "--only", nargs="+", metavar="NAME", help="evaluate only these readings (default: all)"
     )
+    p.add_argument(
+        "--record",
+        metavar="FILE.json",
+        type=output_file(None, ("json",)),
+        help="save the evaluation as the record `pamjax reproduce` quotes (every reading, the"
+        " stored fits; the shipped one is pamjax/presets/readings_record.json)",
+    )
     add_plot_option(p, "readings.png", "draw the distances and Table VII")
     p.add_argument(
         "--evidence",
@@ -47,6 +54,9 @@ def run_readings(args, scenario: Scenario):
         raise InputError(
             "readings are built on the paper preset; --preset/--config/--set do not apply"
         )
+    if args.record and (args.refit or args.fits or args.only):
+        raise InputError("--record keeps the study of every reading with the shipped fits:"
+                         " it does not go with --refit, --fits or --only")  # fmt: skip
     readings = [_registry.get(n) for n in args.only] if args.only else list(_registry.READINGS)
     fits = _fits.load_fits(args.fits)
     command = command_line()
@@ -65,6 +75,11 @@ def run_readings(args, scenario: Scenario):
 
         write_output("the fits", save)
         data["written"] = args.write
+    if args.record:
+        from ..readings import _record
+
+        write_output("the record", lambda: _record.write_record(result, command, args.record))
+        data["recorded"] = args.record
     if args.plot:
         write_output("the plot", lambda: _report.plot(data, args.plot))
         data["plot"] = args.plot

@@ -24,6 +24,12 @@ def register(sub, common) -> None:
     p.add_argument(
         "--quick", action="store_true", help="coarse grids (seconds faster; for tests and previews)"
     )
+    p.add_argument(
+        "--live-readings",
+        action="store_true",
+        help="evaluate every model reading (about a minute more) instead of quoting the stored"
+        " evaluation a live subset checks",
+    )
     p.set_defaults(handler=run_reproduce)
 
     p = sub.add_parser(
@@ -44,6 +50,7 @@ def run_reproduce(args, scenario):
     # The calibration record belongs to the preset; once --config/--set change it, it is custom.
     custom = bool(args.config or args.assignments)
     command = f"pamjax reproduce --out {args.out}" + (" --quick" if args.quick else "")
+    command += " --live-readings" if args.live_readings else ""
     if args.preset != "paper":
         command += f" --preset {args.preset}"
     if custom:
@@ -56,6 +63,7 @@ def run_reproduce(args, scenario):
             quick=args.quick,
             command=command,
             overwrite=args.overwrite,
+            live_readings=args.live_readings,
         )
     except KeyboardInterrupt as exc:
         written = os.path.exists(os.path.join(args.out, "report.json"))  # --out held no report

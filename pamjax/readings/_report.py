@@ -52,7 +52,7 @@ def text(data: dict) -> str:
     lines.append(f"reproduce Tables III, V and VII together: {together}")
     if "evidence" in data:
         lines += evidence_text(data["evidence"])
-    for key in ("written", "plot"):
+    for key in ("written", "recorded", "plot"):
         if key in data:
             lines.append(f"{key}: {data[key]}")
     return "\n".join(lines)
@@ -96,6 +96,7 @@ def markdown(data: dict) -> str:
         "sum |dK*_paper| for B0; VII mean |ln(S/S_paper)| over the six coefficients (GDM, in "
         "the closer mode).",
         "",
+        *_provenance(data.get("evaluation")),
         "| reading | changes | C1 | C2 | C3 | horizon | K* grid | K* GDM "
         "| V | III | IV | VI | VII |",
         "|---|---|" + "---:|" * 11,
@@ -114,6 +115,24 @@ def markdown(data: dict) -> str:
     out += [f"Readings that reproduce Tables III, V and VII together: {together}.", ""]
     out += _vii_table(data)
     return "\n".join(out) + "\n"
+
+
+def _provenance(evaluation: dict | None) -> list[str]:
+    """Which rows were evaluated in this run and which are quoted from the stored record."""
+    if evaluation is None:
+        return []
+    live = ", ".join(evaluation["live"])
+    if not evaluation["stored"]:
+        return [f"Every reading was evaluated in this run ({evaluation['why_all_live']}).", ""]
+    rec = evaluation["record"]
+    return [
+        f"Evaluated in this run: {live}, equal value for value to their stored entries. The "
+        f"other {len(evaluation['stored'])} rows are quoted from the stored evaluation "
+        f"(`pamjax/presets/readings_record.json`, written by `{rec['command']}` on "
+        f"{rec['made_utc']}) made by this code (sha256 {rec['code'][:12]}) on this platform; "
+        "`pamjax reproduce --live-readings` evaluates every reading.",
+        "",
+    ]
 
 
 def _cell(entry: dict, key: str) -> str:

@@ -77,16 +77,20 @@ class StudyResult:
     together: list
     timings_s: dict
     fits: dict  # {name: Fit}, what `--write` saves
+    evaluation: dict | None = None  # which entries are stored, which live (`_record`)
 
     def to_dict(self) -> dict:
         """The `pamjax readings --json` object (module docstring)."""
-        return {
+        out = {
             "readings": self.readings,
             "closest": self.closest,
             "together": self.together,
             "thresholds": dict(THRESHOLDS),
             "timings_s": self.timings_s,
         }
+        if self.evaluation is not None:
+            out["evaluation"] = self.evaluation
+        return out
 
 
 def study(
@@ -141,6 +145,12 @@ def study(
     entries = [entry for entry, _, _ in results]
     timings = {r.name: seconds for r, (_, _, seconds) in zip(readings, results, strict=True)}
     fits.update({r.name: fit for r, (_, fit, _) in zip(readings, results, strict=True)})
+    return summarize(entries, timings, fits)
+
+
+def summarize(entries: list, timings: dict, fits: dict) -> StudyResult:
+    """The study of these entries (one per reading, in report order): the closest reading per
+    table and the readings that reproduce Tables III, V and VII together."""
     closest = {t: min(entries, key=lambda e, t=t: e["distances"][t])["name"] for t in TABLES}
     together = [e["name"] for e in entries if all(e["reproduces"][t] for t in TOGETHER)]
     return StudyResult(entries, closest, together, timings, fits)

@@ -84,7 +84,8 @@ def _run_section(name: str, scenario: Scenario, preset_name, opts, out: Path, se
     if name == "units":
         return s.section_units(opts, out)
     if name == "readings":
-        return _readings.section_readings(scenario, preset_name, opts.quick, out)
+        live = opts.live_readings
+        return _readings.section_readings(scenario, preset_name, opts.quick, out, live)
     raise ValueError(f"unknown section {name!r}")
 
 
@@ -97,6 +98,7 @@ def reproduce(
     log: Callable[[str], None] | None = _stderr,
     command: str | None = None,
     overwrite: bool = False,
+    live_readings: bool = False,
 ) -> dict[str, Any]:
     """Run every section of the report and write REPORT.md, report.json and the PNGs to `out_dir`.
 
@@ -104,7 +106,9 @@ def reproduce(
     also names the calibration record to quote. `quick` coarsens the grids (for tests; the numbers
     are then close to, not equal to, the full run's). `log` receives one progress line per section
     (default: stderr; None for silence). A section that raises is recorded with its error and the
-    rest still runs; the returned report's `"failed"` lists such sections.
+    rest still runs; the returned report's `"failed"` lists such sections. `live_readings`
+    evaluates every model reading instead of quoting the stored evaluation that a live subset
+    checks (`report._readings`).
 
     `out_dir` holds one report: one that already holds a report's files (`RUN_FILES`) is refused
     (`InputError`) unless `overwrite`, which deletes them first. Ctrl-C (or a signal the CLI turns
@@ -119,7 +123,8 @@ def reproduce(
     out = Path(out_dir)
     run_dir = RunDir(str(out_dir), RUN_FILES, overwrite).check()
     run_dir.clear()
-    opts = sections_.ReportOptions.make(quick)
+    opts = sections_.ReportOptions.make(quick, live_readings)
+    flags = (" --quick" if quick else "") + (" --live-readings" if live_readings else "")
     say = log or (lambda _msg: None)
     sections: dict[str, dict[str, Any]] = {}
     timings: dict[str, float] = {}
@@ -159,7 +164,7 @@ def reproduce(
         "pamjax_version": __version__,
         "preset": preset_name,
         "quick": quick,
-        "command": command or f"pamjax reproduce --out {out}" + (" --quick" if quick else ""),
+        "command": command or f"pamjax reproduce --out {out}{flags}",
         "scenario": scenario.to_dict(),
         "sections": {
             k: {n: v for n, v in d.items() if not n.startswith("_")} for k, d in sections.items()

@@ -32,14 +32,16 @@ from ..optimize._grid import grid_search, k_grid
 
 @dataclasses.dataclass(frozen=True)
 class ReportOptions:
-    """How fine the report's searches are. `quick` (for tests) coarsens every grid."""
+    """How fine the report's searches are. `quick` (for tests) coarsens every grid;
+    `live_readings` evaluates every model reading instead of quoting the checked record."""
 
     grid_n: int = 4001
     quick: bool = False
+    live_readings: bool = False
 
     @classmethod
-    def make(cls, quick: bool = False) -> ReportOptions:
-        return cls(grid_n=301 if quick else 4001, quick=quick)
+    def make(cls, quick: bool = False, live_readings: bool = False) -> ReportOptions:
+        return cls(grid_n=301 if quick else 4001, quick=quick, live_readings=live_readings)
 
 
 def diff(ours: float | None, paper: float | None) -> float | None:
