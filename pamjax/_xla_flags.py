@@ -8,9 +8,9 @@ paper's optimiser runs ~400 sequential iterations of a 143-step rollout over 15 
 22's 3 points), above 1 KiB, so every Euler step paid ~7 thunk dispatches and the 5-start GDM
 took ~25 ms. With the threshold at 256 KiB its whole loop is one native function and it takes
 ~5 ms, with bit-identical results (tests/test_xla_flags.py). Loops over big batches (the 1e6 cost
-path, the sweep's 8192-sample chunks) move far more than 256 KiB per iteration and stay on the
-thunk runtime, which spreads big kernels over the cores; a rollout over up to ~1000 K is hoisted,
-which measured as fast or faster (docs/benchmarks.md).
+path) move far more than 256 KiB per iteration and stay on the thunk runtime, which spreads big
+kernels over the cores; a rollout over up to ~1000 K (or one of the sweep's blocks of 1024
+samples) is hoisted, which measured as fast or faster (docs/benchmarks.md).
 
 The threshold is an XLA flag, read once when JAX creates its CPU backend, so pamjax appends it to
 the `XLA_FLAGS` environment variable at import. It takes effect if pamjax is imported before the

@@ -10,6 +10,9 @@
      "together": [names that reproduce Tables III, V and VII at once],
      "thresholds": {...}, "timings_s": {...}}
 
+(`pamjax reproduce` adds `"evaluation"`: which entries it quoted from the stored record and which
+it evaluated live, `readings._record`.)
+
 `table_vii` is eq 23 with the paper's optimiser (GDM + random walk from Table III's starts) in
 each mode, `table_vii_grid` the same with the dense grid; `distances` as in `_evaluate`.
 """
