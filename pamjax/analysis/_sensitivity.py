@@ -10,11 +10,12 @@ Two readings of "perturb the model" (`Scenario.with_mode`; docs/sensitivity.md):
 - `mismatch`: the controller keeps the nominal model and only the plant moves (robustness to a
   muscle that differs from its model).
 
-Re-finding K* by `method="grid"`: the cost at every K of a log grid (4001 points, 10 ... 10000
-N/m), then a linear grid of `n_fine` points between the best point's neighbours, so K* is
-resolved to about 1e-4 of itself instead of the coarse step (0.17 %). For the K0 row the grid is
-laid in K0 + K (it moves by -dK0): K0 and the spring K enter eq 8 only as their sum, so in
-matched mode K*(K0 + d) = K*(K0) - d holds on that grid to rounding, and the row reads 1.
+Re-finding K* by `method="grid"`: the cost at every K of a log grid (`_limits.GRID_POINTS`, 4001
+points, 10 ... 10000 N/m), then a linear grid of `n_fine` points between the best point's
+neighbours, so K* is resolved to about 1e-4 of itself instead of the coarse step (0.17 %). For
+the K0 row the grid is laid in K0 + K (it moves by -dK0): K0 and the spring K enter eq 8 only
+as their sum, so in matched mode K*(K0 + d) = K*(K0) - d holds on that grid to rounding, and the
+row reads 1.
 """
 
 from __future__ import annotations
@@ -93,6 +94,17 @@ class SensitivityResult:
         return "\n".join(lines)
 
 
+def eq23(k_shifts: Sequence[float], deltas: Sequence[float]) -> float:
+    """Eq 23's S: the mean of |dK*_m / d_m| over one coefficient's perturbations m."""
+    return float(np.mean([abs(dk / d) for dk, d in zip(k_shifts, deltas, strict=True)]))
+
+
+def grid_shift(param: str | None, delta: float) -> float:
+    """How far the K grid of a perturbation is moved down: by `delta` for K0 (K0 and the spring
+    K enter eq 8 only as K0 + K, so the grid is laid in K0 + K), 0 otherwise."""
+    return delta if param == "K0" else 0.0
+
+
 def _stack(scenarios: Sequence[Scenario]) -> Scenario:
     # On the host (NumPy): small jnp ops outside the batched call would each be a program to
     # trace and compile (or load from the CLI's compile cache) on every call.
@@ -121,7 +133,7 @@ def sensitivity_table(
 
     `deltas` are in each coefficient's unit (the paper's +20, +10, -10, -20), or in % of its
     nominal value with `relative=True`. `mode` is "matched" or "mismatch" (module docstring).
-    `method="grid"` re-finds K* on `ks` (default `k_grid(4001)`, N/m) refined by `n_fine`
+    `method="grid"` re-finds K* on `ks` (default `k_grid()`, N/m) refined by `n_fine`
     points; `method="gdm"` runs the paper's GDM + random walk from Table III's five starts and
     keeps the best (`gdm_options`: `starts`, `seed`, and `pamjax.optimize.gdm_optimum`'s
     keywords). All re-optimisations run in one batched call. S is in N/m per unit of the
@@ -138,7 +150,7 @@ def sensitivity_table(
     if any(d == 0 for d in deltas):
         raise InputError("deltas must be non-zero (eq 23 divides by them)")
     base = scenario.with_mode(mode)
-    ks = k_grid(4001) if ks is None else jnp.asarray(ks, float)
+    ks = k_grid() if ks is None else jnp.asarray(ks, float)
 
     steps = []  # (param, absolute delta), in row-major order of the table
     for p in params:
@@ -154,7 +166,7 @@ def sensitivity_table(
         options = gdm_options or {}
         n_runs = len(scenarios) * len(options.get("starts", TABLE_III_STARTS))
         limits.check(limits.gdm_work(n_runs, options.get("max_iter", 3000), base.n_steps))
-    shifts = [0.0] + [d if (p == "K0" and shift_k0) else 0.0 for p, d in steps]
+    shifts = [0.0] + [grid_shift(p, d) if shift_k0 else 0.0 for p, d in steps]
     grids = np.stack([np.asarray(ks) - s for s in shifts])
 
     if method == "grid":
@@ -173,8 +185,7 @@ def sensitivity_table(
         block = slice(r * len(deltas), (r + 1) * len(deltas))
         absolute = [d for _, d in steps[block]]
         k_shift = [float(k - k0) for k in k_opts[1:][block]]
-        s = float(np.mean([abs(dk / d) for dk, d in zip(k_shift, absolute, strict=True)]))
-        rows.append(SensitivityRow(p, deltas, tuple(k_shift), s))
+        rows.append(SensitivityRow(p, deltas, tuple(k_shift), eq23(k_shift, absolute)))
     return SensitivityResult(mode, method, k0, float(costs[0]), relative, tuple(rows))
 
 

@@ -13,7 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from .. import readings
 from ..model._scenario import Scenario
+from ..readings import _record
 
 #: The readings and search settings of a quick report: the paper and the closest to Table IV.
 QUICK_READINGS = ("paper", "omit_K1B1")
@@ -25,9 +27,6 @@ def section_readings(
     scenario: Scenario, preset_name: str | None, quick: bool, out: Path, live: bool = False
 ):
     """The study's JSON object (`pamjax readings --json`) and its figure, or why it is missing."""
-    from .. import readings
-    from ..readings import _record
-
     fits = readings.load_fits()
     if preset_name != "paper" or scenario != readings.reading_scenario("paper", fits):
         return {
@@ -47,6 +46,4 @@ def section_readings(
 
 def render(data: dict[str, Any]) -> list[str]:
     """The section's markdown lines (the heading is the report's)."""
-    from ..readings import markdown
-
-    return markdown(data).splitlines()
+    return readings.markdown(data).splitlines()

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import _paper_values as pv
 from .. import plots
+from .._limits import GRID_POINTS
 from ..analysis._calibrate import calibration_record
 from ..analysis._grad_check import grad_check
 from ..analysis._sensitivity import sensitivity_table
@@ -35,13 +36,13 @@ class ReportOptions:
     """How fine the report's searches are. `quick` (for tests) coarsens every grid;
     `live_readings` evaluates every model reading instead of quoting the checked record."""
 
-    grid_n: int = 4001
+    grid_n: int = GRID_POINTS
     quick: bool = False
     live_readings: bool = False
 
     @classmethod
     def make(cls, quick: bool = False, live_readings: bool = False) -> ReportOptions:
-        return cls(grid_n=301 if quick else 4001, quick=quick, live_readings=live_readings)
+        return cls(grid_n=301 if quick else GRID_POINTS, quick=quick, live_readings=live_readings)
 
 
 def diff(ours: float | None, paper: float | None) -> float | None:
