@@ -497,7 +497,9 @@ def _steps(sec: dict[str, Any]) -> list[str]:
 
 def _reproduce(sec: dict[str, Any]) -> list[str]:
     runs = {k: v for k, v in sec.items() if isinstance(v, dict) and "skipped" not in v}
-    names = list(next(iter(runs.values()))["sections_s"]) if runs else []
+    if not runs:
+        return [f"_Skipped: {v['skipped']}._" for v in sec.values() if isinstance(v, dict)]
+    names = list(next(iter(runs.values()))["sections_s"])
     rows = [[name, *(_t(r["sections_s"].get(name)) for r in runs.values())] for name in names]
     rows.append(["**wall, the whole command**", *(_t(r["wall_s"]) for r in runs.values())])
     heads = ["`" + " ".join(["pamjax reproduce", *r["flags"]]) + "`" for r in runs.values()]
