@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test test-fast lint bench clean
+.PHONY: reproduce readings-record test test-fast lint bench clean
 
 # The suite over every core (pytest-xdist); the modules that share an emulator, QEMU or the report
 # through a module fixture each stay on one worker (tests/conftest.py).
@@ -18,6 +18,11 @@ $(STAMP): pyproject.toml
 
 reproduce: $(STAMP)
 	$(BIN)/pamjax reproduce --out results/paper --overwrite
+
+# The stored evaluation `pamjax reproduce` quotes (every reading; rewrite it after changing the
+# model, the optimisers or the readings: tests/test_readings_record.py says when it is stale).
+readings-record: $(STAMP)
+	$(BIN)/pamjax readings --record pamjax/presets/readings_record.json
 
 test: $(STAMP)
 	$(PYTEST)

@@ -29,6 +29,7 @@ from . import (
     _floor,
     _gradients,
     _optimise,
+    _reproduce,
     _rollouts,
     _sensitivity,
     _steps,
@@ -70,6 +71,7 @@ SECTIONS = {
     "first_contact": lambda cfg, scenario, sections, info: _first_contact.run(
         cfg, reproduce=cfg.reproduce
     ),
+    "reproduce": lambda cfg, scenario, sections, info: _reproduce.run(cfg),
     "diagnose": lambda cfg, scenario, sections, info: _diagnose.run(cfg, scenario, sections),
 }
 

@@ -10,6 +10,9 @@
      "together": [names that reproduce Tables III, V and VII at once],
      "thresholds": {...}, "timings_s": {...}}
 
+(`pamjax reproduce` adds `"evaluation"`: which entries it quoted from the stored record and which
+it evaluated live, `readings._record`.)
+
 `table_vii` is eq 23 with the paper's optimiser (GDM + random walk from Table III's starts) in
 each mode, `table_vii_grid` the same with the dense grid; `distances` as in `_evaluate`.
 """
@@ -77,16 +80,20 @@ class StudyResult:
     together: list
     timings_s: dict
     fits: dict  # {name: Fit}, what `--write` saves
+    evaluation: dict | None = None  # which entries are stored, which live (`_record`)
 
     def to_dict(self) -> dict:
         """The `pamjax readings --json` object (module docstring)."""
-        return {
+        out = {
             "readings": self.readings,
             "closest": self.closest,
             "together": self.together,
             "thresholds": dict(THRESHOLDS),
             "timings_s": self.timings_s,
         }
+        if self.evaluation is not None:
+            out["evaluation"] = self.evaluation
+        return out
 
 
 def study(
@@ -141,6 +148,12 @@ def study(
     entries = [entry for entry, _, _ in results]
     timings = {r.name: seconds for r, (_, _, seconds) in zip(readings, results, strict=True)}
     fits.update({r.name: fit for r, (_, fit, _) in zip(readings, results, strict=True)})
+    return summarize(entries, timings, fits)
+
+
+def summarize(entries: list, timings: dict, fits: dict) -> StudyResult:
+    """The study of these entries (one per reading, in report order): the closest reading per
+    table and the readings that reproduce Tables III, V and VII together."""
     closest = {t: min(entries, key=lambda e, t=t: e["distances"][t])["name"] for t in TABLES}
     together = [e["name"] for e in entries if all(e["reproduces"][t] for t in TOGETHER)]
     return StudyResult(entries, closest, together, timings, fits)

@@ -33,14 +33,16 @@ from ..optimize._grid import grid_search, k_grid
 
 @dataclasses.dataclass(frozen=True)
 class ReportOptions:
-    """How fine the report's searches are. `quick` (for tests) coarsens every grid."""
+    """How fine the report's searches are. `quick` (for tests) coarsens every grid;
+    `live_readings` evaluates every model reading instead of quoting the checked record."""
 
     grid_n: int = GRID_POINTS
     quick: bool = False
+    live_readings: bool = False
 
     @classmethod
-    def make(cls, quick: bool = False) -> ReportOptions:
-        return cls(grid_n=301 if quick else GRID_POINTS, quick=quick)
+    def make(cls, quick: bool = False, live_readings: bool = False) -> ReportOptions:
+        return cls(grid_n=301 if quick else GRID_POINTS, quick=quick, live_readings=live_readings)
 
 
 def diff(ours: float | None, paper: float | None) -> float | None:
