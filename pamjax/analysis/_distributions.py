@@ -21,6 +21,7 @@ import jax.numpy as jnp
 
 from .. import _limits as limits
 from .._errors import InputError
+from ..model._ranges import check_spring
 from ..model._scenario import NUMERIC_FIELDS, Scenario
 
 KINDS = ("uniform", "normal")
@@ -160,14 +161,17 @@ def reach(scenario: Scenario, d: Dist) -> tuple[float, float]:
     return nominal - step, nominal + step
 
 
-def check_reach(scenario: Scenario, spec: Sequence[Dist]) -> None:
+def check_reach(scenario: Scenario, spec: Sequence[Dist], k: float | None = None) -> None:
     """Bad input (`InputError`) if some `Dist` of `spec` can draw a value its field cannot
-    take (`Scenario.validate`: m <= 0, say, or an overflow to inf): each field is checked at
-    both ends of its reach, the others at their nominal values."""
+    take (`Scenario.validate`: m <= 0, say, or an overflow to inf; with the spring `k`, also
+    K0 + K <= 0): each field is checked at both ends of its reach, the others at their nominal
+    values."""
     for d in spec:
         for end in reach(scenario, d):
             try:
-                scenario.replace(**{d.name: end})
+                drawn = scenario.replace(**{d.name: end})
+                if k is not None:
+                    check_spring(k, drawn)
             except InputError as exc:
                 raise InputError(
                     f"{d} can draw {d.name} = {end:.4g} (its reach is nominal +- "

@@ -23,7 +23,7 @@ from .. import _limits as limits
 from .._errors import InputError
 from .._output import fields_of, jsonable
 from .._sharding import map_chunks, sample_mesh
-from ..model._cost import costs_at, total_cost
+from ..model._cost import costs_at, total_cost, without_penalty
 from ..model._scenario import Scenario
 from ..optimize._grid import k_grid, nominal_optimum
 from . import _distributions as dist
@@ -103,7 +103,7 @@ def _costs_over(base, spec, seed, ks, samples, chunk, mesh, progress, label) -> 
         _sample_costs, samples, operands, (("spec", dist.structure(spec)),), chunk=chunk, mesh=mesh,
         progress=progress, label=label,
     ):  # fmt: skip
-        out[start:stop] = block
+        out[start:stop] = without_penalty(block)  # K0 + K <= 0 for that sample: no cost
     return out
 
 
@@ -157,8 +157,9 @@ def robust_optimum(
     if not (np.isfinite(js[best]) and np.isfinite(j_nom)):
         where = "every K of the grid" if not np.isfinite(js[best]) else f"K* = {k_nom:.4g} N/m"
         raise InputError(
-            f"some of the {samples} samples have an unstable rollout at {where}: the spec reaches"
-            " scenarios forward Euler cannot simulate there (narrow it)"
+            f"some of the {samples} samples have an unstable rollout or no feasible spring"
+            f" (K0 + K <= 0) at {where}: the spec reaches scenarios that have no cost there"
+            " (narrow it)"
         )
     k_rob = float(ks[best])
     return RobustResult(

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Sequence
 
 import jax
@@ -32,6 +31,8 @@ from .. import _limits as limits
 from .._errors import InputError
 from .._output import fields_of
 from .._paper_values import TABLE_III_STARTS, TABLE_VI_DELTAS, TABLE_VI_K_SHIFTS_B0, TABLE_VII
+from ..model._cost import is_penalty
+from ..model._ranges import RANGES, clip_to_range, meaning
 from ..model._scenario import MUSCLE_FIELDS, Scenario
 from ..optimize._gdm import gdm_optimum, start_keys
 from ..optimize._grid import k_grid, refined_optimum
@@ -49,9 +50,13 @@ class SensitivityRow:
     deltas: tuple[float, ...]
     k_shifts: tuple[float, ...]
     sensitivity: float
+    #: The perturbations applied, in the coefficient's unit: `deltas` (or their share of the
+    #: nominal value), clipped where they would cross the coefficient's hard range.
+    applied: tuple[float, ...] = ()
 
     def to_dict(self) -> dict:
-        return {**fields_of(self), "deltas": list(self.deltas), "k_shifts": list(self.k_shifts)}
+        lists = {n: list(getattr(self, n)) for n in ("deltas", "k_shifts", "applied")}
+        return {**fields_of(self), **lists}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,12 +69,16 @@ class SensitivityResult:
     cost: float
     relative: bool
     rows: tuple[SensitivityRow, ...]
+    #: What the range check did to the perturbations: one line per coefficient clipped at its
+    #: hard range or taken outside its nominal one (`model._ranges`).
+    notes: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         """The `pamjax sensitivity --json` object (docs/architecture.md), plus the paper's S."""
         data = fields_of(self, "mode", "method", "k_opt", "cost")
         data["relative_deltas"] = self.relative
         data["rows"] = [row.to_dict() for row in self.rows]
+        data["notes"] = list(self.notes)
         data["paper"] = {"table_vii": TABLE_VII, "table_vi_b0_k_shifts": TABLE_VI_K_SHIFTS_B0}
         return data
 
@@ -141,12 +150,16 @@ def sensitivity_table(
     ks = k_grid(4001) if ks is None else jnp.asarray(ks, float)
 
     steps = []  # (param, absolute delta), in row-major order of the table
+    notes = []
     for p in params:
         nominal = float(getattr(base, p))
         if relative and nominal == 0:
             raise InputError(f"{p} is 0: relative deltas would not move it")
-        steps += [(p, nominal * d / 100.0 if relative else d) for d in deltas]
-    scenarios = [base] + [_perturbed(base, p, d) for p, d in steps]
+        asked = [nominal * d / 100.0 if relative else d for d in deltas]
+        applied, note = _in_range(base, p, asked)
+        steps += [(p, d) for d in applied]
+        notes += [note] if note else []
+    scenarios = [base] + [base.perturb(p, d) for p, d in steps]
     if method == "grid":
         n_rollouts = len(scenarios) * (ks.shape[0] + n_fine)
         limits.check(limits.grid_work(n_rollouts, base.n_steps, "the sensitivity table"))
@@ -163,7 +176,7 @@ def sensitivity_table(
         k_opts, costs = _batched_gdm(_stack(scenarios), gdm_options or {})
     k_opts, costs = np.asarray(k_opts), np.asarray(costs)
     for (p, d), c in zip([("nominal", 0.0), *steps], costs, strict=True):
-        if not np.isfinite(c):
+        if not np.isfinite(c) or is_penalty(c):
             what = "the nominal scenario" if p == "nominal" else f"{p} {d:+g}"
             raise InputError(f"{what}: no K of the grid has a stable rollout (cost not finite)")
 
@@ -174,18 +187,44 @@ def sensitivity_table(
         absolute = [d for _, d in steps[block]]
         k_shift = [float(k - k0) for k in k_opts[1:][block]]
         s = float(np.mean([abs(dk / d) for dk, d in zip(k_shift, absolute, strict=True)]))
-        rows.append(SensitivityRow(p, deltas, tuple(k_shift), s))
-    return SensitivityResult(mode, method, k0, float(costs[0]), relative, tuple(rows))
+        rows.append(SensitivityRow(p, deltas, tuple(k_shift), s, tuple(absolute)))
+    result = SensitivityResult(mode, method, k0, float(costs[0]), relative, tuple(rows))
+    return dataclasses.replace(result, notes=tuple(notes))
 
 
-def _perturbed(base: Scenario, name: str, delta: float) -> Scenario:
-    """`base.perturb(name, delta)`, refused where no rollout can use it (not finite; m or r <= 0).
-    The physical ranges are not applied: eq 23 is a derivative, and the paper's own Table VI
-    takes B1 = 9 down by 20."""
-    value = float(getattr(base, name)) + delta
-    if not math.isfinite(value) or (name in ("m", "r") and value <= 0):
-        raise InputError(f"perturbing {name} by {delta:+g} gives {name} = {value:g}")
-    return base.perturb(name, delta)
+def _in_range(base: Scenario, name: str, asked: list[float]) -> tuple[list[float], str]:
+    """The perturbations of `name` the table applies, and a note on what the range check did.
+
+    Every perturbed scenario goes through the one range check (`Scenario.replace`, so
+    `model._ranges`): a delta that would take the coefficient across a non-strict hard bound
+    (B1 >= 0, say: the paper's Table VI takes B1 = 9 down by 20) is clipped to the bound, since
+    eq 23 is a slope and any step inside the range measures it; one across a strict bound (F1 > 0,
+    m > 0), or one the clip leaves at zero, is refused. A value outside the nominal range only
+    (K1 < 0) is kept and noted."""
+    nominal = float(getattr(base, name))
+    applied, clipped, outside, why = [], [], [], ""
+    for d in asked:
+        try:
+            moved = base.replace(**{name: nominal + d})
+        except InputError as exc:
+            bound = clip_to_range(name, nominal + d)
+            if bound is None or bound == nominal:
+                raise InputError(f"perturbing {name} by {d:+g}: {exc}") from None
+            clipped.append(f"{d:+g}")
+            why = why or f"{exc}".split(", got")[0]
+            d = bound - nominal
+            moved = base.replace(**{name: bound})
+        applied.append(d)
+        if name in RANGES and meaning(name, float(getattr(moved, name)), moved):
+            outside.append(f"{nominal + d:g}")
+    parts = []
+    if clipped:
+        parts.append(f"{name} {', '.join(clipped)} clipped to {name} = {nominal + d:g} ({why})")
+    if outside:
+        lo, hi = RANGES[name].nominal
+        shown = ", ".join(outside)
+        parts.append(f"{name} = {shown} is outside its nominal range [{lo:g}, {hi:g}] (kept)")
+    return applied, "; ".join(parts)
 
 
 def _batched_gdm(scenarios: Scenario, options: dict):

@@ -22,12 +22,14 @@ import numpy as np
 from .. import _limits as limits
 from .._errors import InputError
 from .._sharding import map_chunks, sample_mesh
-from ..model._cost import total_cost
+from ..model._cost import INFEASIBLE_COST, total_cost
+from ..model._ranges import check_spring
 from ..model._scenario import Scenario
 from ..optimize._grid import k_grid, nominal_optimum, refined_optimum
 from ._distributions import (
     DEFAULT_SPEC,
     Dist,
+    check_reach,
     sample_scenario,
     spec_to_list,
     structure,
@@ -151,7 +153,8 @@ def _one_sample(index, operands, *, spec, optimum, n_fine):
     out = {"cost": total_cost(k, s)}
     if optimum:
         k_opt, c_opt = refined_optimum(s, ks, n_fine)
-        out["k_opt"] = jnp.where(jnp.isfinite(c_opt), k_opt, jnp.nan)  # no stable K on the grid
+        # no stable (or no feasible) K on the grid: no K*
+        out["k_opt"] = jnp.where(c_opt < INFEASIBLE_COST, k_opt, jnp.nan)
     return out
 
 
@@ -192,10 +195,8 @@ def sweep(
     limits.check(
         limits.sweep_work(samples, per_sample, base.n_steps, chunk, per_host, passes=passes)
     )
-    k = nominal_optimum(base)[0] if k is None else k
-    if not float(k) > 0:
-        raise InputError(f"k must be > 0, got {k!r}")
-    k = float(k)
+    k = nominal_optimum(base)[0] if k is None else check_spring(k, base, "k")
+    check_reach(base, spec, k)  # every sample's K0 + K > 0 at this K
     operands = (base, k, np.int64(seed), k_grid(grid_points), widths(spec))
     static = (("spec", structure(spec)), ("optimum", optimum), ("n_fine", n_fine))
     mesh = sample_mesh() if mesh is None else mesh

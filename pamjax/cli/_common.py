@@ -41,6 +41,7 @@ from .. import _limits as limits
 from .._errors import InputError, RunFailed
 from .._output import to_json as to_json
 from ..model._config import PRESETS, load_toml, parse_assignment, parse_number, preset
+from ..model._cost import is_penalty
 from ..model._ranges import check_ranges, warning_line
 from ..model._scenario import Scenario
 
@@ -186,9 +187,10 @@ def _one_line(exc: BaseException) -> str:
 
 
 def check_finite(data: Any, path: str = "") -> None:
-    """`InputError` naming the first NaN or inf in `data` (dicts, lists, numbers): the last
-    guard of the rule that no result is printed as a non-finite number. Results say "no value"
-    with None (never settles, a flagged grid point) before they get here."""
+    """`InputError` naming the first NaN or inf in `data` (dicts, lists, numbers), or eq 21's
+    penalty under a cost or objective key: the last guard of the rule that no result is printed
+    as a non-finite number or an internal sentinel. Results say "no value" with None (never
+    settles, a flagged grid point) before they get here."""
     if isinstance(data, dict):
         for key, value in data.items():
             check_finite(value, f"{path}.{key}" if path else str(key))
@@ -202,6 +204,15 @@ def check_finite(data: Any, path: str = "") -> None:
             f"the result is not finite at {path} ({data}): the scenario's values overflow"
             " float64 arithmetic"
         )
+    elif isinstance(data, float) and _is_cost(path) and is_penalty(data):
+        raise InputError(
+            f"the result at {path} is eq 21's penalty ({data:g}), not a cost: no feasible spring"
+            " (K > 0 and K0 + K > 0) was reached"
+        )
+
+
+def _is_cost(path: str) -> bool:
+    return any(word in path.lower() for word in ("cost", "objective"))
 
 
 class ArgumentError(argparse.ArgumentTypeError, ValueError):

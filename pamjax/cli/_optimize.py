@@ -22,7 +22,8 @@ from .._paper_values import (
     TABLE_III_STARTS,
 )
 from ..analysis._robust import robust_optimum
-from ..model._cost import costs_at
+from ..model._cost import costs_at, is_penalty
+from ..model._ranges import check_spring
 from ..model._scenario import Scenario
 from ..model._stability import check_stable
 from ._common import (
@@ -94,6 +95,12 @@ def run_optimize(args, scenario: Scenario):
         data, paths, landscape = _run_optax(args, scenario, design)
     _progress(f"done in {time.perf_counter() - t0:.2f} s")
     runs = data["runs"]
+    for r in runs:
+        if is_penalty(r["cost"]):
+            raise InputError(
+                f"the run from K = {r['k_start']} N/m ended at K = {r['k_opt']:g} N/m, where eq 21"
+                " has its penalty, not a cost (K0 + K <= 0)"
+            )
     best = min(runs, key=lambda r: r["cost"])
     data["best"] = {"k_opt": best["k_opt"], "cost": best["cost"]}
     if "opt" in best:
@@ -116,8 +123,9 @@ def run_optimize(args, scenario: Scenario):
 
 
 def _check_request(args, scenario: Scenario, design) -> None:
-    """Before the run: the work fits the budget, and every start has a stable rollout (a start
-    past the forward-Euler bound would be returned as K* with no cost)."""
+    """Before the run: the work fits the budget, and every start is a feasible spring (K > 0,
+    K0 + K > 0: `model._ranges.check_spring`) with a stable rollout (a start past the
+    forward-Euler bound would be returned as K* with no cost)."""
     n = scenario.n_steps
     if args.method == "grid":
         limits.check(limits.grid_work(args.grid_points, n))
@@ -126,6 +134,8 @@ def _check_request(args, scenario: Scenario, design) -> None:
         limits.check(limits.gdm_work(len(args.starts), args.max_iter, n))
     else:
         limits.check(limits.optax_work(len(args.starts), args.steps, n, len(design)))
+    for k in args.starts:
+        check_spring(k, scenario, "--starts: K")
     starts = jnp.asarray(args.starts, float)
     check_stable(starts, costs_at(starts, scenario), scenario, "--starts: ")
 

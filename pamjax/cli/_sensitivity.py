@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import sys
+
 from .._errors import InputError
 from .._paper_values import TABLE_VI_DELTAS
 from ..analysis._implicit import implicit_sensitivity
 from ..analysis._sensitivity import METHODS, PARAMS, sensitivity_table
 from ..model._scenario import MODES, Scenario
 from ..optimize._grid import k_grid
-from ._common import add_seed_option, add_values_option, finite_float, positive_int
+from ._common import add_seed_option, add_values_option, emit, finite_float, positive_int
 
 
 def register(sub, common) -> None:
@@ -21,7 +23,7 @@ def register(sub, common) -> None:
     add_values_option(p, "--params", str, PARAMS, "NAME", params)
     deltas = "perturbations in the coefficient's unit (default 20 10 -10 -20)"
     add_values_option(p, "--deltas", finite_float, TABLE_VI_DELTAS, "D", deltas)
-    p.add_argument("--relative", action="store_true", help="read --deltas as % of nominal")
+    p.add_argument("--relative", action="store_true", help="read --deltas as %% of nominal")
     p.add_argument(
         "--grid-points",
         type=positive_int,
@@ -48,6 +50,12 @@ def register(sub, common) -> None:
 def run_sensitivity(args, scenario: Scenario):
     if args.grid_points < 3:
         raise InputError(f"--grid-points must be >= 3, got {args.grid_points}")
+    if scenario.model is not None and args.mode == "matched":
+        emit(
+            "pamjax: note: matched mode redesigns the controller for the plant's own muscle, so"
+            " its nominal K* is not that of the scenario's [model]; --mode mismatch keeps it",
+            sys.stderr,
+        )
     result = sensitivity_table(
         scenario,
         mode=args.mode,
@@ -58,6 +66,8 @@ def run_sensitivity(args, scenario: Scenario):
         ks=k_grid(args.grid_points),
         gdm_options={"seed": args.seed},
     )
+    if result.notes:
+        emit("pamjax: warning: perturbations: " + "; ".join(result.notes), sys.stderr)
     data, text = result.to_dict(), result.text()
     if args.implicit:
         imp = implicit_sensitivity(

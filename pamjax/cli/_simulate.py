@@ -7,10 +7,11 @@ import jax.numpy as jnp
 from .. import _limits as limits
 from ..model._config import dumps_toml
 from ..model._cost import costs_at
+from ..model._ranges import check_spring
 from ..model._scenario import NUMERIC_FIELDS, Scenario
 from ..model._simulate import simulate
 from ..model._stability import check_stable
-from ._common import add_plot_option, finite_float, positive_float, write_output
+from ._common import add_plot_option, positive_float, write_output
 
 
 def register(sub, common) -> None:
@@ -19,7 +20,7 @@ def register(sub, common) -> None:
     p.set_defaults(handler=run_params)
 
     p = sub.add_parser("cost", parents=[common], help="eq 21 cost for one or more spring constants")
-    p.add_argument("--k", nargs="+", type=finite_float, required=True, metavar="K", help="N/m")
+    p.add_argument("--k", nargs="+", type=positive_float, required=True, metavar="K", help="N/m")
     p.set_defaults(handler=run_cost)
 
     p = sub.add_parser("simulate", parents=[common], help="step response and Table IV metrics")
@@ -41,6 +42,8 @@ def run_params(args, scenario: Scenario):
 
 
 def run_cost(args, scenario: Scenario):
+    for k in args.k:
+        check_spring(k, scenario, "--k")
     limits.check_rollouts("cost", len(args.k), scenario.n_steps)
     ks = jnp.asarray(args.k, dtype=float)
     costs = costs_at(ks, scenario)

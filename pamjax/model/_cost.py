@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
+from ._ranges import feasible
 from ._rollout import cost_rollout
 from ._scenario import Scenario
 
@@ -15,6 +17,10 @@ INFEASIBLE_COST = 10e10
 
 def total_cost(k, scenario: Scenario):
     """Eq 21: sum of eq 20 over x(0) ... x(S) for K > 0, and 10e10 + |K| for K <= 0.
+
+    The joint also needs K0 + K > 0 (`model._ranges.feasible`); where K > 0 but K0 + K <= 0 the
+    penalty is 10e10 + |K0 + K|, which, like the paper's, falls toward the feasible side, so every
+    search (grids, GDM, optax, the robust and sensitivity grids) stays where a cost exists.
 
     `k` is the spring constant K_L in N/m (a scalar; vmap for batches). Returns a scalar in rad
     (the paper's "total error"). jit-, vmap-, grad- and jvp-able in `k` and in every numeric field
@@ -29,6 +35,19 @@ def total_cost(k, scenario: Scenario):
     return _total_cost(jnp.asarray(k, jnp.result_type(k, float)), scenario)
 
 
+def is_penalty(costs):
+    """Where `costs` (host values) hold eq 21's penalty rather than a cost: a K with K <= 0 or
+    K0 + K <= 0. A real cost stays below it (`model._ranges.ALPHA_LIMIT`)."""
+    return np.asarray(costs, float) >= INFEASIBLE_COST
+
+
+def without_penalty(costs):
+    """`costs` as a float array with eq 21's penalty replaced by +inf: "no cost here", as an
+    unstable rollout is, for landscapes and objectives that are shown or averaged."""
+    costs = np.asarray(costs, float)
+    return np.where(is_penalty(costs), np.inf, costs)
+
+
 def costs_at(ks, scenario: Scenario):
     """Eq 21 at every spring constant of `ks` (shape (n,), N/m) for one scenario: shape (n,), rad.
 
@@ -40,7 +59,9 @@ def costs_at(ks, scenario: Scenario):
 
 @jax.jit
 def _total_cost(k, scenario: Scenario):
-    feasible = k > 0
-    # Roll out a harmless K where K <= 0 so the untaken branch cannot poison gradients.
-    k_safe = jnp.where(feasible, k, jnp.ones_like(k))
-    return jnp.where(feasible, cost_rollout(k_safe, scenario), INFEASIBLE_COST + jnp.abs(k))
+    ok = feasible(k, scenario)
+    # Roll out a harmless K (K0 + K >= 1) where infeasible so the untaken branch cannot poison
+    # gradients.
+    k_safe = jnp.where(ok, k, jnp.maximum(1.0, 1.0 - scenario.K0))
+    margin = jnp.minimum(k, k + scenario.K0)
+    return jnp.where(ok, cost_rollout(k_safe, scenario), INFEASIBLE_COST + jnp.abs(margin))

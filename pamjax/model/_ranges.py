@@ -12,6 +12,13 @@ identified scenario gets them when the model absorbs what real rigs add and the 
 cannot represent: on a rising step a valve dead zone d takes F1 d off the force, and Coulomb
 friction c (rad/s^2) takes c m r / 2 off it, so both show up as a negative F0. `check_ranges`
 returns one warning per such value, saying what it stands for.
+
+The other numeric fields have a meaning too (`FIELD_LIMITS`): a mass, a length, a gain, an angle
+or a weight outside its range is refused by the same `check_ranges`, so `--set`, a TOML file, a
+perturbation, a sweep's reach and the Python API all get one answer. Eq 21's joint needs both
+K > 0 (its penalty branch) and K0 + K > 0: `feasible` is that rule for traced values (the cost's
+penalty branch, so every search stays inside it), `check_spring` the same rule on the host, for
+the commands that are given a K.
 """
 
 from __future__ import annotations
@@ -19,6 +26,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from typing import NamedTuple
+
+import jax
+import numpy as np
 
 from .._errors import InputError
 from ._scenario import NUMERIC_FIELDS, UNIT_READINGS
@@ -45,6 +55,88 @@ RANGES: dict[str, Range] = {
     "B2": Range((-INF, 0.0, False), (-INF, 0.0), "deflation damping is -(B2 + B3 P) >= 0"),
     "B3": Range((-INF, 0.0, False), (-INF, 0.0), "deflation damping is -(B2 + B3 P) >= 0"),
 }
+
+
+#: Angles: a joint of this kind turns less than half a turn either way.
+ANGLE_LIMIT = math.pi
+#: rad/s: an initial speed of a pulley this size; far beyond any step response (about 10 rad/s).
+SPEED_LIMIT = 1e3
+#: Eq 20's overshoot weight: >= 0 (a negative weight rewards overshoot), and small enough that
+#: no cost reaches eq 21's penalty (100 x the escape radius x 1e7 samples < 1e11).
+ALPHA_LIMIT = 100.0
+
+#: The range of every other numeric field: (lo, hi, strict at lo), what the field is.
+FIELD_LIMITS: dict[str, tuple[float, float, bool, str]] = {
+    "m": (0.0, INF, True, "a mass"),
+    "r": (0.0, INF, True, "a pulley radius"),
+    "FL": (0.0, INF, False, "a spring's pre-tension: a spring only pulls"),
+    "M": (0.0, INF, False, "a load mass"),
+    "L": (0.0, INF, False, "an arm length"),
+    "g0": (0.0, INF, False, "gravity's magnitude"),
+    "C1": (0.0, INF, True, "eq 14's c1: the sliding surface needs c1 > 0"),
+    "C2": (0.0, INF, False, "eq 14's switching gain"),
+    "C3": (0.0, INF, False, "eq 14's proportional gain"),
+    "xd": (-ANGLE_LIMIT, ANGLE_LIMIT, False, "a joint angle in rad, within half a turn"),
+    "x1_0": (-ANGLE_LIMIT, ANGLE_LIMIT, False, "a joint angle in rad, within half a turn"),
+    "x2_0": (-SPEED_LIMIT, SPEED_LIMIT, False, "an initial speed in rad/s"),
+    "alpha": (0.0, ALPHA_LIMIT, False, "eq 20's overshoot weight"),
+    "u_max": (0.0, INF, True, "the valve's upper limit"),
+}
+
+
+def field_violations(scenario) -> list[str]:
+    """Messages for the fields of `FIELD_LIMITS` outside their range (every element of a batched
+    field; traced ones skipped)."""
+    out = []
+    for name, (lo, hi, strict, why) in FIELD_LIMITS.items():
+        try:
+            values = np.asarray(getattr(scenario, name), float).ravel()
+        except (TypeError, ValueError, jax.errors.TracerArrayConversionError):
+            continue
+        bad = [v for v in values.tolist() if v < lo or v > hi or (strict and v == lo)]
+        if bad:
+            if hi == INF:
+                bound = f"> {lo:g}" if strict else f">= {lo:g}"
+            else:
+                bound = f"in [{lo:g}, {hi:g}]"
+            out.append(f"{name} must be {bound} ({why}), got {bad[0]:g}")
+    return out
+
+
+def clip_to_range(name: str, value: float) -> float | None:
+    """`value` moved onto the non-strict hard bound of field `name` that it crosses (B1 = -11 ->
+    0); `value` itself inside the range; None across a strict bound (F1 > 0) or for K0, whose
+    bound depends on the spring."""
+    if name in FIELD_LIMITS:
+        lo, hi, strict, _ = FIELD_LIMITS[name]
+    elif name in RANGES and RANGES[name].hard is not None:
+        lo, hi, strict = RANGES[name].hard
+    else:
+        return None if name == "K0" else value
+    if value < lo or (strict and value == lo):
+        return None if strict else lo
+    return min(value, hi)
+
+
+def feasible(k, scenario):
+    """Eq 21's feasible springs, traced or not: K > 0 and K0 + K > 0 (elementwise)."""
+    return (k > 0) & (k + scenario.K0 > 0)
+
+
+def check_spring(k: float, scenario, what: str = "K") -> float:
+    """`k` as a float, or `InputError` where eq 21 has no cost for it (K <= 0, K0 + K <= 0)."""
+    k = float(k)
+    if not k > 0:
+        raise InputError(
+            f"{what} must be > 0 N/m (eq 21 has a penalty there, not a cost), got {k:g}"
+        )
+    k0 = float(scenario.K0)
+    if not k + k0 > 0:
+        raise InputError(
+            f"{what} = {k:g} N/m: K0 + K must be > 0 (a restoring stiffness at zero pressure), "
+            f"and K0 = {k0:g} N/m: use K > {-k0:g} N/m"
+        )
+    return k
 
 
 def hard_lower_bound(name: str, k: float | None = None) -> tuple[float, bool]:
@@ -120,6 +212,9 @@ def check_ranges(scenario, k: float | None = None) -> list[str]:
     only when `k` is given); returns one warning per effective value outside its nominal range.
     Values that are traced or batched (inside jit/vmap) are skipped.
     """
+    fields = field_violations(scenario)
+    if fields:
+        raise InputError(fields[0])
     warnings = []
     for prefix, muscle in (("", scenario), ("model.", scenario.model)):
         if muscle is None:

@@ -246,13 +246,10 @@ class Scenario:
                 _check_real(name, getattr(self, name))
         if self.model is not None:
             _validate_model(self.model)
-        for name in ("m", "r", "u_max"):
-            if name not in traced and any(v <= 0 for v in _flat(getattr(self, name))):
-                raise InputError(f"{name} must be > 0, got {getattr(self, name)!r}")
         _validate_static(self)
         from ._ranges import check_ranges  # deferred: _ranges reads this module's field tables
 
-        check_ranges(self)  # the muscle's hard physical signs, plant and model (F1 > 0, B0 >= 0...)
+        check_ranges(self)  # every field's meaning (m > 0, |xd| <= pi, F1 > 0, B0 >= 0, ...)
         return self
 
     def to_dict(self) -> dict[str, Any]:

@@ -9,6 +9,7 @@ import numpy as np
 from .. import _limits as limits
 from .._errors import InputError
 from ._metrics import step_metrics
+from ._ranges import check_spring
 from ._rollout import Trajectory, is_stable
 from ._scenario import Scenario
 from ._stability import explain_unstable, jit_rollout
@@ -49,12 +50,12 @@ class Simulation:
 def simulate(k: float, scenario: Scenario) -> Simulation:
     """Simulate the step response for spring constant `k` (N/m, > 0) and measure it (Table IV).
 
-    `InputError` (a ValueError) for K <= 0, a zero target (Table IV's levels are shares of it),
-    a trajectory beyond the memory budget (`pamjax._limits`), or an unstable rollout (the
-    message names the bound, `model._stability.explain_unstable`).
+    `InputError` (a ValueError) for K <= 0 or K0 + K <= 0 (`model._ranges.check_spring`), a
+    zero target (Table IV's levels are shares of it), a trajectory beyond the memory budget
+    (`pamjax._limits`), or an unstable rollout (the message names the bound,
+    `model._stability.explain_unstable`).
     """
-    if not k > 0:
-        raise InputError(f"k must be > 0 to simulate, got {k!r}")
+    k = check_spring(k, scenario, "k")
     if float(scenario.xd) == 0:
         raise InputError("xd = 0: the step metrics (Table IV) are shares of a non-zero target")
     n = scenario.n_steps

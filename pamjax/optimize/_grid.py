@@ -19,7 +19,7 @@ import numpy as np
 from .. import _limits as limits
 from .._errors import InputError
 from .._output import fields_of
-from ..model._cost import costs_at
+from ..model._cost import costs_at, is_penalty, without_penalty
 from ..model._scenario import Scenario
 
 #: The grids' design range, N/m. The paper searches 0 - 10000 N/m (Section V-A); a log grid
@@ -84,8 +84,19 @@ def nominal_optimum(scenario: Scenario, ks: jnp.ndarray | None = None, n_fine: i
     `InputError` when no K of the grid has a stable rollout."""
     ks = k_grid(4001) if ks is None else ks
     k, c = _refined_optimum(scenario, ks, n_fine)
+    _check_some_feasible(c, ks, scenario)
     _check_some_stable(c, ks)
     return float(k), float(c)
+
+
+def _check_some_feasible(costs, ks, scenario: Scenario) -> None:
+    """`InputError` when every cost (or the best) is eq 21's penalty: no K of the grid has
+    K0 + K > 0."""
+    if np.all(is_penalty(costs)):
+        raise InputError(
+            f"no K in {float(ks[0]):g} ... {float(ks[-1]):g} N/m is feasible: K0 + K must be > 0"
+            f" and K0 = {float(scenario.K0):g} N/m"
+        )
 
 
 def _check_some_stable(best_cost, ks) -> None:
@@ -108,6 +119,8 @@ def grid_search(
     limits.check(limits.grid_work(limits.check_count(n, "n"), scenario.n_steps))
     ks = k_grid(n, k_min, k_max)
     costs = np.asarray(_landscape(ks, scenario))
+    _check_some_feasible(costs, ks, scenario)
+    costs = without_penalty(costs)
     i = int(np.argmin(costs))
     _check_some_stable(costs[i], ks)
     return GridResult(float(ks[i]), float(costs[i]), np.asarray(ks), costs)
