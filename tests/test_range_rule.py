@@ -9,7 +9,6 @@ import math
 import jax
 import numpy as np
 import pytest
-from helpers import fixed_gain
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -22,6 +21,8 @@ from pamjax.model._cost import INFEASIBLE_COST, costs_at
 from pamjax.model._ranges import FIELD_LIMITS, RANGES, check_spring, clip_to_range
 from pamjax.model._scenario import NUMERIC_FIELDS
 from pamjax.optimize import grid_search
+
+from helpers import fixed_gain
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
 #: Values of every size and sign, the limits themselves included.
@@ -203,8 +204,17 @@ def test_issue_cases_are_refused(argv):
 def test_robust_recommends_a_feasible_spring():
     """An identified muscle with K0 = -22: the robust K keeps K0 + K > 0 for every sample."""
     code, out, err = _output(
-        ["optimize", "--robust", "--samples", "16", "--set", "K0=-22", "--set", "horizon=1.5",
-         "--json"]  # fmt: skip
+        [
+            "optimize",
+            "--robust",
+            "--samples",
+            "16",
+            "--set",
+            "K0=-22",
+            "--set",
+            "horizon=1.5",
+            "--json",
+        ]
     )
     assert code == 0, err
     import json
