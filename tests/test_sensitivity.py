@@ -99,8 +99,9 @@ def test_to_dict_contract(short):
     assert data["mode"] == "matched"
     assert [r["param"] for r in data["rows"]] == list(PARAMS)
     for r in data["rows"]:
-        assert set(r) == {"param", "deltas", "k_shifts", "sensitivity"}
-        assert len(r["k_shifts"]) == 2
+        assert set(r) == {"param", "deltas", "k_shifts", "sensitivity", "applied"}
+        assert len(r["k_shifts"]) == 2 and len(r["applied"]) == 2
+    assert data["notes"] == [n for n in data["notes"] if isinstance(n, str)]
     assert "K0" in result.text() and "17.062" in result.text()
 
 

@@ -21,6 +21,7 @@ import jax.numpy as jnp
 
 from .. import _limits as limits
 from .._errors import InputError
+from ..model._config import parse_number
 from ..model._ranges import check_spring
 from ..model._scenario import NUMERIC_FIELDS, Scenario
 
@@ -60,7 +61,7 @@ def parse_dist(text: str) -> Dist:
         raise InputError(f"--dist: kind must be uniform or normal, got {kind!r}")
     relative = width_text.endswith("%")
     try:
-        width = float(width_text.rstrip("%"))
+        width = parse_number(width_text[:-1] if relative else width_text)
     except ValueError:
         raise InputError(f"--dist: width must be a number, got {width_text!r}") from None
     if not width >= 0 or width == float("inf"):

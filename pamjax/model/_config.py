@@ -144,10 +144,12 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
 
 def parse_number(text: str) -> float:
-    """A number from text as Python writes it (`1e-3`, `inf`, `nan` included; checking that it
-    is finite is the caller's job), ASCII only: `float()` would also read other scripts' digits
-    ("١٢" is 12.0), which TOML does not, so a value gets the same answer on the command line and
-    in a file. `ValueError` otherwise."""
+    """A number from text as Python writes it (`1e-3`, `inf`, `nan` included; checking that it is
+    finite is the caller's job), ASCII only: `float()` would also read other scripts' digits
+    ("١٢" is 12.0) and digit separators ("1_0.5" is 10.5), which TOML does not, so a value gets
+    the same answer on the command line and in a file. `ValueError` otherwise."""
     if not text.isascii():
         raise ValueError(f"not a number (ASCII digits only): {text!r}")
+    if "_" in text:  # float() reads "1_0.5" as 10.5; neither TOML nor a person writes that
+        raise ValueError(f"not a number (no digit separators): {text!r}")
     return float(text)

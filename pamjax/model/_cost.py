@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._errors import InputError
 from ._ranges import feasible
 from ._rollout import cost_rollout
 from ._scenario import Scenario
@@ -22,17 +23,33 @@ def total_cost(k, scenario: Scenario):
     penalty is 10e10 + |K0 + K|, which, like the paper's, falls toward the feasible side, so every
     search (grids, GDM, optax, the robust and sensitivity grids) stays where a cost exists.
 
-    `k` is the spring constant K_L in N/m (a scalar; vmap for batches). Returns a scalar in rad
-    (the paper's "total error"). jit-, vmap-, grad- and jvp-able in `k` and in every numeric field
-    of `scenario`. The penalty branch never sees the rollout, so its gradient is d|K|/dK.
+    `k` is the spring constant K_L in N/m (a scalar; vmap for batches). Returns a scalar in rad (the
+    paper's "total error"). jit-, vmap-, grad- and jvp-able in `k` and in every numeric field of
+    `scenario`. The penalty branch never sees the rollout, so its gradient is d|K|/dK.
 
-    `k` is made a strongly typed array before the jitted call, so a Python float and a 0-d array
-    hit the same compiled program. Far above the paper's range (K > ~3.1e4 N/m in the `paper`
-    preset, ~9e3 N/m in `si`) the forward-Euler step itself diverges: there the cost is
+    `k` is made a strongly typed array of at least the default float's precision before the jitted
+    call (`as_spring`: a float16 or an integer runs in float64 under x64), so a Python float and a
+    0-d array hit the same compiled program; a string, a bool or an array of more than one value is
+    `InputError` (`costs_at` takes a batch). Far above the paper's range (K > ~3.1e4 N/m in the
+    `paper` preset, ~9e3 N/m in `si`) the forward-Euler step itself diverges: there the cost is
     `UNSTABLE_COST` (+inf; its gradient is 0, or NaN where the rollout overflowed), see
     `model._rollout` and `model._stability.explain_unstable` for the bound in words.
     """
-    return _total_cost(jnp.asarray(k, jnp.result_type(k, float)), scenario)
+    return _total_cost(as_spring(k), scenario)
+
+
+def as_spring(k):
+    """`k` as a 0-d array of a float type at least as precise as the default float (float64
+    under x64; traced values keep their type). `InputError` for anything but one real number."""
+    if isinstance(k, jax.core.Tracer):
+        return jnp.asarray(k, jnp.promote_types(k.dtype, jnp.dtype(float)))
+    if isinstance(k, bool | np.bool_ | str | bytes):
+        raise InputError(f"k must be a real number (N/m), got {k!r}")
+    arr = np.asarray(k)
+    if arr.dtype.kind not in "iuf" or arr.ndim != 0:
+        shape = f"an array of shape {arr.shape}" if arr.ndim else repr(k)
+        raise InputError(f"k must be one real number (N/m; costs_at takes a batch), got {shape}")
+    return jnp.asarray(arr, jnp.promote_types(arr.dtype, jnp.dtype(float)))
 
 
 def is_penalty(costs):

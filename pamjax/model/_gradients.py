@@ -22,7 +22,8 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from ._cost import total_cost
+from .._errors import InputError
+from ._cost import as_spring, total_cost
 from ._scenario import NUMERIC_FIELDS, Scenario
 
 #: Relative FDM step: dK = FDM_REL_STEP * max(|K|, 1) (see the module docstring).
@@ -52,10 +53,21 @@ def cost_gradient(k, scenario: Scenario, method: str = "fdm", dk=None, wrt: str 
     `wrt` is "k" (the default, rad per N/m) or a numeric scenario field (rad per unit of that
     field). `dk` is the FDM step in the unit of `wrt` (default `fdm_step(value)`); ignored by the
     autodiff methods. Scalar in, scalar out; jit- and vmap-able (in `k` and in the scenario).
+    Called on concrete values, a gradient that is not finite (K past the forward-Euler bound,
+    where the cost itself is +inf) is `InputError` saying why, never a NaN.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    k = jnp.asarray(k, jnp.result_type(k, float))
+    k = as_spring(k)
+    gradient = _gradient(k, scenario, method, dk, wrt)
+    if not isinstance(gradient, jax.core.Tracer) and not bool(jnp.isfinite(gradient)):
+        from ._stability import explain_unstable
+
+        raise InputError(f"d(eq 21)/d{wrt} is not finite: {explain_unstable(float(k), scenario)}")
+    return gradient
+
+
+def _gradient(k, scenario: Scenario, method: str, dk, wrt: str):
     f = _cost_of(wrt, scenario)
     x = k if wrt == "k" else jnp.asarray(getattr(scenario, wrt), k.dtype)
     if method == "grad":
