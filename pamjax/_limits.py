@@ -262,15 +262,27 @@ def calibrate_work(samples, refine, steps, n_k, horizon_steps, chunk) -> Work:
     return Work("the calibration", per, memory, detail, serial, serial_detail)
 
 
-def identify_work(iterations: int, n_params: int, samples: int, per_run: int) -> Work:
+#: Copies of the identification Jacobian (samples x columns float64) alive at its peak: the
+#: forward-mode tangents, the Jacobian, its scaled copy, the normal equations' and the
+#: identifiability analysis' work arrays. Measured: 4.7 GB peak for 400 runs of 144 samples
+#: (J = 57600 x 806 floats = 371 MB), so 13 copies.
+JACOBIAN_COPIES = 13
+
+
+def identify_work(iterations: int, n_params: int, samples: int, per_run: int, runs: int = 1):
     """Levenberg-Marquardt, up to once per coefficient it may drop (n_params + 1 fits): per
-    iteration a forward-mode Jacobian (one replay per parameter, batched) and up to 15 trial
-    replays in sequence, of every logged sample (the runs batched, `per_run` samples each in
-    sequence); the Jacobian kept."""
-    fits = n_params + 1
-    detail = f"{fits} fits x {iterations} iterations x {n_params + 15} replays x {samples} samples"
-    memory = 2.0 * samples * (n_params + 2) * FLOAT_BYTES
+    iteration a forward-mode Jacobian of every logged sample in `n_params` + 2 `runs` columns
+    (each run's start angle and speed are fitted too: one replay per column, batched) and up to
+    15 trial replays in sequence (the runs batched, `per_run` samples each in sequence). Both
+    the time and the memory grow with runs x samples, so a log of thousands of runs is refused
+    here, before the first replay."""
+    fits, columns = n_params + 1, n_params + 2 * runs
+    detail = (
+        f"{fits} fits x {iterations} iterations x {columns + 15} replays x {samples} samples"
+        f" ({runs} runs)"
+    )
+    memory = float(JACOBIAN_COPIES) * samples * columns * FLOAT_BYTES
     serial = float(fits) * iterations * 16 * per_run
     serial_detail = f"{fits} fits x {iterations} iterations x 16 replays x {per_run} samples"
-    steps = float(fits) * iterations * (n_params + 15) * samples
+    steps = float(fits) * iterations * (columns + 15) * samples
     return Work("identify", steps, memory, detail, serial, serial_detail)

@@ -182,8 +182,21 @@ def exit_code(prog: str, run: Callable[[], int]) -> int:
         return 1
 
 
+#: The longest error line printed: a value echoed in a message (a 10 MB TOML string) is cut.
+MAX_LINE = 1000
+
+
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+    """The message on one line, at most `MAX_LINE` characters (the cut said)."""
+    text = str(exc)
+    if len(text) > 4 * MAX_LINE:
+        text = text[: 2 * MAX_LINE]  # before splitting: a huge message is not walked whole
+    line = " ".join(text.split())
+    cut = len(str(exc)) - len(text)
+    if len(line) > MAX_LINE or cut:
+        left = max(len(line) - MAX_LINE, 0) + cut
+        line = f"{line[:MAX_LINE]}... ({left} characters cut)"
+    return line
 
 
 def check_finite(data: Any, path: str = "") -> None:

@@ -18,6 +18,7 @@ from ..identification._identify import (
     SUGGESTION,
     Identified,
     NotIdentifiable,
+    check_work,
     identify,
 )
 from ..identification._log import check_runs, controller_spring, recorded_k
@@ -118,6 +119,7 @@ def run_identify(args, scenario: Scenario):
     k = _spring_k(args, log_k)
     _check_recorded_scenario(scenario, recorded)
     runs = runs_from_log(columns)
+    check_work(runs, _params(args)[0], args.iterations)  # before any replay
     check_runs(runs)
     verdict, k_log = controller_spring(runs, scenario, k)
     if verdict == "other spring":

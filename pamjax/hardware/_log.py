@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import os
 from pathlib import Path
 
@@ -25,6 +26,8 @@ import numpy as np
 
 from .. import _output
 from .._errors import InputError, RunFailed
+from .._inputs import read_input
+from ..model._config import parse_number
 from . import _protocol as P
 
 #: The files of one run; a directory holds one run's, never a mix of two.
@@ -85,19 +88,27 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
     Columns are found by name: `RUN_COLUMNS` must be there, others (a later layout, another
     tool's) are read too. Every value must be a finite number; a bad row is named by its line.
+    The file must be a regular file within the log budget (`pamjax._inputs`: checked before it
+    is read), UTF-8 (a byte-order mark allowed), and end with a line end: `LogWriter` writes
+    whole rows, so a last row without one was cut while it was written.
     """
+    data = read_input(path, "log", "log")
     try:
-        with open(path, encoding="utf-8", newline="") as fh:
-            rows = list(csv.reader(fh))
-    except FileNotFoundError:
-        raise InputError(f"log not found: {path}") from None
+        text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise InputError(
             f"{path} is not a text CSV (byte {exc.start} is not UTF-8): not a pamjax validate log"
         ) from None
-    except (OSError, csv.Error) as exc:
-        why = getattr(exc, "strerror", None) or exc
-        raise InputError(f"cannot read log {path}: {why}") from None
+    if text and not text.endswith("\n"):
+        line = text.count("\n") + 1
+        raise InputError(
+            f"{path}, line {line}: the last row has no line end: it was cut while it was written"
+            " (the run was cut short); delete that line to read the rest"
+        )
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise InputError(f"cannot read log {path}: {exc}") from None
     if not rows:
         raise InputError(f"{path} is empty: no header and no samples")
     header = [h.strip() for h in rows[0]]
@@ -121,7 +132,7 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
             )
         for j, cell in enumerate(row):
             try:
-                values[line - 2, j] = v = float(cell)
+                values[line - 2, j] = v = parse_number(cell.strip())
             except ValueError:
                 raise InputError(
                     f"{path}, line {line}: {header[j]} = {cell!r} is not a number"

@@ -44,6 +44,7 @@ import threading
 from pathlib import Path
 
 from .._errors import InputError
+from .._inputs import read_input
 from ..cli._common import (
     Parser,
     add_scenario_options,
@@ -148,15 +149,32 @@ def _resolve(args) -> tuple[str, Path]:
     if not elf.exists():
         how = "pass --elf or build it" if args.elf else "build it"
         raise InputError(f"firmware image {elf} not found: {how} ({BUILD_HINT})")
-    try:
-        with open(elf, "rb") as fh:
-            header = fh.read(20)
-    except OSError as exc:
-        raise InputError(f"cannot read firmware image {elf}: {exc.strerror or exc}") from None
+    image = read_input(elf, "firmware image", "record")
     # ELF magic, then e_machine (bytes 18-19, little-endian) 40 = ARM
-    if header[:4] != b"\x7fELF" or header[18:20] != b"\x28\x00":
+    if image[:4] != b"\x7fELF" or image[18:20] != b"\x28\x00":
         raise InputError(f"{elf} is not an ARM ELF image (pass the firmware.elf of BOARD=qemu)")
+    if not _whole_elf32(image):
+        raise InputError(f"{elf} is a truncated ELF image (rebuild it: {BUILD_HINT})")
     return qemu, elf
+
+
+def _whole_elf32(image: bytes) -> bool:
+    """Whether a little-endian ELF32 image holds its header tables (program and section: the
+    latter ends the file) and every loaded segment."""
+    if len(image) < 52:
+        return False
+    fields = ((28, 4), (32, 4), (42, 2), (44, 2), (46, 2), (48, 2))
+    phoff, shoff, phentsize, phnum, shentsize, shnum = (
+        int.from_bytes(image[a : a + n], "little") for a, n in fields
+    )
+    if phentsize < 32 or max(phoff + phentsize * phnum, shoff + shentsize * shnum) > len(image):
+        return False
+    for i in range(phnum):
+        h = image[phoff + i * phentsize : phoff + i * phentsize + 32]
+        kind, offset, filesz = (int.from_bytes(h[a : a + 4], "little") for a in (0, 4, 16))
+        if kind == 1 and offset + filesz > len(image):  # PT_LOAD
+            return False
+    return True
 
 
 def _death_signal():

@@ -184,6 +184,16 @@ def _analyse(problem: Problem, fit: Fit, free: np.ndarray):
     return est, analysis, std
 
 
+def check_work(runs: Runs, names: Sequence[str], iterations: int) -> int:
+    """`iterations` checked, and the fit's work (`pamjax._limits.identify_work`: time and memory
+    grow with runs x samples) within the budget, or `InputError` with the estimate."""
+    iterations = limits.check_count(iterations, "iterations")
+    samples, per_run = int(np.sum(runs.mask)), int(runs.angle.shape[-1])
+    n_runs = int(runs.angle.shape[0])
+    limits.check(limits.identify_work(iterations, len(names), samples, per_run, n_runs))
+    return iterations
+
+
 def identify(
     runs: Runs,
     scenario: Scenario,
@@ -202,9 +212,7 @@ def identify(
     """
     names = tuple(names)
     _check(runs, scenario, names, controller, fix_unidentifiable)
-    iterations = limits.check_count(iterations, "iterations")
-    samples, per_run = int(np.sum(runs.mask)), int(runs.angle.shape[-1])
-    limits.check(limits.identify_work(iterations, len(names), samples, per_run))
+    iterations = check_work(runs, names, iterations)
     k = float(k)
     prior = np.array([float(getattr(scenario, n)) for n in IDENTIFIABLE])
     problem = Problem(scenario, k, runs, np.array([1.0, scenario.T]), np.maximum(abs(prior), 1e-3))

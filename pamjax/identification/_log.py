@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import InputError
+from .._inputs import read_input
 from ..hardware._log import Runs
 from ..model._controller import smc
 from ..model._plant import State
@@ -67,12 +68,15 @@ def check_runs(runs: Runs) -> None:
 
 
 def recorded_k(log_path) -> tuple[float | None, dict | None]:
-    """(k, scenario dict) from the validate.json beside the log, (None, None) if unreadable."""
+    """(k, scenario dict) from the validate.json beside the log, (None, None) if unreadable (a
+    file that is not regular or past the record budget is refused, `pamjax._inputs`)."""
     meta = Path(log_path).with_name("validate.json")
+    if not meta.exists():
+        return None, None
     try:
-        data = json.loads(meta.read_text(encoding="utf-8"))
+        data = json.loads(read_input(meta, "record", "record").decode("utf-8"))
         k = float(data["k"])
-    except (OSError, ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError, RecursionError):
         return None, None
     scenario = data.get("scenario") if isinstance(data.get("scenario"), dict) else None
     return (k if np.isfinite(k) and k > 0 else None), scenario

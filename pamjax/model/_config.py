@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import InputError
+from .._inputs import read_input, text_of
 from ._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, STATIC_FIELDS, Muscle, Scenario
 
 PRESETS = ("paper", "si")
@@ -55,19 +56,15 @@ def as_number(name: str, value: Any) -> float:
 
 
 def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
-    """Read a scenario TOML file (flat `symbol = value` pairs, optional `[model]` table)."""
+    """Read a scenario TOML file (flat `symbol = value` pairs, optional `[model]` table): a
+    regular file within the config budget (`pamjax._inputs`), UTF-8 (a byte-order mark allowed)."""
+    text = text_of(read_input(path, "config file", "config"), "config file", path)
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(f"config file not found: {path}") from None
-    except UnicodeDecodeError as exc:  # TOML is UTF-8; tomllib raises this, not TOMLDecodeError
-        raise InputError(
-            f"cannot read config file {path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}"
-            f" at offset {exc.start})"
-        ) from None
-    except (OSError, ValueError) as exc:  # TOMLDecodeError, or an integer of > 4300 digits
+        data = tomllib.loads(text)
+    except ValueError as exc:  # TOMLDecodeError, or an integer of > 4300 digits
         raise InputError(f"cannot read config file {path}: {exc}") from None
+    except RecursionError:  # arrays or tables nested a thousand deep
+        raise InputError(f"cannot read config file {path}: nested too deeply") from None
     data.pop("meta", None)  # provenance notes, not fields
     return from_dict(data, base)
 

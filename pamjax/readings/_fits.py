@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import InputError, Scenario, calibrate, calibration_record, preset
+from .._inputs import read_input, text_of
 from ..analysis._calibrate import CalibrationResult
 from ..model._config import as_number
 from ._registry import Reading
@@ -135,10 +136,12 @@ def load_fits(path: str | Path | None = None) -> dict[str, Fit]:
         if path is None:
             text = resources.files("pamjax").joinpath("presets", FITS_FILE).read_text()
         else:
-            text = Path(path).read_text()
+            text = text_of(read_input(path, "fits file", "config"), "fits file", path)
         data = tomllib.loads(text)
     except FileNotFoundError:
         raise InputError(f"fits file not found: {path}") from None
+    except RecursionError:
+        raise InputError(f"cannot read fits file {path}: nested too deeply") from None
     except (OSError, ValueError) as exc:  # not UTF-8, TOMLDecodeError, an integer of > 4300 digits
         raise InputError(f"cannot read fits file {path}: {exc}") from None
     fits = {"paper": paper_fit()}
