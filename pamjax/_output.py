@@ -91,20 +91,27 @@ def to_json(value: Any, **kwargs) -> str:
     return json.dumps(jsonable(value), allow_nan=False, **kwargs)
 
 
+#: The lock file a run holds in its directory while it writes there.
+LOCK_FILE = ".pamjax-run.lock"
+
+
 class RunDir:
     """A run's output directory (`--out`): created if missing; one run's files at a time.
 
-    `files` are the names a run writes there. `check()`, before any work, refuses (`InputError`)
-    an empty path, a directory that cannot be written, a non-file under one of those names, and
-    a directory that already holds some of them (an earlier run) unless `overwrite`;
-    `clear()` (with `overwrite`, just before the new run writes) deletes them, so a directory
-    never holds two runs' files side by side. Other files are left alone. `write` puts a whole
-    file or nothing (a kill mid-write leaves no truncated file).
+    `files` are the names a run writes there. `check()`, before any work, takes the directory's
+    lock (`LOCK_FILE`, a `filelock` lock held until `release()` or the process ends: a second run
+    into the same directory while this one writes is refused, `--overwrite` or not) and refuses
+    (`InputError`) an empty path, a directory that cannot be written, a non-file under one of
+    those names, and a directory that already holds some of them (an earlier run) unless
+    `overwrite`; `clear()` (with `overwrite`, once the new run has started) deletes them, so a
+    directory never holds two runs' files side by side. Other files are left alone. `write`
+    puts a whole file or nothing (a kill mid-write leaves no truncated file).
     """
 
     def __init__(self, path: str, files: tuple[str, ...], overwrite: bool, option: str = "--out"):
         self.raw, self.path = path, Path(path)
         self.files, self.overwrite, self.option = tuple(files), overwrite, option
+        self._lock = None
 
     def check(self) -> RunDir:
         out, opt = self.path, self.option
@@ -116,6 +123,7 @@ class RunDir:
                 pass
         except OSError as exc:
             raise InputError(f"cannot write to {opt} {out}: {exc.strerror or exc}") from None
+        self._take_lock()
         used = []
         for name in self.files:
             path = out / name
@@ -134,6 +142,27 @@ class RunDir:
             )
         return self
 
+    def _take_lock(self) -> None:
+        import filelock
+
+        if self._lock is not None:
+            return
+        lock = filelock.FileLock(self.path / LOCK_FILE, timeout=0)
+        try:
+            lock.acquire()
+        except filelock.Timeout:
+            raise InputError(
+                f"{self.option} {self.path}: another pamjax run is writing there right now"
+                " (choose another directory, or wait for it)"
+            ) from None
+        self._lock = lock
+
+    def release(self) -> None:
+        """Let another run use the directory (the process's exit does it too)."""
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
     def clear(self) -> None:
         """With `overwrite`: delete the earlier run's files (only those named in `files`)."""
         if self.overwrite:
@@ -144,6 +173,22 @@ class RunDir:
 
     def write(self, name: str, text: str) -> None:
         """Write a whole file or nothing."""
-        tmp = self.path / f".{name}.tmp"
-        tmp.write_text(text)
-        os.replace(tmp, self.path / name)
+        write_whole(self.path / name, lambda tmp: tmp.write_text(text))
+
+
+def write_whole(path: str | os.PathLike, write) -> Path:
+    """`write(tmp)` to a temporary file beside `path`, then renamed onto `path`: the file is
+    there whole or not at all (a full disk or a kill mid-write leaves the old file, or none,
+    and no partial one). The temporary file keeps `path`'s extension, for writers that pick
+    the format by it (matplotlib). Returns `path`."""
+    path = Path(path)
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path

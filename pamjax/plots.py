@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
+from ._output import write_whole
 from .model._scenario import Scenario
 
 if TYPE_CHECKING:
@@ -45,8 +46,7 @@ def _subplots(nrows: int, ncols: int, figsize, **kw):
 def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    return path
+    return write_whole(path, lambda tmp: fig.savefig(tmp, dpi=DPI))
 
 
 def _draw_response(ax_angle, ax_u, curves, scenario: Scenario, targets=None) -> None:

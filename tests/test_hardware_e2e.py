@@ -525,7 +525,8 @@ def test_overwrite_leaves_only_the_new_run(emulators, tmp_path, capsys):
     # old plot must not be left beside its report.
     code = _validate(port, tmp_path, "--overwrite", "--rest-timeout", "0.001")
     assert code == 1 and "did not come to rest" in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.md", "rig.csv", "validate.json"]
+    files = sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith("."))
+    assert files == ["report.md", "rig.csv", "validate.json"]
     report = json.loads((tmp_path / "validate.json").read_text())
     assert report["status"] == "aborted" and "did not come to rest" in report["reason"]
     assert "did not come to rest" in (tmp_path / "report.md").read_text()

@@ -91,31 +91,51 @@ def test_identify_on_a_log_with_a_nan_row_is_bad_input(tmp_path, capsys):
     assert err.count("\n") == 1 and "line 5: angle_rad is not finite" in err
 
 
+def _visible(path):
+    return sorted(p.name for p in path.iterdir() if not p.name.startswith("."))
+
+
 def test_a_run_directory_holds_one_run(tmp_path):
+    """One run at a time (the directory's lock), and the old run deleted only once the new one
+    has started (its first sample): a CONFIG the rig rejects leaves it as it was."""
     out = RunDir(str(tmp_path), overwrite=False)
     out.check()
     log = out.claim()
-    with pytest.raises(InputError, match=r"another run is writing rig\.csv there"):
-        RunDir(str(tmp_path), overwrite=False).claim()
+    for overwrite in (False, True):
+        with pytest.raises(InputError, match="another pamjax run is writing there"):
+            RunDir(str(tmp_path), overwrite=overwrite).check()
+        with pytest.raises(InputError, match="another pamjax run is writing there"):
+            RunDir(str(tmp_path), overwrite=overwrite).claim()
+    log.write(_row(0, 0))  # started: the log is rig.csv from now on
     log.close()
+    out.release()
     with pytest.raises(InputError, match="already holds a run"):
         RunDir(str(tmp_path), overwrite=False).check()
     for name in RUN_FILES:
         (tmp_path / name).write_text("old")
+    rejected = RunDir(str(tmp_path), overwrite=True)
+    rejected.check()
+    log = rejected.claim()  # ... and the rig refuses the CONFIG: no sample
+    log.close()
+    log.path.unlink()
+    rejected.release()
+    assert all((tmp_path / name).read_text() == "old" for name in RUN_FILES)
     again = RunDir(str(tmp_path), overwrite=True)
     again.check()
-    again.claim().close()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["rig.csv"]
+    log = again.claim()
+    assert all((tmp_path / name).read_text() == "old" for name in RUN_FILES)
+    log.write(_row(0, 0))
+    log.close()
+    again.release()
+    assert _visible(tmp_path) == ["rig.csv"]
     assert (tmp_path / "rig.csv").read_text().startswith("step,")
 
 
 def test_a_full_disk_ends_the_run_instead_of_a_traceback(tmp_path):
-    import csv
 
     log = LogWriter(tmp_path / "rig.csv")
     log.close()
     log._fh = open("/dev/full", "w", newline="")  # every flush fails with ENOSPC
-    log._writer = csv.writer(log._fh)
     with pytest.raises(RunFailed, match="No space left on device"):
         log.write(_row(0, 0))
     log.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .._output import write_whole
 from ..analysis._calibrate import HORIZONS, CalibrationResult, calibrate
 from ..model._config import dumps_toml
 from ..model._scenario import Scenario
@@ -83,7 +84,7 @@ def run(args, scenario: Scenario):
         command = command_line()
         path = Path(args.write)
         text = preset_text(fitted, result, command, path.stem)
-        write_output(str(path), lambda: path.write_text(text))
+        write_output(str(path), lambda: write_whole(path, lambda tmp: tmp.write_text(text)))
         data["written"] = str(path)
         lines.append(f"preset written to {path}")
     return data, "\n".join(lines)

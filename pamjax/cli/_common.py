@@ -238,6 +238,18 @@ def positive_float(text: str) -> float:
     return value
 
 
+#: The longest wait any timeout option takes (s): a day. Past it a run would hang for good.
+MAX_TIMEOUT_S = 86400.0
+
+
+def timeout_seconds(text: str) -> float:
+    """A timeout in seconds: a finite number > 0, at most `MAX_TIMEOUT_S` (one day)."""
+    value = positive_float(text)
+    if value > MAX_TIMEOUT_S:
+        raise ArgumentError(f"must be at most {MAX_TIMEOUT_S:g} s (a day): {text!r}")
+    return value
+
+
 def non_negative_float(text: str) -> float:
     """A finite number >= 0 (loads, non-idealities)."""
     value = finite_float(text)

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
 
 from .._errors import InputError
+from .._output import write_whole
 from ..identification._identify import (
     IDENTIFIABLE,
     SUGGESTION,
@@ -165,7 +165,8 @@ def run_identify(args, scenario: Scenario):
         lines.append(f"optimal K for the fitted muscle: {float(grid.k_opt):.6g} N/m")
     if args.toml:
         try:
-            Path(args.toml).write_text(dumps_toml(result.scenario) + _meta_toml(data))
+            text = dumps_toml(result.scenario) + _meta_toml(data)
+            write_whole(args.toml, lambda tmp: tmp.write_text(text))
         except OSError as exc:
             raise InputError(f"cannot write --toml {args.toml}: {exc.strerror or exc}") from None
         data["toml"] = str(args.toml)

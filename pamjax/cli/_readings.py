@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .._errors import InputError
+from .._output import write_whole
 from ..model._scenario import Scenario
 from ._common import add_plot_option, command_line, output_file, write_output
 
@@ -61,7 +62,7 @@ def run_readings(args, scenario: Scenario):
 
         def save() -> None:
             path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text)
+            write_whole(path, lambda tmp: tmp.write_text(text))
 
         write_output("the fits", save)
         data["written"] = args.write

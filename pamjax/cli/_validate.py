@@ -41,6 +41,7 @@ from ._common import (
     positive_float,
     positive_int,
     scenario_from_args,
+    timeout_seconds,
 )
 
 
@@ -58,9 +59,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace the run already in --out")
     add_scenario_options(p)
     p.add_argument("--baud", type=positive_int, default=115200)
-    p.add_argument("--handshake-timeout", type=positive_float, default=3.0, metavar="S")
-    p.add_argument("--sample-timeout", type=positive_float, default=1.0, metavar="S")
-    p.add_argument("--rest-timeout", type=positive_float, default=20.0, metavar="S")
+    p.add_argument("--handshake-timeout", type=timeout_seconds, default=3.0, metavar="S")
+    p.add_argument("--sample-timeout", type=timeout_seconds, default=1.0, metavar="S")
+    p.add_argument("--rest-timeout", type=timeout_seconds, default=20.0, metavar="S")
     p.add_argument(
         "--max-lost", type=non_negative_int, default=0, metavar="N", help="lost samples tolerated"
     )

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import os
 from pathlib import Path
 
@@ -43,29 +44,45 @@ CSV_COLUMNS = (
 )
 
 
+def _csv_line(row) -> str:
+    text = io.StringIO()
+    csv.writer(text).writerow(row)
+    return text.getvalue()
+
+
 class LogWriter:
     """Streams rows to a new CSV file; `rows` counts what was written.
 
     The file is created exclusively: a path that exists (another run's log, or a run writing to
-    the same place right now) is `FileExistsError`, never overwritten.
+    the same place right now) is `FileExistsError`, never overwritten. Each row is formatted
+    whole and written with its line end in one call, then flushed: a row cut by a full disk or
+    a kill has no line end, which `identification._runs.read_csv` detects. `on_first_row(self)`
+    is called once, before the first row: the run has started (`RunDir.start`).
     """
 
-    def __init__(self, path: str | os.PathLike):
+    def __init__(self, path: str | os.PathLike, on_first_row=None):
         self.path = Path(path)
         self._fh = open(self.path, "x", newline="")
-        self._writer = csv.writer(self._fh)
         self.rows = 0
-        self._writer.writerow(CSV_COLUMNS)
+        self._on_first_row = on_first_row
+        self._fh.write(_csv_line(CSV_COLUMNS))
         self._fh.flush()
 
     def write(self, row: tuple) -> None:
         """Write and flush one row; a failing disk (full, removed) ends the run, data kept."""
+        if self.rows == 0 and self._on_first_row is not None:
+            self._on_first_row(self)
         try:
-            self._writer.writerow(row)
+            self._fh.write(_csv_line(row))
             self._fh.flush()
         except OSError as exc:
             raise RunFailed(f"cannot write {self.path}: {exc.strerror or exc}") from None
         self.rows += 1
+
+    def move(self, path: str | os.PathLike) -> None:
+        """Rename the file (still open, still written) to `path`."""
+        os.replace(self.path, path)
+        self.path = Path(path)
 
     def close(self) -> None:
         try:
@@ -174,19 +191,34 @@ def timing_stats(values: list[np.ndarray]) -> dict[str, float | None]:
     }
 
 
+#: The new log's name until its run has started (`RunDir.start`).
+PARTIAL_LOG = ".rig.csv.partial"
+
+
 class RunDir(_output.RunDir):
-    """`--out` of a validate run (`pamjax._output.RunDir` for `RUN_FILES`); `claim()`, just
-    before the rig is driven, deletes the old run's files with `overwrite` and creates `rig.csv`
-    exclusively, so that a second validate writing to the same directory right now is refused
-    too."""
+    """`--out` of a validate run (`pamjax._output.RunDir` for `RUN_FILES`, its lock taken by
+    `check()`). `claim()`, just before the rig is driven, opens the new log under a hidden name
+    (`PARTIAL_LOG`); `start(log)`, called on the first sample (the rig accepted the CONFIG and
+    runs) or before the results are written, deletes the old run's files with `overwrite` and
+    renames the log to `rig.csv`. So a CONFIG the rig rejects leaves the old run as it was."""
 
     def __init__(self, path: str, overwrite: bool):
         super().__init__(path, RUN_FILES, overwrite)
+        self.started = False
+
+    def start(self, log: LogWriter) -> None:
+        """The new run has started: the old run's files go, the log becomes `rig.csv`."""
+        if not self.started:
+            self.clear()
+            log.move(self.path / "rig.csv")
+            self.started = True
 
     def claim(self) -> LogWriter:
-        self.clear()
+        self._take_lock()  # (taken by `check()` already, normally)
+        partial = self.path / PARTIAL_LOG
+        partial.unlink(missing_ok=True)  # a killed run's (this run holds the directory's lock)
         try:
-            return LogWriter(self.path / "rig.csv")
+            return LogWriter(partial, on_first_row=self.start)
         except FileExistsError:
             raise InputError(
                 f"--out {self.path}: another run is writing rig.csv there right now"

@@ -124,7 +124,14 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     xds = list(request.targets) if request.targets else [float(scenario.xd)]
     _check_work(scenario, xds, request.repeats, request.max_samples)
     out = RunDir(request.out, request.overwrite)
-    out.check()
+    out.check()  # takes the directory's lock, released when the run is over
+    try:
+        return _validate(scenario, request, signals, k, xds, out)
+    finally:
+        out.release()
+
+
+def _validate(scenario: Scenario, request: Request, signals: Signals, k, xds, out: RunDir):
     mode = P.Mode.HOST if request.mode == "host" else P.Mode.RIG
     # Simulate first: a K with no finite simulation is bad input, and the jit compile must not
     # stall the rig's 35 ms loop later.
@@ -215,7 +222,7 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     alpha = float(scenario.alpha)
     report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
     report["summary"] = summary(report["runs"], xds)
-    return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
+    return code, _write_outputs(out, log, report, runs, run_sims, k, scenario, signals)
 
 
 def _from_start(k: float, scenario, r):
@@ -229,10 +236,13 @@ def _from_start(k: float, scenario, r):
         return None
 
 
-def _write_outputs(out: RunDir, report: dict, runs, run_sims, k, scenario, signals) -> dict:
+def _write_outputs(out: RunDir, log, report: dict, runs, run_sims, k, scenario, signals) -> dict:
     """The plot, then report.md and validate.json, which name every signal received until then
-    (one that arrives during these writes is only named on stderr)."""
+    (one that arrives during these writes is only named on stderr). The run replaces the old one
+    in `out` from here on if no sample did (`RunDir.start`). A write that fails is `RunFailed`
+    saying so, and, for a run that was cut short, why."""
     try:
+        out.start(log)
         if any(len(r.t) for r in runs):
             _plot(runs, run_sims, k, scenario, out.path / "rig_vs_sim.png")
         report = jsonable({**report, "signals": list(signals.received)})
@@ -240,9 +250,10 @@ def _write_outputs(out: RunDir, report: dict, runs, run_sims, k, scenario, signa
         out.write("validate.json", to_json(report, indent=2) + "\n")
         return report
     except OSError as exc:
+        cut = f"the run was cut short ({report['reason']}), and " if report.get("reason") else ""
         raise RunFailed(
-            f"cannot write the results to {out.path}: {exc.strerror or exc} (rig.csv keeps the "
-            "samples)"
+            f"{cut}cannot write the results to {out.path}: {exc.strerror or exc} (rig.csv keeps"
+            f" the {log.rows} samples logged)"
         ) from None
 
 

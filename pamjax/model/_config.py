@@ -17,6 +17,7 @@ from typing import Any
 
 from .._errors import InputError
 from .._inputs import read_input, text_of
+from .._output import write_whole
 from ._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, STATIC_FIELDS, Muscle, Scenario
 
 PRESETS = ("paper", "si")
@@ -95,7 +96,8 @@ def _toml_value(value: Any) -> str:
 
 def save_toml(scenario: Scenario, path: str | Path) -> None:
     """Write `scenario` to `path` as TOML."""
-    Path(path).write_text(dumps_toml(scenario))
+    text = dumps_toml(scenario)
+    write_whole(path, lambda tmp: tmp.write_text(text))
 
 
 def preset_data(name: str) -> dict[str, Any]:

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _paper_values as pv
+from .._output import write_whole
 
 _COLUMNS = (  # (distance key, header)
     ("table_v", "V rms"),
@@ -173,5 +174,4 @@ def plot(data: dict, path: str | Path) -> Path:
     ax_vii.legend(fontsize=7)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    return path
+    return write_whole(path, lambda tmp: fig.savefig(tmp, dpi=110))

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import InputError
+from .._output import write_whole
 from ._markdown import fmt, md_table, signed
 
 #: The README block that `update_readme` (`pamjax readme-table --update`) rewrites.
@@ -85,6 +86,7 @@ def update_readme(path: str | Path, table: str) -> None:
     if not sep or not sep2:
         raise InputError(f"{path} has no {README_BEGIN} ... {README_END} block")
     try:
-        path.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
+        text = f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}"
+        write_whole(path, lambda tmp: tmp.write_text(text))
     except OSError as exc:
         raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None

@@ -175,6 +175,7 @@ def reproduce(
     summary = readme_table(report, footer=False)
     run_dir.write("REPORT.md", markdown.render_report(report, summary))
     say(f"reproduce: wrote {out / 'REPORT.md'} in {report['total_s']:.1f} s")
+    run_dir.release()
     if interrupted is not None:
         raise interrupted
     return report

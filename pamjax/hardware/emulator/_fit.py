@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
+from ..._output import write_whole
 from ..._paper_values import TABLE_KS as KS
 from ..._paper_values import TABLE_V_PROTOTYPE as PROTOTYPE
 from ...model._config import preset
@@ -155,5 +156,6 @@ def write_preset(report: dict, path: Path | None = None) -> Path:
     entry["params"].update(report["fitted"])
     keys = ("rms_rel_error", "rms_rel_error_simulation", "carrier", "scenario_gains", "horizon_s")
     entry["fit"] = {k: report[k] for k in (*keys, "rig_total_errors", "prototype")}
-    path.write_text(json.dumps(data, indent=2) + "\n")
+    text = json.dumps(data, indent=2) + "\n"
+    write_whole(path, lambda tmp: tmp.write_text(text))
     return path
