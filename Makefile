@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce test lint bench clean
+.PHONY: reproduce test lint bench notebooks clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,6 +21,10 @@ test: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check pamjax tests benchmarks
 	$(BIN)/ruff format --check pamjax tests benchmarks
+
+# nbclient and ipykernel come with the dev extras that $(STAMP) installs.
+notebooks: $(STAMP)
+	$(BIN)/python notebooks/_run.py results/notebooks
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

@@ -103,9 +103,11 @@ for s in sims:
     md("""
 ## The whole report
 
-`pamjax.reproduce` writes REPORT.md, report.json and every figure. `quick=True` uses coarse grids
-(seconds); `make reproduce` runs the full one. The README's comparison table is generated from the
-report's JSON:
+`pamjax.reproduce` writes REPORT.md, report.json and every figure. `quick=True` uses coarse grids,
+few starts and few samples (seconds), so **its numbers are not the full run's**: the sensitivities
+of Table VII and the readings' distances can differ several-fold (the table's header says
+"quick"). `make reproduce` runs the full one, whose numbers the README quotes. The comparison
+table is generated from the report's JSON:
 """),
     code("""
 report = pamjax.reproduce(out / "report", quick=True, log=None)

@@ -12,6 +12,13 @@ from typing import Any
 
 from . import _readings
 
+#: What a quick report's numbers are, said wherever they are shown.
+QUICK_NOTE = (
+    "**Quick run** (coarse grids, few starts and samples, for tests and the notebooks): these "
+    "are not the full run's numbers; the sensitivities and the readings' distances can differ "
+    "several-fold. `pamjax reproduce` without `--quick` (`make reproduce`) gives those."
+)
+
 TITLES = {
     "calibration": "Scenario and calibration",
     "table_iii": "Table III and Fig 4: GDM from five starts",
@@ -308,10 +315,7 @@ def render_report(report: dict[str, Any], summary: str) -> str:
         f"`{report['preset']}`) in {report['total_s']:.1f} s.",
     ]
     if report["quick"]:
-        lines += [
-            "",
-            "**Quick run**: coarse grids, for tests; numbers differ slightly from a full run.",
-        ]
+        lines += ["", QUICK_NOTE]
     if report["failed"]:
         lines += ["", f"**Sections that failed:** {', '.join(report['failed'])}."]
     if report.get("interrupted"):

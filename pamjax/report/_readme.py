@@ -11,7 +11,7 @@ from typing import Any
 
 from .._errors import InputError
 from .._output import write_whole
-from ._markdown import fmt, md_table, signed
+from ._markdown import QUICK_NOTE, fmt, md_table, signed
 
 #: The README block that `update_readme` (`pamjax readme-table --update`) rewrites.
 README_BEGIN = "<!-- BEGIN GENERATED: comparison -->"
@@ -62,7 +62,10 @@ def readme_table(report: dict[str, Any], footer: bool = True) -> str:
                     "same" if e["agrees"] else "differs",
                 ]
             )
-    lines = md_table(["quantity", "paper", "pamjax", "diff"], rows)
+    quick = bool(report.get("quick"))
+    lines = md_table(["quantity", "paper", "pamjax (quick)" if quick else "pamjax", "diff"], rows)
+    if quick:
+        lines = [QUICK_NOTE, "", *lines]
     if not footer:
         return "\n".join(lines)
     lines += [
