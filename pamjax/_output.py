@@ -19,6 +19,7 @@ import dataclasses
 import json
 import math
 import os
+import secrets
 import sys
 import tempfile
 import time
@@ -182,9 +183,8 @@ def write_whole(path: str | os.PathLike, write) -> Path:
     and no partial one). The temporary file keeps `path`'s extension, for writers that pick
     the format by it (matplotlib). Returns `path`."""
     path = Path(path)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    tmp = Path(name)
+    # Created by `write` itself, so with the permissions any new file gets (the umask's).
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.{secrets.token_hex(4)}{path.suffix}")
     try:
         write(tmp)
         os.replace(tmp, path)

@@ -38,6 +38,16 @@ def pressure_unit(scenario: Scenario) -> str:
     return "kPa" if scenario.units == "paper" else "MPa"
 
 
+#: One colour per optimiser run, the same in every panel of a figure; C0 (pamjax's landscape) and
+#: C3 (the paper) are left out.
+RUN_COLORS = ("C1", "C2", "C4", "C5", "C6", "C7", "C8", "C9")
+
+
+def run_color(i: int) -> str:
+    """The colour of run `i` (of a multi-start search, or of a rig run) in every panel."""
+    return RUN_COLORS[i % len(RUN_COLORS)]
+
+
 def _subplots(nrows: int, ncols: int, figsize, **kw):
     fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.subplots(nrows, ncols, **kw)
@@ -58,8 +68,15 @@ def _draw_response(ax_angle, ax_u, curves, scenario: Scenario, targets=None) -> 
         ax_angle.axhline(xd, color="k", ls="--", lw=1, label=None if i else "target")
     ax_angle.set_ylabel("angle (rad)")
     ax_angle.grid(alpha=0.3)
-    ax_u.axhline(float(scenario.u_max), color="grey", ls=":", lw=1)
-    ax_u.set_ylabel(f"pressure ({pressure_unit(scenario)})")
+    u_max, unit = float(scenario.u_max), pressure_unit(scenario)
+    top = max((float(np.max(np.asarray(c[1].pressure), initial=0.0)) for c in curves), default=0)
+    if top >= 0.25 * u_max:  # else the valve limit would squash the traces to the bottom
+        ax_u.axhline(u_max, color="grey", ls=":", lw=1)
+    else:
+        ax_u.set_ylim(0, 1.1 * top if top > 0 else 1.0)
+        ax_u.text(0.99, 0.95, f"valve limit u_max = {u_max:g} {unit}: off scale", ha="right",
+                  va="top", fontsize=7, color="grey", transform=ax_u.transAxes)  # fmt: skip
+    ax_u.set_ylabel(f"pressure ({unit})")
     ax_u.set_xlabel("time (s)")
     ax_u.set_xlim(0, max(float(np.max(c[1].t, initial=0.0)) for c in curves) or 1.0)
     ax_u.grid(alpha=0.3)
@@ -106,7 +123,7 @@ def _draw_landscape(ax, ks, costs, optimum=None, paper_points=None, paper_optimu
         ax.plot(*paper_optimum, "*", color="C3", ms=12, label=label, zorder=4)
     for i, (label, path_k, path_c) in enumerate(paths):
         path_k, path_c = _feasible(path_k, path_c)
-        color = f"C{(i + 4) % 10}"
+        color = run_color(i)
         ax.plot(path_k, path_c, ".", ms=3, alpha=0.5, color=color, label=label)
         if path_c.size:
             best = int(np.argmin(path_c))
@@ -182,7 +199,7 @@ def plot_landscapes(curves, path, title: str = "", y_max: float | None = None) -
     return _save(fig, path)
 
 
-def _draw_convergence(ax_k, ax_c, runs, paper_k=None) -> None:
+def _draw_convergence(ax_k, ax_c, runs, paper_k=None, emphasis=None) -> None:
     top = 0.0
     for i, (label, ks, costs) in enumerate(runs):
         ks, costs = np.asarray(ks, dtype=float), np.asarray(costs, dtype=float)
@@ -190,8 +207,10 @@ def _draw_convergence(ax_k, ax_c, runs, paper_k=None) -> None:
         ks, costs = ks[used], costs[used]
         it = np.arange(len(ks))
         bad = costs >= PENALTY_FLOOR
-        ax_k.plot(it, np.where(bad, np.nan, ks), lw=1.2, color=f"C{i}", label=label)
-        ax_c.plot(it, np.where(bad, np.nan, costs), lw=1.2, color=f"C{i}")
+        lw = 2.2 if i == emphasis else 1.0
+        kw = {"lw": lw, "color": run_color(i), "zorder": 3 if i == emphasis else 2}
+        ax_k.plot(it, np.where(bad, np.nan, ks), label=label, **kw)
+        ax_c.plot(it, np.where(bad, np.nan, costs), **kw)
         top = max(top, float(np.max(costs[~bad], initial=0.0)))
         for j in it[bad]:
             ax_c.axvline(j, color="grey", lw=0.5, alpha=0.5)
@@ -207,15 +226,18 @@ def _draw_convergence(ax_k, ax_c, runs, paper_k=None) -> None:
     ax_c.grid(alpha=0.3)
 
 
-def plot_convergence(runs, path, paper_k: float | None = None, title: str = "") -> Path:
+def plot_convergence(
+    runs, path, paper_k: float | None = None, title: str = "", emphasis: int | None = None
+) -> Path:
     """Fig 4: K and f(K) against the iteration; `runs` is [(label, ks, costs)] (NaN-padded
-    histories, as `pamjax.optimize.GdmResult` holds them, are cut at the last iteration).
+    histories, as `pamjax.optimize.GdmResult` holds them, are cut at the last iteration), run
+    `emphasis` drawn thicker (the start the paper's figure shows).
 
     Iterations where a random walk stepped to K <= 0 (eq 21's penalty) are marked, not drawn to
     scale: they would flatten every other point of the axes.
     """
     fig, (ax_k, ax_c) = _subplots(2, 1, (7, 6), sharex=True)
-    _draw_convergence(ax_k, ax_c, runs, paper_k)
+    _draw_convergence(ax_k, ax_c, runs, paper_k, emphasis)
     if title:
         ax_k.set_title(title)
     return _save(fig, path)
@@ -226,9 +248,16 @@ def plot_optimization(runs, landscape, path, title: str = "") -> Path:
     eq 21 over K with every point each run evaluated and its best circled (right).
 
     `runs` is [(label, ks, costs)] as for `plot_convergence`; `landscape` is `(ks, costs)` of a
-    dense grid. A grid-only search passes no runs.
+    dense grid. A grid-only search passes no runs: then the landscape alone is drawn.
     """
     ks, costs = (np.asarray(a, dtype=float) for a in landscape)
+    if not runs:
+        fig, ax_l = _subplots(1, 1, (7, 4.5))
+        ok = np.isfinite(costs)
+        i = int(np.argmin(np.where(ok, costs, np.inf)))
+        _draw_landscape(ax_l, ks[ok], costs[ok], optimum=(ks[i], costs[i]))
+        ax_l.set_title(title or "landscape, eq 21")
+        return _save(fig, path)
     fig = Figure(figsize=(12, 6), layout="constrained")
     grid = fig.add_gridspec(2, 2)
     ax_k, ax_l = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[:, 1])
@@ -276,11 +305,25 @@ def plot_sensitivity(params, paper, modes: dict[str, Sequence[float | None]], pa
     width = 0.8 / n
     x = np.arange(len(params))
     ax.bar(x, paper, width, label="paper, Table VII", color="C3")
-    for i, (mode, values) in enumerate(modes.items(), start=1):
-        vals = [np.nan if v is None else v for v in values]
-        ax.bar(x + i * width, vals, width, label=f"pamjax, {mode}")
+    values = {
+        m: np.array([np.nan if v is None else v for v in vs], float) for m, vs in modes.items()
+    }
+    shown = np.concatenate([np.asarray(paper, float), *values.values()])
+    positive = shown[np.isfinite(shown) & (shown > 0)]
+    floor = float(np.min(positive)) / 10 if positive.size else 1e-3
+    zero_label = "S = 0 (K* does not move; drawn at the axis floor)"
+    for i, (mode, vals) in enumerate(values.items(), start=1):
+        color = f"C{i - 1}"
+        ax.bar(x + i * width, np.where(vals > 0, vals, np.nan), width, color=color,
+               label=f"pamjax, {mode}")  # fmt: skip
+        zero = vals == 0
+        if zero.any():
+            ax.plot(x[zero] + i * width, np.full(zero.sum(), floor), "v", color=color, ms=8,
+                    mec="k", label=zero_label)  # fmt: skip
+            zero_label = None
     ax.set_xticks(x + 0.4 - width / 2, params)
     ax.set_yscale("log")
+    ax.set_ylim(bottom=floor / 2)
     ax.set_ylabel("sensitivity S (N/m per unit)")
     ax.set_xlabel("PAM coefficient")
     ax.set_title("Table VII: sensitivity of the optimal K")

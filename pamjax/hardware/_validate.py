@@ -258,17 +258,19 @@ def _write_outputs(out: RunDir, log, report: dict, runs, run_sims, k, scenario, 
 
 
 def _plot(runs, run_sims, k: float, scenario, path) -> None:
-    """Fig 6 style: each run (solid) and its simulation from the same start (dashed), one colour
-    per target; angle and pressure (the rig's logged command against the simulated one)."""
+    """Fig 6 style: each run (solid) and its simulation from the same start (dashed) in the run's
+    own colour and legend entry (a repeat is a run of its own); angle and pressure (the rig's
+    logged command against the simulated one)."""
     from .. import plots  # matplotlib: loaded when a figure is drawn
 
-    colors = {xd: f"C{i}" for i, xd in enumerate(dict.fromkeys(r.xd for r in runs))}
+    several = len({r.repeat for r in runs}) > 1
     curves = []
-    for r, sim in zip(runs, run_sims, strict=True):
-        first, color = r.repeat == 0, colors[r.xd]
+    for i, (r, sim) in enumerate(zip(runs, run_sims, strict=True)):
+        color = plots.run_color(i)
+        name = f"xd = {r.xd:g}" + (f", repeat {r.repeat}" if several else "")
         if sim is not None:
-            label = f"simulation, xd = {r.xd:g}" if first else None
-            curves.append((label, sim.trajectory, {"color": color, "ls": "--"}))
-        curves.append((f"rig, xd = {r.xd:g}" if first else None, r, {"color": color}))
+            curves.append((f"simulation, {name}", sim.trajectory, {"color": color, "ls": "--"}))
+        curves.append((f"rig, {name}", r, {"color": color}))
     title = f"Rig vs simulation, K = {k:g} N/m"
-    plots.plot_step_responses(curves, scenario, path, title=title, targets=list(colors))
+    targets = list(dict.fromkeys(r.xd for r in runs))
+    plots.plot_step_responses(curves, scenario, path, title=title, targets=targets)

@@ -142,6 +142,7 @@ def _vii_table(data: dict) -> list[str]:
 def plot(data: dict, path: str | Path) -> Path:
     """Distances per reading and table (heat map), and Table VII for the closest readings."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     entries = data["readings"]
     names = [e["name"] for e in entries]
@@ -157,7 +158,7 @@ def plot(data: dict, path: str | Path) -> Path:
             ax_map.text(j, i, f"{dist[i, j]:.2f}", ha="center", va="center", fontsize=7,
                         color="w" if dist[i, j] > 0.3 else "k", weight=weight)  # fmt: skip
     fig.colorbar(im, ax=ax_map, label="log10 distance to the paper")
-    ax_map.set_title("distance to the paper's tables (bold: reproduced)")
+    ax_map.set_title("distance to the paper's tables\n(bold: reproduced)", fontsize=10)
 
     ranked = sorted(entries, key=lambda e: e["distances"]["table_vii"])[:4]
     x = np.arange(len(PARAMS))
@@ -168,9 +169,13 @@ def plot(data: dict, path: str | Path) -> Path:
         vals = [max(e["table_vii"][mode][p], 1e-3) for p in PARAMS]
         ax_vii.bar(x + i * width, vals, width, label=f"{e['name']} ({mode})")
     ax_vii.set_yscale("log")
+    # Labels at 1, 2, 5 x 10^n: the bars span about two decades, where the default gives two.
+    ax_vii.yaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+    ax_vii.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax_vii.yaxis.set_minor_formatter(NullFormatter())
     ax_vii.set_xticks(x + 0.4 - width / 2, PARAMS)
     ax_vii.set_ylabel("S (eq 23), N/m per unit")
-    ax_vii.set_title("Table VII: the paper and the closest readings (GDM)")
+    ax_vii.set_title("Table VII: the paper and\nthe closest readings (GDM)", fontsize=10)
     ax_vii.legend(fontsize=7)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

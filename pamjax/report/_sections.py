@@ -306,13 +306,18 @@ def section_gdm(scenario: Scenario, opts, out: Path) -> dict[str, Any]:
             }
         )
         paths.append((f"GDM from K = {k0:g}", ks, costs))
-        if k0 == pv.FIG4_START:
-            plots.plot_convergence(
-                [(f"GDM + random walk from K = {k0:g} N/m (FDM, seed {seed})", ks, costs)],
-                out / "fig4_convergence.png",
-                paper_k=pv.K_OPT_TEXT,
-                title="Fig 4: convergence from K = 10000 N/m",
-            )
+    # Fig 4 shows the start K = 10000 N/m; every start is drawn, that one thicker.
+    starts = [float(k) for k in result.k_start]
+    emphasis = starts.index(pv.FIG4_START) if pv.FIG4_START in starts else None
+    runs = [(f"from K = {k:g} N/m" + (" (Fig 4's)" if i == emphasis else ""), ks, cs)
+            for i, (k, (_, ks, cs)) in enumerate(zip(starts, paths, strict=True))]  # fmt: skip
+    plots.plot_convergence(
+        runs,
+        out / "fig4_convergence.png",
+        paper_k=pv.K_OPT_TEXT,
+        title=f"Fig 4: GDM + random walk from each of Table III's starts (FDM, seed {seed})",
+        emphasis=emphasis,
+    )
     return {
         "rows": rows,
         "grad": "fdm",
