@@ -172,8 +172,6 @@ def parse_integer(text: str, minimum: int = 0, maximum: int = COUNT_MAX) -> int:
     t = text.strip()
     if not t.isascii():
         raise ValueError(f"not an integer (ASCII digits only): {text!r}")
-    if "_" in t:  # int() and float() read "1_0" as 10
-        raise ValueError(f"not an integer (no digit separators): {text!r}")
     try:
         value = int(t) if t.lstrip("+-").isdigit() and len(t) < 40 else _integral(t)
     except (ValueError, OverflowError):

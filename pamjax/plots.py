@@ -300,7 +300,7 @@ def plot_grad_check(ks, autodiff, fdm, flagged, path) -> Path:
 
 def plot_sensitivity(params, paper, modes: dict[str, Sequence[float | None]], path) -> Path:
     """Table VII as bars: the paper's S beside each pamjax mode (N/m per unit of the parameter)."""
-    fig, ax = _subplots(1, 1, (7, 4))
+    fig, ax = _subplots(1, 1, (9, 4))
     n = 1 + len(modes)
     width = 0.8 / n
     x = np.arange(len(params))
@@ -328,7 +328,7 @@ def plot_sensitivity(params, paper, modes: dict[str, Sequence[float | None]], pa
     ax.set_xlabel("PAM coefficient")
     ax.set_title("Table VII: sensitivity of the optimal K")
     ax.grid(alpha=0.3, axis="y", which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1))  # clear of the bars
     return _save(fig, path)
 
 

@@ -34,11 +34,13 @@ def test_params_toml_loads_back(capsys, tmp_path):
 
 
 def test_cost_json(capsys):
-    code, out, _ = run(capsys, "cost", "--k", "300", "-5", "--json")
+    code, out, _ = run(capsys, "cost", "--k", "300", "200", "--json")
     rows = json.loads(out)["costs"]
     assert code == 0
-    assert [r["k"] for r in rows] == [300.0, -5.0]
-    assert rows[1]["cost"] == 10e10 + 5
+    assert [r["k"] for r in rows] == [300.0, 200.0] and all(r["cost"] < 1e3 for r in rows)
+    # K <= 0 has eq 21's penalty, not a cost: refused, never printed as one
+    code, out, err = run(capsys, "cost", "--k", "300", "-5", "--json")
+    assert code == 2 and out == "" and "must be > 0" in err
 
 
 def test_cost_follows_set_and_preset(capsys):
