@@ -178,7 +178,9 @@ def sensitivity_table(
     for (p, d), c in zip([("nominal", 0.0), *steps], costs, strict=True):
         if not np.isfinite(c) or is_penalty(c):
             what = "the nominal scenario" if p == "nominal" else f"{p} {d:+g}"
-            raise InputError(f"{what}: no K of the grid has a stable rollout (cost not finite)")
+            raise InputError(
+                f"{what}: no K of the grid has a stable rollout with K0 + K > 0 (no cost there)"
+            )
 
     k0 = float(k_opts[0])
     rows = []
@@ -188,8 +190,8 @@ def sensitivity_table(
         k_shift = [float(k - k0) for k in k_opts[1:][block]]
         s = float(np.mean([abs(dk / d) for dk, d in zip(k_shift, absolute, strict=True)]))
         rows.append(SensitivityRow(p, deltas, tuple(k_shift), s, tuple(absolute)))
-    result = SensitivityResult(mode, method, k0, float(costs[0]), relative, tuple(rows))
-    return dataclasses.replace(result, notes=tuple(notes))
+    cost = float(costs[0])
+    return SensitivityResult(mode, method, k0, cost, relative, tuple(rows), tuple(notes))
 
 
 def _in_range(base: Scenario, name: str, asked: list[float]) -> tuple[list[float], str]:
