@@ -212,3 +212,17 @@ def test_a_full_disk_leaves_no_partial_png(tmp_path, monkeypatch):
     code, _, err = _cli(["simulate", "--k", "300", "--set", "horizon=0.5", "--plot",
                            str(tmp_path / "s.png")])  # fmt: skip
     assert code == 1 and "No space left" in err and list(tmp_path.iterdir()) == []
+
+
+ELF = PACKAGE.parent / "hardware" / "firmware" / "build" / "qemu" / "firmware.elf"
+
+
+@pytest.mark.skipif(not ELF.exists(), reason="the QEMU firmware is not built")
+@SETTINGS
+@given(cut=st.integers(1, 10**6))
+def test_a_truncated_firmware_image_is_refused(cut):
+    """The QEMU launcher's check: an image cut anywhere misses its section table or a segment."""
+    from pamjax.hardware._qemu import _whole_elf32
+
+    image = ELF.read_bytes()
+    assert _whole_elf32(image) and not _whole_elf32(image[: max(len(image) - cut, 0)])
