@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import filelock
+
 from ._errors import InputError
 
 
@@ -144,8 +146,6 @@ class RunDir:
         return self
 
     def _take_lock(self) -> None:
-        import filelock
-
         if self._lock is not None:
             return
         lock = filelock.FileLock(self.path / LOCK_FILE, timeout=0)

@@ -7,8 +7,9 @@ import pytest
 
 from pamjax import InputError
 from pamjax._errors import RunFailed
+from pamjax._output import RunDir
 from pamjax.cli import main
-from pamjax.hardware._log import CSV_COLUMNS, RUN_FILES, LogWriter, RunDir
+from pamjax.hardware._log import CSV_COLUMNS, RUN_FILES, LogWriter, claim_log
 from pamjax.identification._runs import read_csv, runs_from_log
 
 
@@ -98,31 +99,26 @@ def _visible(path):
 def test_a_run_directory_holds_one_run(tmp_path):
     """One run at a time (the directory's lock), and the old run deleted only once the new one
     has started (its first sample): a CONFIG the rig rejects leaves it as it was."""
-    out = RunDir(str(tmp_path), overwrite=False)
-    out.check()
-    log = out.claim()
+    out = RunDir(str(tmp_path), RUN_FILES, overwrite=False).check()
+    log = claim_log(out)
     for overwrite in (False, True):
         with pytest.raises(InputError, match="another pamjax run is writing there"):
-            RunDir(str(tmp_path), overwrite=overwrite).check()
-        with pytest.raises(InputError, match="another pamjax run is writing there"):
-            RunDir(str(tmp_path), overwrite=overwrite).claim()
+            RunDir(str(tmp_path), RUN_FILES, overwrite=overwrite).check()
     log.write(_row(0, 0))  # started: the log is rig.csv from now on
     log.close()
     out.release()
     with pytest.raises(InputError, match="already holds a run"):
-        RunDir(str(tmp_path), overwrite=False).check()
+        RunDir(str(tmp_path), RUN_FILES, overwrite=False).check()
     for name in RUN_FILES:
         (tmp_path / name).write_text("old")
-    rejected = RunDir(str(tmp_path), overwrite=True)
-    rejected.check()
-    log = rejected.claim()  # ... and the rig refuses the CONFIG: no sample
+    rejected = RunDir(str(tmp_path), RUN_FILES, overwrite=True).check()
+    log = claim_log(rejected)  # ... and the rig refuses the CONFIG: no sample
     log.close()
     log.path.unlink()
     rejected.release()
     assert all((tmp_path / name).read_text() == "old" for name in RUN_FILES)
-    again = RunDir(str(tmp_path), overwrite=True)
-    again.check()
-    log = again.claim()
+    again = RunDir(str(tmp_path), RUN_FILES, overwrite=True).check()
+    log = claim_log(again)
     assert all((tmp_path / name).read_text() == "old" for name in RUN_FILES)
     log.write(_row(0, 0))
     log.close()

@@ -1,5 +1,5 @@
 """A validate run's record as it is written: the log (`rig.csv`) and its writer, the runs as the
-rig reported them, the run directory.
+rig reported them, claiming the run directory (`claim_log`).
 
 One row per SAMPLE, written and flushed as it arrives, so that a run that fails keeps every sample
 that made it across. Columns (`CSV_COLUMNS`): step, xd_rad, repeat (which run), index, t_s (index
@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import _output
 from .._errors import InputError, RunFailed
+from .._output import RunDir
 from . import _protocol as P
 
 #: The files of one run; a directory holds one run's, never a mix of two.
@@ -191,37 +191,26 @@ def timing_stats(values: list[np.ndarray]) -> dict[str, float | None]:
     }
 
 
-#: The new log's name until its run has started (`RunDir.start`).
+#: The new log's name until its run has started (`start_log`).
 PARTIAL_LOG = ".rig.csv.partial"
 
 
-class RunDir(_output.RunDir):
-    """`--out` of a validate run (`pamjax._output.RunDir` for `RUN_FILES`, its lock taken by
-    `check()`). `claim()`, just before the rig is driven, opens the new log under a hidden name
-    (`PARTIAL_LOG`); `start(log)`, called on the first sample (the rig accepted the CONFIG and
-    runs) or before the results are written, deletes the old run's files with `overwrite` and
-    renames the log to `rig.csv`. So a CONFIG the rig rejects leaves the old run as it was."""
+def claim_log(out: RunDir) -> LogWriter:
+    """Just before the rig is driven: open the new log in `out` (a `RunDir` of `RUN_FILES`,
+    whose lock `check()` took) under a hidden name (`PARTIAL_LOG`); its first row (the rig
+    accepted the CONFIG and runs) calls `start_log`. So a CONFIG the rig rejects leaves the old
+    run in `out` as it was."""
+    partial = out.path / PARTIAL_LOG
+    partial.unlink(missing_ok=True)  # a killed run's (this run holds the directory's lock)
+    try:
+        return LogWriter(partial, on_first_row=lambda log: start_log(out, log))
+    except OSError as exc:
+        raise InputError(f"cannot write to --out {out.path}: {exc.strerror or exc}") from None
 
-    def __init__(self, path: str, overwrite: bool):
-        super().__init__(path, RUN_FILES, overwrite)
-        self.started = False
 
-    def start(self, log: LogWriter) -> None:
-        """The new run has started: the old run's files go, the log becomes `rig.csv`."""
-        if not self.started:
-            self.clear()
-            log.move(self.path / "rig.csv")
-            self.started = True
-
-    def claim(self) -> LogWriter:
-        self._take_lock()  # (taken by `check()` already, normally)
-        partial = self.path / PARTIAL_LOG
-        partial.unlink(missing_ok=True)  # a killed run's (this run holds the directory's lock)
-        try:
-            return LogWriter(partial, on_first_row=self.start)
-        except FileExistsError:
-            raise InputError(
-                f"--out {self.path}: another run is writing rig.csv there right now"
-            ) from None
-        except OSError as exc:
-            raise InputError(f"cannot write to --out {self.path}: {exc.strerror or exc}") from None
+def start_log(out: RunDir, log: LogWriter) -> None:
+    """The new run has started (its first sample, or its results about to be written): the old
+    run's files in `out` go (with its `overwrite`) and the log becomes `rig.csv`. Once."""
+    if log.path.name != "rig.csv":
+        out.clear()
+        log.move(out.path / "rig.csv")

@@ -19,15 +19,16 @@ import math
 import time
 
 from .._errors import InputError, RunFailed
-from .._output import jsonable, to_json
+from .._output import RunDir, jsonable, to_json
+from .._signals import Interrupted, Signals
 from .._version import __version__
 from ..model._scenario import Scenario
 from ..model._simulate import simulate
 from . import _protocol as P
 from ._compare import markdown, run_entry, summary
-from ._experiment import Experiment, Interrupted, Signals, Timeouts, config_message
+from ._experiment import Experiment, Timeouts, config_message
 from ._link import open_link
-from ._log import RunDir, timing_stats
+from ._log import RUN_FILES, claim_log, start_log, timing_stats
 from ._rig_scenario import check_rig_reading
 
 #: Samples one validation may ask for, all runs together, unless --max-samples says otherwise:
@@ -123,7 +124,7 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     scenario = check_rig_reading(scenario, "the rig's firmware")
     xds = list(request.targets) if request.targets else [float(scenario.xd)]
     _check_work(scenario, xds, request.repeats, request.max_samples)
-    out = RunDir(request.out, request.overwrite)
+    out = RunDir(request.out, RUN_FILES, request.overwrite)
     out.check()  # takes the directory's lock, released when the run is over
     try:
         return _validate(scenario, request, signals, k, xds, out)
@@ -138,43 +139,8 @@ def _validate(scenario: Scenario, request: Request, signals: Signals, k, xds, ou
     sims = {xd: _simulate(k, scenario.replace(xd=xd)) for xd in xds}
     if signals.first():
         raise NotStarted(f"interrupted ({signals.first()}) before the run started")
-    link = open_link(request.port, request.baud)
-    exp = Experiment(link, request.timeouts, max_lost=request.max_lost, interrupted=signals.first)
-    try:
-        if signals.first():
-            raise Interrupted(f"interrupted ({signals.first()})")
-        info = exp.handshake()
-        if abs(info.period_us * 1e-6 - scenario.T) > 1e-9:
-            raise InputError(
-                f"the rig samples every {info.period_us} us but the scenario has T = {scenario.T} s"
-            )
-        for xd, sim in sims.items():  # the rig's limits, for every target, before the first step
-            config_message(scenario.replace(xd=xd), k, 1, mode, info)
-            _check_in_range(sim, info)
-        log = out.claim()
-    except BaseException as exc:
-        if exp.info is not None:
-            exp.vent()
-        link.close()
-        if isinstance(exc, Interrupted):
-            raise NotStarted(f"{exc} before the run started") from None
-        raise
-    report: dict = {
-        "status": "running",
-        "port": request.port,
-        "k": k,
-        "mode": request.mode,
-        "targets": xds,
-        "repeats": request.repeats,
-        "scenario": scenario.to_dict(),
-        "versions": {
-            "pamjax": __version__,
-            "protocol_host": P.PROTOCOL_VERSION,
-            "protocol_rig": exp.rig_version,
-            "firmware": f"{info.fw_major}.{info.fw_minor}.{info.fw_patch}",
-        },
-        "rig": P.describe(info),
-    }
+    link, exp, log = _connect(request, scenario, sims, mode, out, signals)
+    report = _header(request, scenario, xds, exp)
     code, reason, bad_input = 0, None, None
     started = time.monotonic()
     try:
@@ -182,7 +148,8 @@ def _validate(scenario: Scenario, request: Request, signals: Signals, k, xds, ou
             for repeat in range(request.repeats):
                 exp.run_step(scenario.replace(xd=xd), k, log.write, step, repeat, mode)
     except (RunFailed, KeyboardInterrupt) as exc:
-        code, reason = 1, "interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt) else str(exc)
+        code = 1
+        reason = str(exc) if isinstance(exc, RunFailed) else f"interrupted ({exc or 'Ctrl-C'})"
     except InputError as exc:  # the rig rejected a CONFIG
         code, reason, bad_input = 1, f"{exc} (after {log.rows} samples were logged)", exc
     finally:
@@ -201,28 +168,79 @@ def _validate(scenario: Scenario, request: Request, signals: Signals, k, xds, ou
         )
     report["status"] = "ok" if code == 0 else "aborted"
     report["reason"] = reason
-    report["vent"] = {
-        "attempted": exp.vent_attempted,
-        "sent": exp.vent_sent,
-        "acknowledged": exp.vent_acked,
-    }
-    report["link"] = {
-        **link.stats(),
-        "lost_samples": exp.lost_samples,
-        "last_error": link.last_error,
-    }
-    report["timing"] = {
-        "wall_s": time.monotonic() - started,
-        "rig_sample_interval": timing_stats([r.rig_dt_ms for r in runs]),
-        "host_arrival_interval": timing_stats([r.host_dt_ms for r in runs]),
-        "host_late_samples": int(sum(r.host_late for r in runs)),
-    }
+    report.update(_link_record(exp, link, runs, time.monotonic() - started))
     # Each run against the simulation from its own start (the rig is vented: no loop to stall).
     run_sims = [_from_start(k, scenario, r) for r in runs]
     alpha = float(scenario.alpha)
     report["runs"] = [run_entry(r, s, alpha) for r, s in zip(runs, run_sims, strict=True)]
     report["summary"] = summary(report["runs"], xds)
     return code, _write_outputs(out, log, report, runs, run_sims, k, scenario, signals)
+
+
+def _connect(request: Request, scenario: Scenario, sims: dict, mode: P.Mode, out: RunDir, signals):
+    """Open the link, shake hands and check the rig against every target's CONFIG and simulated
+    range, then claim `out`: (link, experiment, the log writer). On any failure the valve is
+    vented (if the rig answered) and the link closed; a signal is `NotStarted`."""
+    link = open_link(request.port, request.baud)
+    exp = Experiment(link, request.timeouts, max_lost=request.max_lost, interrupted=signals.first)
+    try:
+        if signals.first():
+            raise Interrupted(signals.first())
+        info = exp.handshake()
+        if abs(info.period_us * 1e-6 - scenario.T) > 1e-9:
+            raise InputError(
+                f"the rig samples every {info.period_us} us but the scenario has T = {scenario.T} s"
+            )
+        for xd, sim in sims.items():  # the rig's limits, for every target, before the first step
+            config_message(scenario.replace(xd=xd), float(request.k), 1, mode, info)
+            _check_in_range(sim, info)
+        return link, exp, claim_log(out)
+    except BaseException as exc:
+        if exp.info is not None:
+            exp.vent()
+        link.close()
+        if isinstance(exc, Interrupted):
+            raise NotStarted(f"interrupted ({exc}) before the run started") from None
+        raise
+
+
+def _header(request: Request, scenario: Scenario, xds: list, exp: Experiment) -> dict:
+    """validate.json's first keys: what runs, on which rig, with which versions."""
+    info = exp.info
+    return {
+        "status": "running",
+        "port": request.port,
+        "k": float(request.k),
+        "mode": request.mode,
+        "targets": xds,
+        "repeats": request.repeats,
+        "scenario": scenario.to_dict(),
+        "versions": {
+            "pamjax": __version__,
+            "protocol_host": P.PROTOCOL_VERSION,
+            "protocol_rig": exp.rig_version,
+            "firmware": f"{info.fw_major}.{info.fw_minor}.{info.fw_patch}",
+        },
+        "rig": P.describe(info),
+    }
+
+
+def _link_record(exp: Experiment, link, runs: list, wall_s: float) -> dict:
+    """validate.json's vent, link and timing records of a finished (or aborted) run."""
+    return {
+        "vent": {
+            "attempted": exp.vent_attempted,
+            "sent": exp.vent_sent,
+            "acknowledged": exp.vent_acked,
+        },
+        "link": {**link.stats(), "lost_samples": exp.lost_samples, "last_error": link.last_error},
+        "timing": {
+            "wall_s": wall_s,
+            "rig_sample_interval": timing_stats([r.rig_dt_ms for r in runs]),
+            "host_arrival_interval": timing_stats([r.host_dt_ms for r in runs]),
+            "host_late_samples": int(sum(r.host_late for r in runs)),
+        },
+    }
 
 
 def _from_start(k: float, scenario, r):
@@ -239,10 +257,10 @@ def _from_start(k: float, scenario, r):
 def _write_outputs(out: RunDir, log, report: dict, runs, run_sims, k, scenario, signals) -> dict:
     """The plot, then report.md and validate.json, which name every signal received until then
     (one that arrives during these writes is only named on stderr). The run replaces the old one
-    in `out` from here on if no sample did (`RunDir.start`). A write that fails is `RunFailed`
+    in `out` from here on if no sample did (`start_log`). A write that fails is `RunFailed`
     saying so, and, for a run that was cut short, why."""
     try:
-        out.start(log)
+        start_log(out, log)
         if any(len(r.t) for r in runs):
             _plot(runs, run_sims, k, scenario, out.path / "rig_vs_sim.png")
         report = jsonable({**report, "signals": list(signals.received)})

@@ -25,6 +25,7 @@ import jax.numpy as jnp
 from .._errors import InputError
 from ._cost import as_spring, total_cost
 from ._scenario import NUMERIC_FIELDS, Scenario
+from ._stability import explain_unstable
 
 #: Relative FDM step: dK = FDM_REL_STEP * max(|K|, 1) (see the module docstring).
 FDM_REL_STEP = 1e-6
@@ -61,8 +62,6 @@ def cost_gradient(k, scenario: Scenario, method: str = "fdm", dk=None, wrt: str 
     k = as_spring(k)
     gradient = _gradient(k, scenario, method, dk, wrt)
     if not isinstance(gradient, jax.core.Tracer) and not bool(jnp.isfinite(gradient)):
-        from ._stability import explain_unstable
-
         raise InputError(f"d(eq 21)/d{wrt} is not finite: {explain_unstable(float(k), scenario)}")
     return gradient
 
