@@ -87,14 +87,16 @@ def runs_from_log(columns: dict[str, np.ndarray]) -> Runs:
     """Split a validate CSV (as columns) into its runs, by (step, repeat), in sample order.
 
     Each run must be whole (samples 0 ... n-1, none twice: a replay needs every period, so a run
-    with samples lost under `--max-lost` is refused) and keep one target.
+    with samples lost under `--max-lost` is refused) and keep one target. One sort of the whole
+    log (by step, repeat, index), so a log of thousands of runs splits in a second.
     """
-    keys = np.stack([columns["step"], columns["repeat"]], axis=1)
+    order = np.lexsort((columns["index"], columns["repeat"], columns["step"]))
+    keys = np.stack([columns["step"][order], columns["repeat"][order]], axis=1)
+    starts = np.flatnonzero(np.r_[True, np.any(keys[1:] != keys[:-1], axis=1)])
     angles, velocities, pressures, targets, labels = [], [], [], [], []
-    for key in np.unique(keys, axis=0):
-        sel = np.all(keys == key, axis=1)
-        order = np.argsort(columns["index"][sel], kind="stable")
-        run = {name: columns[name][sel][order] for name in RUN_COLUMNS}
+    for a, b in zip(starts, np.r_[starts[1:], len(order)], strict=True):
+        sel, key = order[a:b], keys[a]
+        run = {name: columns[name][sel] for name in RUN_COLUMNS}
         label = f"run (step {key[0]:g}, repeat {key[1]:g}) of the log"
         _check_whole(run["index"], label)
         if np.ptp(run["xd_rad"]) != 0:
