@@ -150,7 +150,8 @@ def test_reproduce_keeps_one_report_per_directory(capsys, tmp_path, monkeypatch)
     assert "already holds a run (REPORT.md, report.json, landscape.png)" in err
     assert "--overwrite" in err
     assert run(capsys, "reproduce", "--out", str(out), "--overwrite")[0] == 0
-    assert sorted(p.name for p in out.iterdir()) == ["REPORT.md", "notes.txt", "report.json"]
+    files = sorted(p.name for p in out.iterdir() if p.name != ".pamjax-run.lock")  # the run lock
+    assert files == ["REPORT.md", "notes.txt", "report.json"]
     (out / "grad_check.png").mkdir()
     err = refused(capsys, "reproduce", "--out", str(out), "--overwrite")
     assert "grad_check.png there is a directory" in err

@@ -224,7 +224,7 @@ def test_garbage_validate_json(good, capsys, meta):
         (["{good}", "--k", "nan"], "argument --k: not finite"),
         (["{good}", "--k", "300", "--controller", "mine"], "invalid choice"),
         (["{good}", "--k", "300", "--toml", "{dir}/no/such/dir/x.toml"], "cannot write --toml"),
-        (["{dir}", "--k", "300"], "cannot read log"),
+        (["{dir}", "--k", "300"], "is a directory, not a regular file"),
     ],
 )
 def test_bad_arguments(good, tmp_path, capsys, argv, words):
