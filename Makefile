@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: reproduce readings-record test test-fast lint bench clean
+.PHONY: reproduce readings-record test test-fast lint bench notebooks clean
 
 # The suite over every core (pytest-xdist); the modules that share an emulator, QEMU or the report
 # through a module fixture each stay on one worker (tests/conftest.py).
@@ -34,6 +34,10 @@ test-fast: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check pamjax tests benchmarks
 	$(BIN)/ruff format --check pamjax tests benchmarks
+
+# nbclient and ipykernel come with the dev extras that $(STAMP) installs.
+notebooks: $(STAMP)
+	$(BIN)/python notebooks/_run.py results/notebooks
 
 bench: $(STAMP)
 	$(BIN)/python -m benchmarks

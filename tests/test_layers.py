@@ -33,6 +33,7 @@ LAYERS = (
             "pamjax._errors",
             "pamjax._limits",
             "pamjax._output",
+            "pamjax._inputs",
             "pamjax._paper_values",
             "pamjax._xla_flags",
             "pamjax._compile_cache",

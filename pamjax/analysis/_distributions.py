@@ -21,6 +21,8 @@ import jax.numpy as jnp
 
 from .. import _limits as limits
 from .._errors import InputError
+from ..model._config import parse_number
+from ..model._ranges import check_spring
 from ..model._scenario import NUMERIC_FIELDS, Scenario
 
 KINDS = ("uniform", "normal")
@@ -59,7 +61,7 @@ def parse_dist(text: str) -> Dist:
         raise InputError(f"--dist: kind must be uniform or normal, got {kind!r}")
     relative = width_text.endswith("%")
     try:
-        width = float(width_text.rstrip("%"))
+        width = parse_number(width_text[:-1] if relative else width_text)
     except ValueError:
         raise InputError(f"--dist: width must be a number, got {width_text!r}") from None
     if not width >= 0 or width == float("inf"):
@@ -160,14 +162,17 @@ def reach(scenario: Scenario, d: Dist) -> tuple[float, float]:
     return nominal - step, nominal + step
 
 
-def check_reach(scenario: Scenario, spec: Sequence[Dist]) -> None:
+def check_reach(scenario: Scenario, spec: Sequence[Dist], k: float | None = None) -> None:
     """Bad input (`InputError`) if some `Dist` of `spec` can draw a value its field cannot
-    take (`Scenario.validate`: m <= 0, say, or an overflow to inf): each field is checked at
-    both ends of its reach, the others at their nominal values."""
+    take (`Scenario.validate`: m <= 0, say, or an overflow to inf; with the spring `k`, also
+    K0 + K <= 0): each field is checked at both ends of its reach, the others at their nominal
+    values."""
     for d in spec:
         for end in reach(scenario, d):
             try:
-                scenario.replace(**{d.name: end})
+                drawn = scenario.replace(**{d.name: end})
+                if k is not None:
+                    check_spring(k, drawn)
             except InputError as exc:
                 raise InputError(
                     f"{d} can draw {d.name} = {end:.4g} (its reach is nominal +- "

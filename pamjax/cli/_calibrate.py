@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._defaults import CALIBRATION_HORIZONS
+from .._output import write_whole
 from ..model._config import dumps_toml
 from ..model._scenario import Scenario
 from ._common import (
@@ -89,7 +90,7 @@ def run(args, scenario: Scenario):
         command = command_line()
         path = Path(args.write)
         text = preset_text(fitted, result, command, path.stem)
-        write_output(str(path), lambda: path.write_text(text))
+        write_output(str(path), lambda: write_whole(path, lambda tmp: tmp.write_text(text)))
         data["written"] = str(path)
         lines.append(f"preset written to {path}")
     return data, "\n".join(lines)

@@ -39,6 +39,7 @@ from .._errors import InputError, RunFailed
 from .._output import to_json as to_json
 from .._signals import interrupts as interrupts
 from ..model._config import PRESETS, load_toml, parse_assignment, parse_number, preset
+from ..model._cost import is_penalty
 from ..model._ranges import check_ranges, warning_line
 from ..model._scenario import Scenario
 
@@ -176,14 +177,28 @@ def exit_code(prog: str, run: Callable[[], int]) -> int:
         return 1
 
 
+#: The longest error line printed: a value echoed in a message (a 10 MB TOML string) is cut.
+MAX_LINE = 1000
+
+
 def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split())
+    """The message on one line, at most `MAX_LINE` characters (the cut said)."""
+    text = str(exc)
+    if len(text) > 4 * MAX_LINE:
+        text = text[: 2 * MAX_LINE]  # before splitting: a huge message is not walked whole
+    line = " ".join(text.split())
+    cut = len(str(exc)) - len(text)
+    if len(line) > MAX_LINE or cut:
+        left = max(len(line) - MAX_LINE, 0) + cut
+        line = f"{line[:MAX_LINE]}... ({left} characters cut)"
+    return line
 
 
 def check_finite(data: Any, path: str = "") -> None:
-    """`InputError` naming the first NaN or inf in `data` (dicts, lists, numbers): the last
-    guard of the rule that no result is printed as a non-finite number. Results say "no value"
-    with None (never settles, a flagged grid point) before they get here."""
+    """`InputError` naming the first NaN or inf in `data` (dicts, lists, numbers), or eq 21's
+    penalty under a cost or objective key: the last guard of the rule that no result is printed
+    as a non-finite number or an internal sentinel. Results say "no value" with None (never
+    settles, a flagged grid point) before they get here."""
     if isinstance(data, dict):
         for key, value in data.items():
             check_finite(value, f"{path}.{key}" if path else str(key))
@@ -197,6 +212,15 @@ def check_finite(data: Any, path: str = "") -> None:
             f"the result is not finite at {path} ({data}): the scenario's values overflow"
             " float64 arithmetic"
         )
+    elif isinstance(data, float) and _is_cost(path) and is_penalty(data):
+        raise InputError(
+            f"the result at {path} is eq 21's penalty ({data:g}), not a cost: no feasible spring"
+            " (K > 0 and K0 + K > 0) was reached"
+        )
+
+
+def _is_cost(path: str) -> bool:
+    return any(word in path.lower() for word in ("cost", "objective"))
 
 
 class ArgumentError(argparse.ArgumentTypeError, ValueError):
@@ -219,6 +243,18 @@ def positive_float(text: str) -> float:
     value = finite_float(text)
     if value <= 0:
         raise ArgumentError(f"must be > 0: {text!r}")
+    return value
+
+
+#: The longest wait any timeout option takes (s): a day. Past it a run would hang for good.
+MAX_TIMEOUT_S = 86400.0
+
+
+def timeout_seconds(text: str) -> float:
+    """A timeout in seconds: a finite number > 0, at most `MAX_TIMEOUT_S` (one day)."""
+    value = positive_float(text)
+    if value > MAX_TIMEOUT_S:
+        raise ArgumentError(f"must be at most {MAX_TIMEOUT_S:g} s (a day): {text!r}")
     return value
 
 

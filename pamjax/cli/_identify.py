@@ -12,11 +12,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .._defaults import DEFAULT, IDENTIFIABLE
 from .._errors import InputError
+from .._output import write_whole
 from ..model._config import dumps_toml
 from ..model._ranges import EFFECT_WHY, RANGES
 from ..model._scenario import MUSCLE_FIELDS, NUMERIC_FIELDS, UNIT_READINGS, Scenario
@@ -127,6 +127,7 @@ def _params(args) -> tuple[tuple[str, ...], bool]:
 
 def _read(args, log, scenario: Scenario, warnings: list[str]):
     """One log: its runs (pressures as applied, `identification._log.applied`) and spring."""
+    from ..identification._identify import check_work
     from ..identification._log import (
         applied,
         check_runs,
@@ -144,6 +145,7 @@ def _read(args, log, scenario: Scenario, warnings: list[str]):
     runs = runs_from_log(columns)
     if len(args.log) > 1:
         runs = dataclasses.replace(runs, labels=tuple(f"{lab} {log}" for lab in runs.labels))
+    check_work(runs, _params(args)[0], args.iterations)  # before any replay
     check_runs(runs)
     mode, reversals = recorded_mode(log)
     verdict, k_log = controller_spring(first_halves(runs) if reversals else runs, scenario, k)
@@ -214,7 +216,8 @@ def run_identify(args, scenario: Scenario):
                 result.start_states[:, 0],
                 result.noise,
             )
-            Path(args.toml).write_text(dumps_toml(result.scenario) + _meta_toml(data) + record)
+            text = dumps_toml(result.scenario) + _meta_toml(data) + record
+            write_whole(args.toml, lambda tmp: tmp.write_text(text))
         except OSError as exc:
             raise InputError(f"cannot write --toml {args.toml}: {exc.strerror or exc}") from None
         data["toml"] = str(args.toml)

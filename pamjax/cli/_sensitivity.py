@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+import sys
+
 from .. import _limits as limits
 from .._defaults import SENSITIVITY_METHODS
 from .._errors import InputError
 from .._paper_values import TABLE_VI_DELTAS, TABLE_VII
 from ..model._scenario import Scenario
-from ._common import add_mode_option, add_seed_option, add_values_option, finite_float, positive_int
+from ._common import (
+    add_mode_option,
+    add_seed_option,
+    add_values_option,
+    emit,
+    finite_float,
+    positive_int,
+)
 
 
 def register(sub, common) -> None:
@@ -53,6 +62,12 @@ def run_sensitivity(args, scenario: Scenario):
     from ..analysis._sensitivity import sensitivity_table
     from ..optimize._grid import k_grid
 
+    if scenario.model is not None and args.mode == "matched":
+        emit(
+            "pamjax: note: matched mode redesigns the controller for the plant's own muscle, so"
+            " its nominal K* is not that of the scenario's [model]; --mode mismatch keeps it",
+            sys.stderr,
+        )
     result = sensitivity_table(
         scenario,
         mode=args.mode,
@@ -63,6 +78,8 @@ def run_sensitivity(args, scenario: Scenario):
         ks=k_grid(args.grid_points),
         gdm_options={"seed": args.seed},
     )
+    if result.notes:
+        emit("pamjax: warning: perturbations: " + "; ".join(result.notes), sys.stderr)
     data, text = result.to_dict(), result.text()
     if args.implicit:
         imp = implicit_sensitivity(

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from .. import _limits as limits
 from ..model._config import dumps_toml
+from ..model._ranges import check_spring
 from ..model._scenario import NUMERIC_FIELDS, STATIC_UNITS, UNIT_READINGS, Scenario
-from ._common import add_plot_option, finite_float, positive_float, write_output
+from ._common import add_plot_option, positive_float, write_output
 
 
 def register(sub, common) -> None:
@@ -14,7 +15,7 @@ def register(sub, common) -> None:
     p.set_defaults(handler=run_params)
 
     p = sub.add_parser("cost", parents=[common], help="eq 21 cost for one or more spring constants")
-    p.add_argument("--k", nargs="+", type=finite_float, required=True, metavar="K", help="N/m")
+    p.add_argument("--k", nargs="+", type=positive_float, required=True, metavar="K", help="N/m")
     p.set_defaults(handler=run_cost)
 
     p = sub.add_parser("simulate", parents=[common], help="step response and Table IV metrics")
@@ -39,6 +40,9 @@ def run_params(args, scenario: Scenario):
 
 
 def run_cost(args, scenario: Scenario):
+    for k in args.k:
+        check_spring(k, scenario, "--k")
+
     import jax.numpy as jnp
 
     from ..model._cost import costs_at

@@ -22,6 +22,7 @@ from ._common import (
     non_negative_int,
     positive_float,
     positive_int,
+    timeout_seconds,
 )
 
 DESCRIPTION = "Replay the chosen spring on the rig and compare with the simulation."
@@ -71,21 +72,21 @@ def add_arguments(p) -> None:
     p.add_argument("--baud", type=positive_int, default=115200, help="serial line speed, bit/s")
     p.add_argument(
         "--handshake-timeout",
-        type=positive_float,
+        type=timeout_seconds,
         default=3.0,
         metavar="S",
         help="seconds to wait for the rig's HELLO",
     )
     p.add_argument(
         "--sample-timeout",
-        type=positive_float,
+        type=timeout_seconds,
         default=1.0,
         metavar="S",
         help="longest gap between two samples before the run is aborted, s",
     )
     p.add_argument(
         "--rest-timeout",
-        type=positive_float,
+        type=timeout_seconds,
         default=20.0,
         metavar="S",
         help="seconds to wait for the joint to come to rest before a step",

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import os
 from pathlib import Path
 
@@ -43,29 +44,45 @@ CSV_COLUMNS = (
 )
 
 
+def _csv_line(row) -> str:
+    text = io.StringIO()
+    csv.writer(text).writerow(row)
+    return text.getvalue()
+
+
 class LogWriter:
     """Streams rows to a new CSV file; `rows` counts what was written.
 
     The file is created exclusively: a path that exists (another run's log, or a run writing to
-    the same place right now) is `FileExistsError`, never overwritten.
+    the same place right now) is `FileExistsError`, never overwritten. Each row is formatted
+    whole and written with its line end in one call, then flushed: a row cut by a full disk or
+    a kill has no line end, which `identification._runs.read_csv` detects. `on_first_row(self)`
+    is called once, before the first row: the run has started (`RunDir.start`).
     """
 
-    def __init__(self, path: str | os.PathLike):
+    def __init__(self, path: str | os.PathLike, on_first_row=None):
         self.path = Path(path)
         self._fh = open(self.path, "x", newline="")
-        self._writer = csv.writer(self._fh)
         self.rows = 0
-        self._writer.writerow(CSV_COLUMNS)
+        self._on_first_row = on_first_row
+        self._fh.write(_csv_line(CSV_COLUMNS))
         self._fh.flush()
 
     def write(self, row: tuple) -> None:
         """Write and flush one row; a failing disk (full, removed) ends the run, data kept."""
+        if self.rows == 0 and self._on_first_row is not None:
+            self._on_first_row(self)
         try:
-            self._writer.writerow(row)
+            self._fh.write(_csv_line(row))
             self._fh.flush()
         except OSError as exc:
             raise RunFailed(f"cannot write {self.path}: {exc.strerror or exc}") from None
         self.rows += 1
+
+    def move(self, path: str | os.PathLike) -> None:
+        """Rename the file (still open, still written) to `path`."""
+        os.replace(self.path, path)
+        self.path = Path(path)
 
     def close(self) -> None:
         try:
@@ -174,16 +191,26 @@ def timing_stats(values: list[np.ndarray]) -> dict[str, float | None]:
     }
 
 
+#: The new log's name until its run has started (`start_log`).
+PARTIAL_LOG = ".rig.csv.partial"
+
+
 def claim_log(out: RunDir) -> LogWriter:
-    """Just before the rig is driven: delete the old run's files in `out` (a `RunDir` of
-    `RUN_FILES`; with its `overwrite`) and create `rig.csv` exclusively, so that a second
-    validate writing to the same directory right now is refused too."""
-    out.clear()
+    """Just before the rig is driven: open the new log in `out` (a `RunDir` of `RUN_FILES`,
+    whose lock `check()` took) under a hidden name (`PARTIAL_LOG`); its first row (the rig
+    accepted the CONFIG and runs) calls `start_log`. So a CONFIG the rig rejects leaves the old
+    run in `out` as it was."""
+    partial = out.path / PARTIAL_LOG
+    partial.unlink(missing_ok=True)  # a killed run's (this run holds the directory's lock)
     try:
-        return LogWriter(out.path / "rig.csv")
-    except FileExistsError:
-        raise InputError(
-            f"--out {out.path}: another run is writing rig.csv there right now"
-        ) from None
+        return LogWriter(partial, on_first_row=lambda log: start_log(out, log))
     except OSError as exc:
         raise InputError(f"cannot write to --out {out.path}: {exc.strerror or exc}") from None
+
+
+def start_log(out: RunDir, log: LogWriter) -> None:
+    """The new run has started (its first sample, or its results about to be written): the old
+    run's files in `out` go (with its `overwrite`) and the log becomes `rig.csv`. Once."""
+    if log.path.name != "rig.csv":
+        out.clear()
+        log.move(out.path / "rig.csv")

@@ -31,7 +31,7 @@ from . import _wire as W
 from ._compare import markdown, run_entry, summary
 from ._experiment import Experiment, Timeouts
 from ._link import open_link
-from ._log import RUN_FILES, claim_log, timing_stats
+from ._log import RUN_FILES, claim_log, start_log, timing_stats
 from ._rig_scenario import check_rig_reading
 
 
@@ -132,7 +132,15 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     if request.reversals and request.mode != "host":
         raise InputError("--reversals needs --mode host: the host's controller changes the target")
     _check_work(scenario, xds, request.repeats, request.max_samples)
-    out = RunDir(request.out, RUN_FILES, request.overwrite).check()
+    out = RunDir(request.out, RUN_FILES, request.overwrite)
+    out.check()  # takes the directory's lock, released when the run is over
+    try:
+        return _validate(scenario, request, signals, k, xds, out)
+    finally:
+        out.release()
+
+
+def _validate(scenario: Scenario, request: Request, signals: Signals, k, xds, out: RunDir):
     mode = P.Mode.HOST if request.mode == "host" else P.Mode.RIG
     valve = _valve.load(request.valve_map, float(scenario.u_max))
     bound = W.CONFIG_BOUNDS["watchdog_s"]
@@ -195,7 +203,7 @@ def validate(scenario: Scenario, request: Request, signals: Signals | None = Non
     for entry in entries if request.reversals else ():
         entry["note"] = "--reversals: recorded to identify from, not compared with a simulation"
     report["summary"] = summary(entries, xds, {xd: sim.metrics for xd, sim in sims.items()})
-    return code, _write_outputs(out, report, runs, run_sims, k, scenario, signals)
+    return code, _write_outputs(out, log, report, runs, run_sims, k, scenario, signals)
 
 
 def _connect(
@@ -288,10 +296,13 @@ def _from_start(k: float, scenario, r):
         return None
 
 
-def _write_outputs(out: RunDir, report: dict, runs, run_sims, k, scenario, signals) -> dict:
+def _write_outputs(out: RunDir, log, report: dict, runs, run_sims, k, scenario, signals) -> dict:
     """The plot, then report.md and validate.json, which name every signal received until then
-    (one that arrives during these writes is only named on stderr)."""
+    (one that arrives during these writes is only named on stderr). The run replaces the old one
+    in `out` from here on if no sample did (`start_log`). A write that fails is `RunFailed`
+    saying so, and, for a run that was cut short, why."""
     try:
+        start_log(out, log)
         if any(len(r.t) for r in runs):
             _plot(runs, run_sims, k, scenario, out.path / "rig_vs_sim.png")
         report = jsonable({**report, "signals": list(signals.received)})
@@ -299,24 +310,27 @@ def _write_outputs(out: RunDir, report: dict, runs, run_sims, k, scenario, signa
         out.write("validate.json", to_json(report, indent=2) + "\n")
         return report
     except OSError as exc:
+        cut = f"the run was cut short ({report['reason']}), and " if report.get("reason") else ""
         raise RunFailed(
-            f"cannot write the results to {out.path}: {exc.strerror or exc} (rig.csv keeps the "
-            "samples)"
+            f"{cut}cannot write the results to {out.path}: {exc.strerror or exc} (rig.csv keeps"
+            f" the {log.rows} samples logged)"
         ) from None
 
 
 def _plot(runs, run_sims, k: float, scenario, path) -> None:
-    """Fig 6 style: each run (solid) and its simulation from the same start (dashed), one colour
-    per target; angle and pressure (the rig's logged command against the simulated one)."""
+    """Fig 6 style: each run (solid) and its simulation from the same start (dashed) in the run's
+    own colour and legend entry (a repeat is a run of its own); angle and pressure (the rig's
+    logged command against the simulated one)."""
     from .. import plots  # matplotlib: loaded when a figure is drawn
 
-    colors = {xd: f"C{i}" for i, xd in enumerate(dict.fromkeys(r.xd for r in runs))}
+    several = len({r.repeat for r in runs}) > 1
     curves = []
-    for r, sim in zip(runs, run_sims, strict=True):
-        first, color = r.repeat == 0, colors[r.xd]
+    for i, (r, sim) in enumerate(zip(runs, run_sims, strict=True)):
+        color = plots.run_color(i)
+        name = f"xd = {r.xd:g}" + (f", repeat {r.repeat}" if several else "")
         if sim is not None:
-            label = f"simulation, xd = {r.xd:g}" if first else None
-            curves.append((label, sim.trajectory, {"color": color, "ls": "--"}))
-        curves.append((f"rig, xd = {r.xd:g}" if first else None, r, {"color": color}))
+            curves.append((f"simulation, {name}", sim.trajectory, {"color": color, "ls": "--"}))
+        curves.append((f"rig, {name}", r, {"color": color}))
     title = f"Rig vs simulation, K = {k:g} N/m"
-    plots.plot_step_responses(curves, scenario, path, title=title, targets=list(colors))
+    targets = list(dict.fromkeys(r.xd for r in runs))
+    plots.plot_step_responses(curves, scenario, path, title=title, targets=targets)

@@ -234,6 +234,16 @@ def _covariance(analysis, std: np.ndarray, est: np.ndarray) -> np.ndarray:
     return analysis.correlation[:n, :n] * np.outer(s, s)
 
 
+def check_work(runs: Runs, names: Sequence[str], iterations: int) -> int:
+    """`iterations` checked, and the fit's work (`pamjax._limits.identify_work`: time and memory
+    grow with runs x samples) within the budget, or `InputError` with the estimate."""
+    iterations = limits.check_count(iterations, "iterations")
+    samples, per_run = int(np.sum(runs.mask)), int(runs.angle.shape[-1])
+    n_runs = int(runs.angle.shape[0])
+    limits.check(limits.identify_work(iterations, len(names), samples, per_run, n_runs))
+    return iterations
+
+
 def identify(
     runs: Runs,
     scenario: Scenario,
@@ -255,9 +265,7 @@ def identify(
     """
     names = tuple(names)
     _check(runs, scenario, names, controller, fix_unidentifiable)
-    iterations = limits.check_count(iterations, "iterations")
-    samples, per_run = int(np.sum(runs.mask)), int(runs.angle.shape[-1])
-    limits.check(limits.identify_work(iterations, len(names), samples, per_run))
+    iterations = check_work(runs, names, iterations)
     k = np.broadcast_to(np.asarray(k, float), runs.angle.shape[:1]).copy()
     modelled = set(scenario.effects())
     replayed = tuple(n for n in IDENTIFIABLE if n in MUSCLE or n in names or n in modelled)

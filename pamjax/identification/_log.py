@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import InputError
+from .._inputs import read_input
 from ..model._controller import smc
 from ..model._plant import State
 from ..model._scenario import Scenario
@@ -67,7 +68,8 @@ def check_runs(runs: Runs) -> None:
 
 
 def recorded_k(log_path) -> tuple[float | None, dict | None]:
-    """(k, scenario dict) from the validate.json beside the log, (None, None) if unreadable."""
+    """(k, scenario dict) from the validate.json beside the log, (None, None) if unreadable (a
+    file that is not regular or past the record budget is refused, `pamjax._inputs`)."""
     data = _validate_json(log_path)
     try:
         k = float(data["k"])
@@ -93,9 +95,14 @@ def first_halves(runs: Runs) -> Runs:
 
 
 def _validate_json(log_path) -> dict:
+    """The validate.json beside the log as a dict, {} if there is none or it cannot be read (one
+    that is not a regular file or is past the record budget is not read, `pamjax._inputs`)."""
+    meta = Path(log_path).with_name("validate.json")
+    if not meta.exists():
+        return {}
     try:
-        data = json.loads(Path(log_path).with_name("validate.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        data = json.loads(read_input(meta, "record", "record").decode("utf-8"))
+    except (OSError, ValueError, RecursionError):
         return {}
     return data if isinstance(data, dict) else {}
 

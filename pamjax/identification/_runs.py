@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import os
 
 import numpy as np
 
 from .._errors import InputError
+from .._inputs import read_input
+from ..model._config import parse_number
 
 #: The columns a log must have to be split into runs (found by name; order and others free).
 RUN_COLUMNS = ("step", "repeat", "index", "xd_rad", "angle_rad", "velocity_rad_s", "pressure_kpa")
@@ -26,19 +29,27 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
 
     Columns are found by name: `RUN_COLUMNS` must be there, others (a later layout, another
     tool's) are read too. Every value must be a finite number; a bad row is named by its line.
+    The file must be a regular file within the log budget (`pamjax._inputs`: checked before it
+    is read), UTF-8 (a byte-order mark allowed), and end with a line end: `LogWriter` writes
+    whole rows, so a last row without one was cut while it was written.
     """
+    data = read_input(path, "log", "log")
     try:
-        with open(path, encoding="utf-8", newline="") as fh:
-            rows = list(csv.reader(fh))
-    except FileNotFoundError:
-        raise InputError(f"log not found: {path}") from None
+        text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise InputError(
             f"{path} is not a text CSV (byte {exc.start} is not UTF-8): not a pamjax validate log"
         ) from None
-    except (OSError, csv.Error) as exc:
-        why = getattr(exc, "strerror", None) or exc
-        raise InputError(f"cannot read log {path}: {why}") from None
+    if text and not text.endswith("\n"):
+        line = text.count("\n") + 1
+        raise InputError(
+            f"{path}, line {line}: the last row has no line end: it was cut while it was written"
+            " (the run was cut short); delete that line to read the rest"
+        )
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise InputError(f"cannot read log {path}: {exc}") from None
     if not rows:
         raise InputError(f"{path} is empty: no header and no samples")
     header = [h.strip() for h in rows[0]]
@@ -62,7 +73,7 @@ def read_csv(path: str | os.PathLike) -> dict[str, np.ndarray]:
             )
         for j, cell in enumerate(row):
             try:
-                values[line - 2, j] = v = float(cell)
+                values[line - 2, j] = v = parse_number(cell.strip())
             except ValueError:
                 raise InputError(
                     f"{path}, line {line}: {header[j]} = {cell!r} is not a number"
@@ -76,14 +87,16 @@ def runs_from_log(columns: dict[str, np.ndarray]) -> Runs:
     """Split a validate CSV (as columns) into its runs, by (step, repeat), in sample order.
 
     Each run must be whole (samples 0 ... n-1, none twice: a replay needs every period, so a run
-    with samples lost under `--max-lost` is refused) and keep one target.
+    with samples lost under `--max-lost` is refused) and keep one target. One sort of the whole
+    log (by step, repeat, index), so a log of thousands of runs splits in a second.
     """
-    keys = np.stack([columns["step"], columns["repeat"]], axis=1)
+    order = np.lexsort((columns["index"], columns["repeat"], columns["step"]))
+    keys = np.stack([columns["step"][order], columns["repeat"][order]], axis=1)
+    starts = np.flatnonzero(np.r_[True, np.any(keys[1:] != keys[:-1], axis=1)])
     angles, velocities, pressures, targets, labels = [], [], [], [], []
-    for key in np.unique(keys, axis=0):
-        sel = np.all(keys == key, axis=1)
-        order = np.argsort(columns["index"][sel], kind="stable")
-        run = {name: columns[name][sel][order] for name in RUN_COLUMNS}
+    for a, b in zip(starts, np.r_[starts[1:], len(order)], strict=True):
+        sel, key = order[a:b], keys[a]
+        run = {name: columns[name][sel] for name in RUN_COLUMNS}
         label = f"run (step {key[0]:g}, repeat {key[1]:g}) of the log"
         _check_whole(run["index"], label)
         if np.ptp(run["xd_rad"]) != 0:

@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import InputError
+from .._inputs import read_input, text_of
+from .._output import write_whole
 from ._scenario import (
     EFFECT_FIELDS,
     MUSCLE_FIELDS,
@@ -65,19 +67,15 @@ def as_number(name: str, value: Any) -> float:
 
 
 def load_toml(path: str | Path, base: Scenario | None = None) -> Scenario:
-    """Read a scenario TOML file (flat `symbol = value` pairs, optional `[model]` table)."""
+    """Read a scenario TOML file (flat `symbol = value` pairs, optional `[model]` table): a
+    regular file within the config budget (`pamjax._inputs`), UTF-8 (a byte-order mark allowed)."""
+    text = text_of(read_input(path, "config file", "config"), "config file", path)
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(f"config file not found: {path}") from None
-    except UnicodeDecodeError as exc:  # TOML is UTF-8; tomllib raises this, not TOMLDecodeError
-        raise InputError(
-            f"cannot read config file {path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x}"
-            f" at offset {exc.start})"
-        ) from None
-    except (OSError, ValueError) as exc:  # TOMLDecodeError, or an integer of > 4300 digits
+        data = tomllib.loads(text)
+    except ValueError as exc:  # TOMLDecodeError, or an integer of > 4300 digits
         raise InputError(f"cannot read config file {path}: {exc}") from None
+    except RecursionError:  # arrays or tables nested a thousand deep
+        raise InputError(f"cannot read config file {path}: nested too deeply") from None
     data.pop("meta", None)  # provenance notes, not fields
     data.pop("fit", None)  # what the fit left uncertain (`model._fit_record`), not fields
     return from_dict(data, base)
@@ -109,7 +107,8 @@ def _toml_value(value: Any) -> str:
 
 def save_toml(scenario: Scenario, path: str | Path) -> None:
     """Write `scenario` to `path` as TOML."""
-    Path(path).write_text(dumps_toml(scenario))
+    text = dumps_toml(scenario)
+    write_whole(path, lambda tmp: tmp.write_text(text))
 
 
 def preset_data(name: str) -> dict[str, Any]:
@@ -155,10 +154,12 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
 
 def parse_number(text: str) -> float:
-    """A number from text as Python writes it (`1e-3`, `inf`, `nan` included; checking that it
-    is finite is the caller's job), ASCII only: `float()` would also read other scripts' digits
-    ("١٢" is 12.0), which TOML does not, so a value gets the same answer on the command line and
-    in a file. `ValueError` otherwise."""
+    """A number from text as Python writes it (`1e-3`, `inf`, `nan` included; checking that it is
+    finite is the caller's job), ASCII only: `float()` would also read other scripts' digits
+    ("١٢" is 12.0) and digit separators ("1_0.5" is 10.5), which TOML does not, so a value gets
+    the same answer on the command line and in a file. `ValueError` otherwise."""
     if not text.isascii():
         raise ValueError(f"not a number (ASCII digits only): {text!r}")
+    if "_" in text:  # float() reads "1_0.5" as 10.5; neither TOML nor a person writes that
+        raise ValueError(f"not a number (no digit separators): {text!r}")
     return float(text)

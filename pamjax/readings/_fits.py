@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import InputError
+from .._inputs import read_input, text_of
 from ..analysis._calibrate import CalibrationResult, calibrate, calibration_record
 from ..model._config import as_number, preset
 from ..model._scenario import Scenario
@@ -136,10 +137,12 @@ def load_fits(path: str | Path | None = None) -> dict[str, Fit]:
         if path is None:
             text = resources.files("pamjax").joinpath("presets", FITS_FILE).read_text()
         else:
-            text = Path(path).read_text()
+            text = text_of(read_input(path, "fits file", "config"), "fits file", path)
         data = tomllib.loads(text)
     except FileNotFoundError:
         raise InputError(f"fits file not found: {path}") from None
+    except RecursionError:
+        raise InputError(f"cannot read fits file {path}: nested too deeply") from None
     except (OSError, ValueError) as exc:  # not UTF-8, TOMLDecodeError, an integer of > 4300 digits
         raise InputError(f"cannot read fits file {path}: {exc}") from None
     fits = {"paper": paper_fit()}

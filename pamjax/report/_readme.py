@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import InputError
-from ._markdown import fmt, md_table, signed
+from .._output import write_whole
+from ._markdown import QUICK_NOTE, fmt, md_table, signed
 
 #: The README block that `update_readme` (`pamjax readme-table --update`) rewrites.
 README_BEGIN = "<!-- BEGIN GENERATED: comparison -->"
@@ -61,7 +62,10 @@ def readme_table(report: dict[str, Any], footer: bool = True) -> str:
                     "same" if e["agrees"] else "differs",
                 ]
             )
-    lines = md_table(["quantity", "paper", "pamjax", "diff"], rows)
+    quick = bool(report.get("quick"))
+    lines = md_table(["quantity", "paper", "pamjax (quick)" if quick else "pamjax", "diff"], rows)
+    if quick:
+        lines = [QUICK_NOTE, "", *lines]
     if not footer:
         return "\n".join(lines)
     lines += [
@@ -85,6 +89,7 @@ def update_readme(path: str | Path, table: str) -> None:
     if not sep or not sep2:
         raise InputError(f"{path} has no {README_BEGIN} ... {README_END} block")
     try:
-        path.write_text(f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}")
+        text = f"{head}{README_BEGIN}\n{table}\n{README_END}{tail}"
+        write_whole(path, lambda tmp: tmp.write_text(text))
     except OSError as exc:
         raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
