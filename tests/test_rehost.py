@@ -46,11 +46,13 @@ def elf(tmp_path_factory):
 
 
 def _board(elf_path, fault="none"):
+    from pamjax.hardware import _valve
     from pamjax.hardware.emulator._physics import IDEAL
     from pamjax.hardware.rehost import _board, _cpu, _plant
     from pamjax.model._config import preset
 
-    plant = _plant.Plant(preset("paper"), IDEAL, 0)
+    scenario = preset("paper")
+    plant = _plant.Plant(scenario, IDEAL, 0, _valve.load("linear", scenario.u_max))
     return _board.Board(_cpu.load_elf(elf_path), plant, fault)
 
 
@@ -216,16 +218,29 @@ def test_validate_sees_an_absent_sensor_as_fault_sensor_and_vents(elf, tmp_path)
     assert report["vent"]["sent"]
 
 
-KNOWN_ARM_DEFECT = (
-    "the paper's pressure -> PWM map with PWM 0 as 'valve off': on the paper's (inverted) circuit "
-    "ARM commands the map's top pressure, the joint accelerates past the gyro's range and the run "
-    "ends in FAULT SENSOR (the valve map and its safe PWM are to become the rig's calibration)"
-)
+# The rig's angle is the firmware's estimate: the gyro integrated by the trapezoidal rule, which
+# runs ahead of the simulation's explicit Euler angle by T (w_k - w_0) / 2 (about 0.05 rad while
+# the joint moves at 3 rad/s), pulled toward the accelerometer's angle with a 1 s time constant.
+# What remains is the closed loop acting on that estimate (the controller sees an angle ahead of
+# the plant's, so the response shifts) and the MPU6050's LSBs (gyro 1.06e-3 rad/s, accelerometer
+# 1.2e-4 rad: negligible): 0.030 rad at most measured over a 5 s run (seed 0), asserted at 0.04.
+ESTIMATOR_RESIDUAL_RAD = 0.04
 
 
 def test_validate_on_the_rehost_completes(elf, tmp_path):
+    import csv
+
+    import numpy as np
+
+    import pamjax
+
     run, report = _validate_against_rehost(tmp_path, ["--elf", str(elf)])
-    if run.returncode == 1 and "FAULT SENSOR" in run.stderr:
-        pytest.xfail(KNOWN_ARM_DEFECT)  # only this failure is known; any other fails the test
     assert run.returncode == 0, run.stderr
-    assert report["status"] == "ok"
+    assert report["status"] == "ok" and report["valve_map"]["name"] == "linear"
+    with open(tmp_path / "run" / "rig.csv", newline="") as fh:
+        angle = np.array([float(r["angle_rad"]) for r in csv.DictReader(fh)])
+    sim = pamjax.simulate(300.0, pamjax.paper_scenario().replace(horizon=1.0)).trajectory
+    x, w = np.asarray(sim.angle), np.asarray(sim.velocity)
+    assert angle.shape == x.shape
+    offset = float(pamjax.paper_scenario().T) * (w - w[0]) / 2
+    assert np.max(np.abs(angle - x - offset)) < ESTIMATOR_RESIDUAL_RAD

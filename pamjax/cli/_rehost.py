@@ -3,7 +3,8 @@ STM32F405 peripherals, as a serial port.
 
     python -m pamjax.hardware.rehost [--elf PATH] [--rig ideal|paper-rig] [--NAME X ...]
         [--fault none|sensor-absent|sda-low|hse-dead|stall] [--time real|fast] [--seed N]
-        [--spring-k K] [--load-kg M] [--preset P] [--config F.toml] [--set NAME=VALUE]
+        [--spring-k K] [--load-kg M] [--valve-map linear|paper|FILE] [--preset P]
+        [--config F.toml] [--set NAME=VALUE]
 
 Runs `hardware/firmware/build/stm32f405/firmware.elf` (the default `--elf`; build it with
 `make -C hardware/firmware BOARD=stm32f405`; its flash content is firmware.bin byte for byte)
@@ -11,8 +12,11 @@ on unicorn's Cortex-M4 with the models of `pamjax.hardware.rehost`, USART1 on a
 pseudo-terminal, prints `PORT <path>` as its first line (flushed) and serves until stopped
 (SIGINT/SIGTERM). The joint behind the valve and the IMU is the emulator's (`--rig` and the
 per-field overrides, `--preset/--config/--set`); the spring and the load are each CONFIG's
-unless `--spring-k`/`--load-kg` fix them. `--time fast` runs emulated time up to FAST_SCALE
-times faster than the wall clock (the firmware's own watchdog still counts emulated periods).
+unless `--spring-k`/`--load-kg` fix them. The valve has its own calibration, `--valve-map`
+(the names and files of validate's `--valve-map`, default `linear`, checked over [0, u_max]):
+give both the same map, as a rig's valve and its CONFIG agree. `--time fast` runs emulated
+time up to FAST_SCALE times faster than the wall clock (the firmware's own watchdog still
+counts emulated periods).
 
 Faults: `sensor-absent` (the MPU6050 never acknowledges), `sda-low` (the sensor holds SDA low
 at power-on, as after a reset in mid-read), `hse-dead` (the crystal never starts), `stall` (the
@@ -29,6 +33,7 @@ import sys
 from pathlib import Path
 
 from .._errors import InputError
+from ..hardware import _valve
 from ..hardware._rig_scenario import check_rig_reading
 from ..hardware.emulator._physics import RIG_PRESETS, RigParams
 from ._common import (
@@ -66,12 +71,16 @@ def build_parser() -> Parser:
     p.add_argument(
         "--load-kg", type=non_negative_float, help="installed load (kg); default CONFIG's"
     )
+    p.add_argument(
+        "--valve-map", default="linear", metavar="MAP", help="the valve's calibration (linear)"
+    )
     return p
 
 
 def _setup(argv):
     args = build_parser().parse_args(argv)
     plant = check_rig_reading(scenario_from_args(args), "the rehosted board")
+    valve = _valve.load(args.valve_map, float(plant.u_max))
     rig = RIG_PRESETS[args.rig]._replace(
         **{n: getattr(args, n) for n in RigParams._fields if getattr(args, n) is not None}
     )
@@ -90,26 +99,27 @@ def _setup(argv):
         segments = load_elf(elf)
     except (OSError, ValueError) as exc:
         raise InputError(f"{elf}: {exc}") from None
-    return args, plant, rig, segments
+    return args, plant, rig, valve, segments
 
 
 def main(argv=None) -> int:
     try:
-        args, plant, rig, segments = _setup(argv)
+        args, plant, rig, valve, segments = _setup(argv)
     except InputError as exc:
         print(f"rehost: error: {exc}", file=sys.stderr)
         return 2
     from ..hardware.rehost import _board, _plant, _run, _usart
     from ..hardware.rehost._cpu import ModelError
 
-    joint = _plant.Plant(plant, rig, args.seed, args.spring_k, args.load_kg)
+    joint = _plant.Plant(plant, rig, args.seed, valve, args.spring_k, args.load_kg)
     board = _board.Board(segments, joint, args.fault)
     pty = _usart.Pty()
     runner = _run.Runner(board, pty, TIME_SCALES[args.time])
     for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
         signal.signal(sig, lambda *_: runner.stop())  # a flag: unicorn's callbacks eat exceptions
     print(f"PORT {pty.path}", flush=True)
-    print(f"rehost: {args.elf or DEFAULT_ELF} on the STM32F405 models, fault {args.fault}",
+    print(f"rehost: {args.elf or DEFAULT_ELF} on the STM32F405 models, fault {args.fault}, "
+          f"valve map {args.valve_map}",
           file=sys.stderr, flush=True)  # fmt: skip
     try:
         runner.run()

@@ -3,10 +3,12 @@ IMU's view of it, stepped every T of emulated time (the emulator's `_physics`).
 
 At each step the valve input is sampled: with the exhaust open (the exhaust pin low: its
 normally-open valve de-energised) the muscle is vented (0 kPa); otherwise the pin's PWM duty,
-times PWM_MAX, is a PWM value that the valve turns into a pressure command by its calibration,
-the firmware's pressure -> PWM polynomial inverted on its one-to-one branch from 0 kPa (PWM
-beyond the branch is clamped to its ends; for the paper's map the branch is 0-100 kPa, PWM
-789-512). The command then goes through the emulator's valve, plant, friction and stop
+times PWM_MAX, is a PWM value that the valve turns into a pressure command by its own
+calibration: a valve map (`hardware._valve`: `linear`, `paper` or a bench fit), monotonic over
+[0, u_max], inverted there (PWM beyond the map's ends is clamped to 0 kPa or u_max). With
+`linear` the pin's reset state (low: 0 V, PWM 0) is no pressure; with the inverted `paper`
+circuit a low pin is u_max at the valve, and only the exhaust valve (open on reset) vents the
+muscle until the firmware loads the map with a CONFIG. The command then goes through the emulator's valve, plant, friction and stop
 (`rig_step`), and `sample()` is what the IMU measures (`measure`: noise, quantisation).
 
 Steps happen at PHASE + n T after power-on, in the middle of the firmware's periods (its tick
@@ -21,7 +23,8 @@ import dataclasses
 import jax
 import numpy as np
 
-from ..emulator._physics import PWM_COEFFS, PWM_MAX, RigParams, initial_state, measure, rig_step
+from .._wire import PWM_MAX
+from ..emulator._physics import RigParams, initial_state, measure, rig_step
 
 PHASE_S = 0.0175
 
@@ -29,26 +32,24 @@ _step = jax.jit(rig_step)
 _measure = jax.jit(measure)
 
 
-def branch_inverse(coeffs=PWM_COEFFS, u_max: float = 200.0):
-    """PWM -> kPa on the map's one-to-one branch from 0: (function, branch end in kPa)."""
-    p = np.linspace(0.0, u_max, 20001)
-    y = np.polyval(coeffs, p)
-    d = np.diff(y)
-    sign = np.sign(d[0])
-    turn = np.argmax(np.sign(d) != sign) if np.any(np.sign(d) != sign) else len(d)
-    p_end = float(p[turn])
-    pb, yb = p[: turn + 1], y[: turn + 1]
-    if sign < 0:
-        pb, yb = pb[::-1], yb[::-1]
+def valve_inverse(coeffs, u_max: float):
+    """PWM -> kPa for a valve map (c0..c3, monotonic over [0, u_max]): the map inverted there,
+    clamped to [0, u_max] beyond its ends."""
+    c0, c1, c2, c3 = (float(c) for c in coeffs)
+    p = np.linspace(0.0, float(u_max), 20001)
+    y = ((c3 * p + c2) * p + c1) * p + c0
+    if y[-1] < y[0]:
+        p, y = p[::-1], y[::-1]
 
     def pressure(pwm: float) -> float:
-        return float(np.interp(pwm, yb, pb))
+        return float(np.interp(pwm, y, p))
 
-    return pressure, p_end
+    return pressure
 
 
 class Plant:
-    def __init__(self, scenario, rig: RigParams, seed: int, spring_k=None, load_kg=None):
+    def __init__(self, scenario, rig: RigParams, seed: int, valve, spring_k=None, load_kg=None):
+        """`valve`: the valve's map (c0..c3), checked by `hardware._valve.load`."""
         self.scenario, self.rig = scenario, rig
         self.spring_k, self.load_kg = spring_k, load_kg
         self.k = spring_k if spring_k is not None else 300.0  # until a CONFIG names one
@@ -57,7 +58,7 @@ class Plant:
         )
         self.physics = initial_state(scenario)
         self.key = jax.random.PRNGKey(seed)
-        self.valve, self.branch_end = branch_inverse(PWM_COEFFS, float(scenario.u_max))
+        self.valve = valve_inverse(valve, float(scenario.u_max))
         self.next_step = PHASE_S
         self.command = 0.0
         self.trace: list[tuple[float, float, int]] = []  # (time, command kPa, exhaust closed)
