@@ -92,9 +92,27 @@ def test_boot_configures_the_sensor_and_keeps_the_valve_vented(elf):
     assert b.tb.hclk == 168e6 and _systick_period(b) == pytest.approx(PERIOD_S, rel=1e-9)
     assert _sensor_configured(b)
     assert b.iwdg.refreshes >= 10
-    # From reset on, with no ARM, the exhaust pin never closes the exhaust (muscle vented).
+    # From reset on, with no ARM, the exhaust pin never closes the exhaust (muscle vented), and
+    # the valve input stays at 0 V: on the linear valve, no pressure.
     assert all(closed == 0 for _, _, closed in b.valve_log)
+    assert all(duty == 0 for _, duty, _ in b.valve_log) and b.plant.valve(0.0) == 0.0
     assert b.i2c.misuses == []
+
+
+def test_the_valve_inverts_its_map_over_its_range():
+    from pamjax.hardware import _valve
+    from pamjax.hardware.rehost._plant import valve_inverse
+
+    linear = valve_inverse(_valve.load("linear", 200.0), 200.0)
+    assert linear(0.0) == 0.0 and linear(500.0) == pytest.approx(100.0)
+    assert linear(1000.0) == pytest.approx(200.0)
+    coeffs = _valve.load("paper", 100.0)  # inverted: Y(0) = 789 counts is no pressure
+    paper = valve_inverse(coeffs, 100.0)
+    assert paper(1000.0) == 0.0 and paper(_valve.valve_pwm(coeffs, 0.0)) == pytest.approx(
+        0.0, abs=0.3
+    )
+    assert paper(_valve.valve_pwm(coeffs, 60.0)) == pytest.approx(60.0, abs=0.3)
+    assert paper(0.0) == pytest.approx(100.0)  # a low pin is full pressure on that circuit
 
 
 def test_hse_dead_falls_back_to_hsi_with_the_period_kept(elf):

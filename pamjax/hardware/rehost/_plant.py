@@ -8,8 +8,9 @@ calibration: a valve map (`hardware._valve`: `linear`, `paper` or a bench fit), 
 [0, u_max], inverted there (PWM beyond the map's ends is clamped to 0 kPa or u_max). With
 `linear` the pin's reset state (low: 0 V, PWM 0) is no pressure; with the inverted `paper`
 circuit a low pin is u_max at the valve, and only the exhaust valve (open on reset) vents the
-muscle until the firmware loads the map with a CONFIG. The command then goes through the emulator's valve, plant, friction and stop
-(`rig_step`), and `sample()` is what the IMU measures (`measure`: noise, quantisation).
+muscle until the firmware loads the map with a CONFIG. The command then goes through the
+emulator's valve, plant, friction and stop (`rig_step`), and `sample()` is what the IMU
+measures (`measure`: noise, quantisation).
 
 Steps happen at PHASE + n T after power-on, in the middle of the firmware's periods (its tick
 reads the IMU and sets the PWM within a millisecond of its SysTick), so that, as in the
