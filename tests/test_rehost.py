@@ -115,6 +115,15 @@ def test_the_valve_inverts_its_map_over_its_range():
     assert paper(0.0) == pytest.approx(100.0)  # a low pin is full pressure on that circuit
 
 
+@pytest.mark.parametrize("spec", ["paper", "no-such-map.json"])
+def test_a_valve_map_the_rig_would_refuse_is_bad_input(spec, capsys):
+    from pamjax.cli import _rehost
+
+    assert _rehost.main(["--valve-map", spec]) == 2  # paper: not monotonic over [0, 200 kPa]
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "valve map" in err, err
+
+
 def test_hse_dead_falls_back_to_hsi_with_the_period_kept(elf):
     b = _run(_board(elf, "hse-dead"), 0.6)
     assert not b.rcc.cr >> 17 & 1  # no HSE
