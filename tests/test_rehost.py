@@ -254,20 +254,27 @@ def test_validate_sees_an_absent_sensor_as_fault_sensor_and_vents(elf, tmp_path)
 ESTIMATOR_RESIDUAL_RAD = 0.04
 
 
-def test_validate_on_the_rehost_completes(elf, tmp_path):
+@pytest.mark.parametrize(
+    "valve", [[], ["--valve-map", "paper", "--set", "u_max=100"]], ids=["linear", "paper"]
+)
+def test_validate_on_the_rehost_completes(elf, tmp_path, valve):
+    """The same map on both sides: `linear` (0 V is no pressure) and the paper's inverted
+    circuit on its monotonic range."""
     import csv
 
     import numpy as np
 
     import pamjax
 
-    run, report = _validate_against_rehost(tmp_path, ["--elf", str(elf)])
+    run, report = _validate_against_rehost(tmp_path, ["--elf", str(elf), *valve], valve)
     assert run.returncode == 0, run.stderr
-    assert report["status"] == "ok" and report["valve_map"]["name"] == "linear"
+    assert report["status"] == "ok"
+    assert report["valve_map"]["name"] == ("paper" if valve else "linear")
     with open(tmp_path / "run" / "rig.csv", newline="") as fh:
         angle = np.array([float(r["angle_rad"]) for r in csv.DictReader(fh)])
-    sim = pamjax.simulate(300.0, pamjax.paper_scenario().replace(horizon=1.0)).trajectory
+    scenario = pamjax.paper_scenario().replace(horizon=1.0, u_max=100.0 if valve else 200.0)
+    sim = pamjax.simulate(300.0, scenario).trajectory
     x, w = np.asarray(sim.angle), np.asarray(sim.velocity)
     assert angle.shape == x.shape
-    offset = float(pamjax.paper_scenario().T) * (w - w[0]) / 2
+    offset = float(scenario.T) * (w - w[0]) / 2
     assert np.max(np.abs(angle - x - offset)) < ESTIMATOR_RESIDUAL_RAD
