@@ -46,11 +46,13 @@ def elf(tmp_path_factory):
 
 
 def _board(elf_path, fault="none"):
+    from pamjax.hardware import _valve
     from pamjax.hardware.emulator._physics import IDEAL
     from pamjax.hardware.rehost import _board, _cpu, _plant
     from pamjax.model._config import preset
 
-    plant = _plant.Plant(preset("paper"), IDEAL, 0)
+    scenario = preset("paper")
+    plant = _plant.Plant(scenario, IDEAL, 0, _valve.load("linear", scenario.u_max))
     return _board.Board(_cpu.load_elf(elf_path), plant, fault)
 
 
@@ -90,9 +92,36 @@ def test_boot_configures_the_sensor_and_keeps_the_valve_vented(elf):
     assert b.tb.hclk == 168e6 and _systick_period(b) == pytest.approx(PERIOD_S, rel=1e-9)
     assert _sensor_configured(b)
     assert b.iwdg.refreshes >= 10
-    # From reset on, with no ARM, the exhaust pin never closes the exhaust (muscle vented).
+    # From reset on, with no ARM, the exhaust pin never closes the exhaust (muscle vented), and
+    # the valve input stays at 0 V: on the linear valve, no pressure.
     assert all(closed == 0 for _, _, closed in b.valve_log)
+    assert all(duty == 0 for _, duty, _ in b.valve_log) and b.plant.valve(0.0) == 0.0
     assert b.i2c.misuses == []
+
+
+def test_the_valve_inverts_its_map_over_its_range():
+    from pamjax.hardware import _valve
+    from pamjax.hardware.rehost._plant import valve_inverse
+
+    linear = valve_inverse(_valve.load("linear", 200.0), 200.0)
+    assert linear(0.0) == 0.0 and linear(500.0) == pytest.approx(100.0)
+    assert linear(1000.0) == pytest.approx(200.0)
+    coeffs = _valve.load("paper", 100.0)  # inverted: Y(0) = 789 counts is no pressure
+    paper = valve_inverse(coeffs, 100.0)
+    assert paper(1000.0) == 0.0 and paper(_valve.valve_pwm(coeffs, 0.0)) == pytest.approx(
+        0.0, abs=0.3
+    )
+    assert paper(_valve.valve_pwm(coeffs, 60.0)) == pytest.approx(60.0, abs=0.3)
+    assert paper(0.0) == pytest.approx(100.0)  # a low pin is full pressure on that circuit
+
+
+@pytest.mark.parametrize("spec", ["paper", "no-such-map.json"])
+def test_a_valve_map_the_rig_would_refuse_is_bad_input(spec, capsys):
+    from pamjax.cli import _rehost
+
+    assert _rehost.main(["--valve-map", spec]) == 2  # paper: not monotonic over [0, 200 kPa]
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "valve map" in err, err
 
 
 def test_hse_dead_falls_back_to_hsi_with_the_period_kept(elf):
@@ -216,16 +245,36 @@ def test_validate_sees_an_absent_sensor_as_fault_sensor_and_vents(elf, tmp_path)
     assert report["vent"]["sent"]
 
 
-KNOWN_ARM_DEFECT = (
-    "the paper's pressure -> PWM map with PWM 0 as 'valve off': on the paper's (inverted) circuit "
-    "ARM commands the map's top pressure, the joint accelerates past the gyro's range and the run "
-    "ends in FAULT SENSOR (the valve map and its safe PWM are to become the rig's calibration)"
+# The rig's angle is the firmware's estimate: the gyro integrated by the trapezoidal rule, which
+# runs ahead of the simulation's explicit Euler angle by T (w_k - w_0) / 2 (about 0.05 rad while
+# the joint moves at 3 rad/s), pulled toward the accelerometer's angle with a 1 s time constant.
+# What remains is the closed loop acting on that estimate (the controller sees an angle ahead of
+# the plant's, so the response shifts) and the MPU6050's LSBs (gyro 1.06e-3 rad/s, accelerometer
+# 1.2e-4 rad: negligible): 0.030 rad at most measured over a 5 s run (seed 0), asserted at 0.04.
+ESTIMATOR_RESIDUAL_RAD = 0.04
+
+
+@pytest.mark.parametrize(
+    "valve", [[], ["--valve-map", "paper", "--set", "u_max=100"]], ids=["linear", "paper"]
 )
+def test_validate_on_the_rehost_completes(elf, tmp_path, valve):
+    """The same map on both sides: `linear` (0 V is no pressure) and the paper's inverted
+    circuit on its monotonic range."""
+    import csv
 
+    import numpy as np
 
-def test_validate_on_the_rehost_completes(elf, tmp_path):
-    run, report = _validate_against_rehost(tmp_path, ["--elf", str(elf)])
-    if run.returncode == 1 and "FAULT SENSOR" in run.stderr:
-        pytest.xfail(KNOWN_ARM_DEFECT)  # only this failure is known; any other fails the test
+    import pamjax
+
+    run, report = _validate_against_rehost(tmp_path, ["--elf", str(elf), *valve], valve)
     assert run.returncode == 0, run.stderr
     assert report["status"] == "ok"
+    assert report["valve_map"]["name"] == ("paper" if valve else "linear")
+    with open(tmp_path / "run" / "rig.csv", newline="") as fh:
+        angle = np.array([float(r["angle_rad"]) for r in csv.DictReader(fh)])
+    scenario = pamjax.paper_scenario().replace(horizon=1.0, u_max=100.0 if valve else 200.0)
+    sim = pamjax.simulate(300.0, scenario).trajectory
+    x, w = np.asarray(sim.angle), np.asarray(sim.velocity)
+    assert angle.shape == x.shape
+    offset = float(scenario.T) * (w - w[0]) / 2
+    assert np.max(np.abs(angle - x - offset)) < ESTIMATOR_RESIDUAL_RAD
