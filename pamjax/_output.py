@@ -16,6 +16,7 @@ side by side (`pamjax reproduce --out`, `python -m pamjax.validate --out`).
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import json
 import math
 import os
@@ -25,8 +26,6 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
-
-import filelock
 
 from ._errors import InputError
 
@@ -96,16 +95,13 @@ def to_json(value: Any, **kwargs) -> str:
     return json.dumps(jsonable(value), allow_nan=False, **kwargs)
 
 
-#: The lock file a run holds in its directory while it writes there.
-LOCK_FILE = ".pamjax-run.lock"
-
-
 class RunDir:
     """A run's output directory (`--out`): created if missing; one run's files at a time.
 
     `files` are the names a run writes there. `check()`, before any work, takes the directory's
-    lock (`LOCK_FILE`, a `filelock` lock held until `release()` or the process ends: a second run
-    into the same directory while this one writes is refused, `--overwrite` or not) and refuses
+    lock (an exclusive `flock` on the directory itself, so no lock file is left behind; held until
+    `release()` or the process ends: a second run into the same directory while this one writes
+    is refused, `--overwrite` or not) and refuses
     (`InputError`) an empty path, a directory that cannot be written, a non-file under one of
     those names, and a directory that already holds some of them (an earlier run) unless
     `overwrite`; `clear()` (with `overwrite`, once the new run has started) deletes them, so a
@@ -150,20 +146,21 @@ class RunDir:
     def _take_lock(self) -> None:
         if self._lock is not None:
             return
-        lock = filelock.FileLock(self.path / LOCK_FILE, timeout=0)
+        fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY)
         try:
-            lock.acquire()
-        except filelock.Timeout:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
             raise InputError(
                 f"{self.option} {self.path}: another pamjax run is writing there right now"
                 " (choose another directory, or wait for it)"
             ) from None
-        self._lock = lock
+        self._lock = fd
 
     def release(self) -> None:
         """Let another run use the directory (the process's exit does it too)."""
         if self._lock is not None:
-            self._lock.release()
+            os.close(self._lock)  # closing the descriptor drops the lock
             self._lock = None
 
     def clear(self) -> None:

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import pamjax
-from pamjax.hardware import qemu
+from pamjax.hardware import _qemu as qemu
 from pamjax.hardware.emulator._physics import IDEAL, RIG_PRESETS, RigParams, rig_rollout
 from pamjax.model._metrics import step_metrics
 

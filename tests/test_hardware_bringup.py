@@ -11,7 +11,7 @@ import pytest
 import pamjax
 from pamjax.cli import _bringup, _valve
 from pamjax.hardware import _valve as V
-from pamjax.hardware.emulator import __main__ as emulator
+from pamjax.hardware.emulator import _server as emulator
 from pamjax.hardware.emulator._firmware import EmulatedRig
 from pamjax.hardware.emulator._physics import RIG_PRESETS
 
@@ -21,7 +21,7 @@ def rig():
     """The paper-rig emulator (noise, quantisation) served in a thread; yields (rig, port)."""
     rig = EmulatedRig(pamjax.paper_scenario(), RIG_PRESETS["paper-rig"])
     rig.warm_up()
-    master, slave, path = emulator._open_pty()
+    master, slave, path = emulator.open_pty()
     args = (rig, master, 0.035, np.random.default_rng(1), 0, False)
     thread = threading.Thread(target=emulator.serve, args=args, daemon=True)
     thread.start()

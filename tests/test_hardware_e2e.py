@@ -26,6 +26,7 @@ import pamjax.cli
 from pamjax import validate
 from pamjax.hardware import _protocol as P
 from pamjax.hardware._log import RUN_FILES
+from pamjax.model._scenario import MUSCLE_FIELDS
 
 SCALE = "3"
 HOST = ["--set", "horizon=1.0"]
@@ -555,11 +556,18 @@ def test_identify_recovers_the_emulated_muscle(emulators, tmp_path, capsys):
     capsys.readouterr()
     log = str(tmp_path / "rig.csv")
     assert pamjax.cli.main(["identify", log, *HOST, "--json"]) == 0  # k from validate.json
-    fitted = {n: p["fitted"] for n, p in json.loads(capsys.readouterr().out)["params"].items()}
+    params = json.loads(capsys.readouterr().out)["params"]
     truth = dict(pamjax.paper_scenario().to_dict(), K0=52.0, B1=7.6, F1=186.0)
-    # Stated bound: 0.1 % on every coefficient (the SAMPLEs carry float32 angle and velocity).
-    for name, value in fitted.items():
-        assert value == pytest.approx(truth[name], rel=1e-3), name
+    # Stated bound: 0.1 % on every muscle coefficient (the SAMPLEs carry float32 angle and
+    # velocity); the rig's effects, fitted too, are 0 on this ideal rig: within 3 standard errors
+    # where identified, else on their bound or fixed at the prior (0).
+    for name, p in params.items():
+        if name in MUSCLE_FIELDS:
+            assert p["fitted"] == pytest.approx(truth[name], rel=1e-3), name
+        elif p["status"] == "identified":
+            assert abs(p["fitted"]) <= 3 * p["std"], (name, p)
+        else:
+            assert p["fitted"] == pytest.approx(0.0, abs=1e-6), (name, p)
 
 
 def test_readme_two_target_recording_survives_a_busy_machine(tmp_path):

@@ -146,7 +146,7 @@ def test_identify_budget_counts_the_runs(monkeypatch, runs, refused):
 
 @pytest.mark.parametrize("value", ["1e300", "86401", "inf"])
 def test_timeouts_are_bounded(tmp_path, value):
-    from pamjax.cli._validate import main as validate
+    from pamjax.cli._validate_command import main as validate
 
     err = io.StringIO()
     with contextlib.redirect_stderr(err):

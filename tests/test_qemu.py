@@ -450,7 +450,7 @@ def _fake_arm_elf(path):
         # (any executable as --qemu: the image checks must not depend on QEMU being installed)
         (["--qemu", sys.executable, "--elf", "/nonexistent/fw.elf"], "BOARD=qemu"),
         (["--qemu", sys.executable, "--elf", sys.executable], "not an ARM ELF"),
-        (["--qemu", sys.executable, "--elf", str(ROOT)], "cannot read"),
+        (["--qemu", sys.executable, "--elf", str(ROOT)], "not a regular file"),
         (["--qemu", "/nonexistent/qemu"], "apt-get install"),
     ],
 )

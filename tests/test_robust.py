@@ -74,10 +74,12 @@ def test_bad_input(short, kwargs):
 def test_cli_hook(short, robust, monkeypatch):
     # The options reach robust_optimum as given (the test's small grids patched in, so the run
     # is the fixture's own and its compiled program is reused).
-    import pamjax.cli._optimize as cli
+    import pamjax.analysis._robust as robust_module
 
-    real = cli.robust_optimum
-    monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
+    real = robust_module.robust_optimum
+    monkeypatch.setattr(
+        robust_module, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL})
+    )
     parser = argparse.ArgumentParser()
     parser.add_argument("--seed", type=int, default=0)  # as `optimize` has its own
     parser.add_argument("--plot")
@@ -94,11 +96,13 @@ def test_cli_hook(short, robust, monkeypatch):
 
 
 def test_optimize_robust_subcommand(robust, monkeypatch, capsys, tmp_path):
-    import pamjax.cli._optimize as cli
+    import pamjax.analysis._robust as robust_module
     from pamjax.cli import main
 
-    real = cli.robust_optimum
-    monkeypatch.setattr(cli, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL}))
+    real = robust_module.robust_optimum
+    monkeypatch.setattr(
+        robust_module, "robust_optimum", lambda *a, **kw: real(*a, **{**kw, **SMALL})
+    )
     sets = [arg for name, value in FIXED.items() for arg in ("--set", f"{name}={value}")]
     plot = tmp_path / "robust.png"
     code = main(

@@ -2,6 +2,7 @@
 else (bit for bit what it was), what optimisers, grids, sweeps and gradients do with it, and the
 bound named in words."""
 
+import dataclasses
 import re
 
 import jax
@@ -32,7 +33,9 @@ def test_flag_follows_the_final_state(paper):
     assert float(escape_radius(paper)) == pytest.approx(ESCAPE_ANGLE + float(paper.xd))
     tr = pamjax.rollout(jnp.asarray(1e5), paper)
     assert abs(float(tr.angle[-1])) > float(escape_radius(paper))
-    far = paper.replace(xd=1e307)  # a finite, huge target: every error ~1e307, the sum inf
+    # A finite, huge target (every error ~1e307, the sum inf), past the range `replace` checks:
+    # the flag must hold for any values a traced program carries.
+    far = dataclasses.replace(paper, xd=1e307)
     assert pamjax.total_cost(300.0, far) == np.inf
 
 

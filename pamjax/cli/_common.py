@@ -39,8 +39,7 @@ from .._errors import InputError, RunFailed
 from .._output import to_json as to_json
 from .._signals import interrupts as interrupts
 from ..model._config import PRESETS, load_toml, parse_assignment, parse_number, preset
-from ..model._cost import is_penalty
-from ..model._ranges import check_ranges, warning_line
+from ..model._ranges import INFEASIBLE_COST, check_ranges, warning_line
 from ..model._scenario import Scenario
 
 
@@ -212,7 +211,7 @@ def check_finite(data: Any, path: str = "") -> None:
             f"the result is not finite at {path} ({data}): the scenario's values overflow"
             " float64 arithmetic"
         )
-    elif isinstance(data, float) and _is_cost(path) and is_penalty(data):
+    elif isinstance(data, float) and _is_cost(path) and data >= INFEASIBLE_COST:
         raise InputError(
             f"the result at {path} is eq 21's penalty ({data:g}), not a cost: no feasible spring"
             " (K > 0 and K0 + K > 0) was reached"

@@ -7,13 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._errors import InputError
+from ._ranges import INFEASIBLE_COST as INFEASIBLE_COST
 from ._ranges import feasible
 from ._rollout import cost_rollout
 from ._scenario import Scenario
-
-#: Eq 21's penalty for K <= 0. The paper prints "10e10"; read literally that is 1e11. Its only job
-#: is to dominate every reachable cost, which either reading does.
-INFEASIBLE_COST = 10e10
 
 
 def total_cost(k, scenario: Scenario):
@@ -39,23 +36,32 @@ def total_cost(k, scenario: Scenario):
 
 
 def as_spring(k):
-    """`k` as a 0-d array of a float type at least as precise as the default float (float64
-    under x64; traced values keep their type). `InputError` for anything but one real number."""
+    """`k` as a 0-d array of float32 or wider: float32 and float64 keep their type (a float32
+    scenario runs in float32), integers and float16 become the default float (float64 under
+    x64; float16 would round eq 21 to 3 digits); traced values likewise. `InputError` for
+    anything but one real number."""
     if isinstance(k, jax.core.Tracer):
-        return jnp.asarray(k, jnp.promote_types(k.dtype, jnp.dtype(float)))
+        return jnp.asarray(k, _spring_dtype(k.dtype))
     if isinstance(k, bool | np.bool_ | str | bytes):
         raise InputError(f"k must be a real number (N/m), got {k!r}")
     arr = np.asarray(k)
     if arr.dtype.kind not in "iuf" or arr.ndim != 0:
         shape = f"an array of shape {arr.shape}" if arr.ndim else repr(k)
         raise InputError(f"k must be one real number (N/m; costs_at takes a batch), got {shape}")
-    return jnp.asarray(arr, jnp.promote_types(arr.dtype, jnp.dtype(float)))
+    return jnp.asarray(arr, _spring_dtype(arr.dtype))
+
+
+def _spring_dtype(dtype):
+    dtype = np.dtype(dtype)
+    return dtype if dtype.kind == "f" and dtype.itemsize >= 4 else jnp.dtype(float)
 
 
 def is_penalty(costs):
     """Where `costs` (host values) hold eq 21's penalty rather than a cost: a K with K <= 0 or
-    K0 + K <= 0. A real cost stays below it (`model._ranges.ALPHA_LIMIT`)."""
-    return np.asarray(costs, float) >= INFEASIBLE_COST
+    K0 + K <= 0. A real cost stays below it (`model._ranges.ALPHA_LIMIT`); an unstable rollout's
+    `UNSTABLE_COST` (+inf) is not a penalty."""
+    costs = np.asarray(costs, float)
+    return np.isfinite(costs) & (costs >= INFEASIBLE_COST)
 
 
 def without_penalty(costs):

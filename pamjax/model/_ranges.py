@@ -100,6 +100,9 @@ def _concrete(value) -> float | None:
         return None
 
 
+#: Eq 21's penalty for K <= 0 (and K0 + K <= 0). The paper prints "10e10"; read literally that is
+#: 1e11. Its only job is to dominate every reachable cost, which either reading does.
+INFEASIBLE_COST = 10e10
 #: Angles: a joint of this kind turns less than half a turn either way.
 ANGLE_LIMIT = math.pi
 #: rad/s: an initial speed of a pulley this size; far beyond any step response (about 10 rad/s).

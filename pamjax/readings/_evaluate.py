@@ -37,6 +37,7 @@ import numpy as np
 from .. import _paper_values as pv
 from .._limits import GRID_POINTS
 from ..analysis._sensitivity import METHODS, PARAMS, eq23, grid_shift
+from ..analysis._sensitivity import _in_range as applied_deltas
 from ..model._cost import costs_at
 from ..model._metrics import step_metrics
 from ..model._rollout import rollout
@@ -61,12 +62,14 @@ MAX_ITER = 1000
 def perturbed_batch(scenario: Scenario):
     """(scenarios, in_axes, grid shifts, labels): nominal, 24 matched, 24 mismatch perturbations.
 
-    Only the six coefficients (of the plant and of the controller's model) are batched; every
-    other field stays a scalar shared by the batch, so the rollout keeps its unbatched fast paths
-    (the load term's branch).
+    The perturbations are the ones `pamjax.sensitivity_table` applies: Table VI's deltas, clipped
+    where they would cross a coefficient's non-strict hard bound (B1 = 9 - 20 is taken at B1 = 0),
+    and each label carries the delta applied, which eq 23 divides by. Only the six coefficients
+    (of the plant and of the controller's model) are batched; every other field stays a scalar
+    shared by the batch, so the rollout keeps its unbatched fast paths (the load term's branch).
     """
     base = scenario.with_mismatched_model()
-    steps = [(p, d) for p in PARAMS for d in DELTAS]
+    steps = [(p, d) for p in PARAMS for d in applied_deltas(base, p, list(DELTAS))[0]]
     scenarios = [base]
     labels = [("nominal", None, 0.0)]
     for mode in MODES:
