@@ -427,7 +427,11 @@ def test_a_killed_launcher_takes_qemu_along(launchers):
 
 
 def _fake_arm_elf(path):
-    path.write_bytes(b"\x7fELF" + bytes(14) + b"\x28\x00" + bytes(32))
+    """A whole ELF32 header for ARM with no segments: past the launcher's checks, nothing to run."""
+    header = bytearray(52)
+    header[:4], header[18:20] = b"\x7fELF", b"\x28\x00"  # magic, e_machine = ARM
+    header[42:44], header[46:48] = (32).to_bytes(2, "little"), (40).to_bytes(2, "little")
+    path.write_bytes(bytes(header))  # e_phentsize 32, e_shentsize 40, no headers of either
     return path
 
 
