@@ -174,7 +174,7 @@ def sensitivity_table(
         if relative and nominal == 0:
             raise InputError(f"{p} is 0: relative deltas would not move it")
         asked = [nominal * d / 100.0 if relative else d for d in deltas]
-        applied, note = _in_range(base, p, asked)
+        applied, note = perturbations_in_range(base, p, asked)
         steps += [(p, d) for d in applied]
         notes += [note] if note else []
     scenarios = [base] + [base.perturb(p, d) for p, d in steps]
@@ -212,7 +212,9 @@ def sensitivity_table(
     return SensitivityResult(mode, method, k0, cost, relative, tuple(rows), tuple(notes))
 
 
-def _in_range(base: Scenario, name: str, asked: list[float]) -> tuple[list[float], str]:
+def perturbations_in_range(
+    base: Scenario, name: str, asked: list[float]
+) -> tuple[list[float], str]:
     """The perturbations of `name` the table applies, and a note on what the range check did.
 
     Every perturbed scenario goes through the one range check (`Scenario.replace`, so

@@ -37,7 +37,7 @@ import numpy as np
 from .. import _paper_values as pv
 from .._limits import GRID_POINTS
 from ..analysis._sensitivity import METHODS, PARAMS, eq23, grid_shift
-from ..analysis._sensitivity import _in_range as applied_deltas
+from ..analysis._sensitivity import perturbations_in_range as applied_deltas
 from ..model._cost import costs_at
 from ..model._metrics import step_metrics
 from ..model._rollout import rollout

@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import InputError
-from .._output import jsonable, to_json
+from .._output import jsonable, to_json, write_whole
 from . import _fits, _study
 from ._registry import Reading
 
@@ -90,7 +90,8 @@ def make_record(result: _study.StudyResult, command: str, **options) -> dict[str
 
 def write_record(result: _study.StudyResult, command: str, path: str | Path) -> None:
     """Write the record of `result`, a study of every reading with the shipped fits."""
-    Path(path).write_text(to_json(make_record(result, command), indent=1) + "\n")
+    text = to_json(make_record(result, command), indent=1) + "\n"
+    write_whole(path, lambda tmp: tmp.write_text(text))
 
 
 def load_record(path: str | Path | None = None) -> dict[str, Any] | None:
