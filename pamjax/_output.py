@@ -157,8 +157,12 @@ class RunDir:
             ) from None
         self._lock = fd
 
+    def __del__(self) -> None:
+        self.release()
+
     def release(self) -> None:
-        """Let another run use the directory (the process's exit does it too)."""
+        """Let another run use the directory (dropping the RunDir or the process's exit does it
+        too)."""
         if self._lock is not None:
             os.close(self._lock)  # closing the descriptor drops the lock
             self._lock = None

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 import pamjax
 from pamjax import InputError
 from pamjax.analysis._distributions import Dist, check_reach, reach, sample_scenario
-from pamjax.analysis._sensitivity import _in_range, sensitivity_table
+from pamjax.analysis._sensitivity import perturbations_in_range, sensitivity_table
 from pamjax.cli import main
 from pamjax.model._cost import INFEASIBLE_COST, costs_at
 from pamjax.model._ranges import FIELD_LIMITS, RANGES, check_spring, clip_to_range
@@ -140,7 +140,7 @@ def test_every_perturbation_is_range_checked(paper, name, deltas):
     """A perturbed scenario is inside every range: clipped onto a non-strict bound (and said),
     or refused; never built outside."""
     try:
-        applied, note = _in_range(paper, name, deltas)
+        applied, note = perturbations_in_range(paper, name, deltas)
     except InputError as exc:
         assert name in str(exc)
         return

@@ -20,7 +20,7 @@ import csv
 from pathlib import Path
 
 from .._errors import InputError
-from .._output import to_json
+from .._output import to_json, write_whole
 from ..hardware import _bringup, _valve
 from ..hardware._link import open_link
 from ._common import (
@@ -72,7 +72,8 @@ def _fit(args) -> int:
     result = _valve.fit(pwm, pressure, args.u_max)
     result["pwm_at_zero"] = _valve.valve_pwm(result["coeffs"], 0.0)
     try:
-        Path(args.out).write_text(to_json(result, indent=2) + "\n")
+        text = to_json(result, indent=2) + "\n"
+        write_whole(args.out, lambda tmp: tmp.write_text(text))
     except OSError as exc:
         raise InputError(f"cannot write {args.out}: {exc.strerror or exc}") from None
     if args.json:

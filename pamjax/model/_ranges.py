@@ -183,14 +183,17 @@ def feasible(k, scenario):
 
 
 def check_spring(k: float, scenario, what: str = "K") -> float:
-    """`k` as a float, or `InputError` where eq 21 has no cost for it (K <= 0, K0 + K <= 0)."""
+    """`k` as a float, or `InputError` where eq 21 has no cost for it (K <= 0, K0 + K <= 0).
+
+    "> 0" means at least the smallest normal float: XLA on a CPU flushes subnormal numbers to
+    zero, so the traced rule (`feasible`) sees a subnormal K, or K0 + K, as 0."""
     k = float(k)
-    if not k > 0:
+    if not k >= sys.float_info.min:
         raise InputError(
             f"{what} must be > 0 N/m (eq 21 has a penalty there, not a cost), got {k:g}"
         )
     k0 = float(scenario.K0)
-    if not k + k0 > 0:
+    if not k + k0 >= sys.float_info.min:
         raise InputError(
             f"{what} = {k:g} N/m: K0 + K must be > 0 (a restoring stiffness at zero pressure), "
             f"and K0 = {k0:g} N/m: use K > {-k0:g} N/m"
