@@ -24,8 +24,11 @@ reproduce: $(STAMP)
 readings-record: $(STAMP)
 	$(BIN)/pamjax readings --record pamjax/presets/readings_record.json
 
+# The README's own-muscle workflow records on an emulated rig in real time: it runs after the rest,
+# with the machine to itself (beside the parallel suite its host-mode recording runs late).
 test: $(STAMP)
-	$(PYTEST)
+	$(PYTEST) --ignore=tests/test_identify_workflow.py
+	$(BIN)/python -m pytest -q tests/test_identify_workflow.py
 
 # The edit loop: every test but the end-to-end ones (emulators, QEMU, notebooks, the report).
 test-fast: $(STAMP)
