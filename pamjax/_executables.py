@@ -89,7 +89,9 @@ def _compile(fn, args):
     loaded from there serializes without its object code (it loads, then fails to run). JAX
     decides once per process whether it reads that cache, so turning the cache off alone does
     not stop a process that has used it from reading it: its memo is reset (`reset_cache`) on
-    the way in and out."""
+    the way in and out. Nor from JAX's memory: `jax.jit` keeps the executable of every program it
+    compiled (or loaded from that cache) by the traced program, so `fn` is traced afresh, through
+    a wrapper of its own."""
     from jax._src import compilation_cache
 
     reset = getattr(compilation_cache, "reset_cache", lambda: None)
@@ -97,7 +99,7 @@ def _compile(fn, args):
     jax.config.update("jax_enable_compilation_cache", False)
     reset()
     try:
-        return jax.jit(fn).lower(*args).compile()
+        return jax.jit(functools.wraps(fn)(lambda *a: fn(*a))).lower(*args).compile()
     finally:
         jax.config.update("jax_enable_compilation_cache", enabled)
         reset()

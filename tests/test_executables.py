@@ -136,3 +136,42 @@ def test_a_repeated_cost_command_prints_the_same_from_the_executable(tmp_path):
     cost = json.loads(first)["costs"][0]["cost"]
     want = float(pamjax.total_cost(300.0, pamjax.paper_scenario().replace(horizon=1.0)))
     assert cost == pytest.approx(want, rel=1e-12)
+
+
+_JIT_THEN_CALL = """
+import pathlib, sys
+import jax, numpy as np, pamjax
+from pamjax import _compile_cache, _executables
+jax.config.update("jax_enable_x64", True)
+
+def affine(x, scenario):
+    return x * scenario.K0 + scenario.horizon
+
+x, scenario = np.array([1.0, 5.0]), pamjax.paper_scenario()
+if "jit" in sys.argv[1]:
+    jax.jit(affine)(x, scenario)
+if "call" in sys.argv[1]:
+    _compile_cache.directory = pathlib.Path(sys.argv[2])
+    compiles = []
+    compile_ = _executables._compile
+    _executables._compile = lambda *a: compiles.append(1) or compile_(*a)
+    assert float(_executables.call(affine, x, scenario)[1]) == 5 * scenario.K0 + scenario.horizon
+    print(len(compiles))
+"""
+
+
+def test_a_program_jit_loaded_from_jax_s_cache_earlier_in_the_process_is_stored_whole(tmp_path):
+    """`jax.jit` keeps each executable in memory: one loaded from JAX's persistent cache (which
+    serializes without its object code) must not be the one `_compile` hands to `_store`."""
+    env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "jax")}
+    env.update(JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", PAMJAX_COMPILE_CACHE="0")
+
+    def run(*argv):
+        cmd = [sys.executable, "-c", _JIT_THEN_CALL, *argv, str(tmp_path / "executables")]
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        return done.stdout.strip()
+
+    run("jit")  # JAX's cache now holds the program
+    assert run("jit+call") == "1"  # jit loads it from there; call compiles and stores
+    assert run("call") == "0", "the stored executable did not load and run"
