@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 
 # The suite over every core (pytest-xdist); the modules that share an emulator, QEMU, the report or
 # another expensive module fixture each stay on one worker, and the workers and the processes the
-# tests start share one compilation cache, new each run (tests/conftest.py).
+# tests start share one compilation cache, kept between runs in .jaxcache/ (tests/conftest.py).
 PYTEST := $(BIN)/python -m pytest -q -n auto --dist loadgroup
 
 $(STAMP): pyproject.toml
@@ -50,4 +50,4 @@ bench: $(STAMP)
 	$(BIN)/python -m benchmarks
 
 clean:
-	rm -rf $(VENV) results build *.egg-info
+	rm -rf $(VENV) results build .jaxcache *.egg-info

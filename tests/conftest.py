@@ -2,20 +2,44 @@ import atexit
 import os
 import shutil
 import tempfile
+from pathlib import Path
 
 # The CLI's compile cache stays off in the suite, so no test writes to the user's cache
 # (tests/test_compile_cache.py gives its CLI runs their own directory).
 os.environ["PAMJAX_COMPILE_CACHE"] = "0"
-# One JAX compilation cache for the session instead, in a new temporary directory: the xdist
-# workers (which inherit the environment of the process that starts them, this one) and every
-# process a test starts (CLI runs, emulators, notebook kernels) compile each program once between
-# them. JAX's own persistent cache, file-locked (a maximum size turns the lock on), every program
-# kept however fast it compiled; started empty, so a run's numbers never depend on an earlier one.
+# One JAX compilation cache for the suite, kept between runs in .jaxcache/tests at the checkout's
+# root (git ignores it; `make clean` removes it): the xdist workers (which inherit the environment
+# of the process that starts them, this one) and every process a test starts (CLI runs, emulators,
+# notebook kernels) compile each program once between them, and a later run loads what an earlier
+# one compiled. JAX's own persistent cache, file-locked (a maximum size turns the lock on, and
+# evicts the least recently used entries beyond it), every program kept however fast it compiled.
+# An entry's key is all that determines its executable (the program, the compile options, the jax
+# and jaxlib versions, XLA_FLAGS), so a loaded executable runs the machine code XLA would compile:
+# no number depends on an earlier run. PAMJAX_TEST_CACHE=fresh (or a checkout that cannot be
+# written) starts from an empty temporary directory instead, as a clean checkout does.
+
+
+def _kept_cache() -> Path | None:
+    """The checkout's .jaxcache/tests, or None when a fresh one is asked for or it cannot be
+    written."""
+    if os.environ.get("PAMJAX_TEST_CACHE", "").strip() == "fresh":
+        return None
+    path = Path(__file__).resolve().parent.parent / ".jaxcache" / "tests"
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return None
+    return path
+
+
 if "PYTEST_XDIST_WORKER" not in os.environ:
-    _session_cache = tempfile.mkdtemp(prefix="pamjax-tests-jax-cache-")
-    atexit.register(shutil.rmtree, _session_cache, ignore_errors=True)
+    _cache = _kept_cache()
+    if _cache is None:
+        _cache = Path(tempfile.mkdtemp(prefix="pamjax-tests-jax-cache-"))
+        atexit.register(shutil.rmtree, _cache, ignore_errors=True)
     os.environ.update(
-        JAX_COMPILATION_CACHE_DIR=_session_cache,
+        JAX_COMPILATION_CACHE_DIR=str(_cache),
         JAX_COMPILATION_CACHE_MAX_SIZE=str(1 << 30),
         JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
     )
