@@ -9,7 +9,6 @@ a loaded machine (one test loads it on purpose).
 
 import csv
 import errno
-import gc
 import json
 import os
 import signal
@@ -17,7 +16,6 @@ import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -25,7 +23,6 @@ import serial
 
 import pamjax
 import pamjax.cli
-from benchmarks.rig_pick import readme_commands, readme_emulator, serving
 from pamjax import validate
 from pamjax.hardware import _protocol as P
 from pamjax.hardware._log import RUN_FILES
@@ -365,14 +362,9 @@ def test_a_second_signal_during_the_vent_deterministic(emulators, tmp_path, monk
 def test_runs_under_cpu_load_lose_no_sample(emulators, tmp_path):
     # Three busy processes on top of the emulators (CI has two cores): the host reads late and
     # gets ACKs and SAMPLEs in bursts; no sample may be lost for that.
-    busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(3)]
-    try:
+    with busy_processes(3):
         port, _ = emulators["ideal"]
         code = _validate(port, tmp_path, "--xd", "0.698", "1.047", "--repeats", "2")
-    finally:
-        for p in busy:
-            p.kill()
-            p.wait()
     report = json.loads((tmp_path / "validate.json").read_text())
     assert code == 0, report["reason"]
     assert report["link"]["lost_samples"] == 0 and len(report["runs"]) == 4
@@ -586,32 +578,3 @@ def test_identify_recovers_the_emulated_muscle(emulators, tmp_path, capsys):
             assert abs(p["fitted"]) <= 3 * p["std"], (name, p)
         else:
             assert p["fitted"] == pytest.approx(0.0, abs=1e-6), (name, p)
-
-
-def test_readme_recording_survives_a_busy_machine(tmp_path, monkeypatch):
-    # The README's own-muscle workflow, step 1 as printed there (host mode, reversals, its
-    # watchdog), against the emulator line it gives, in real time, two busy processes beside it
-    # (and, in `make test`, the other worker). Kept on time by the host itself: no full garbage
-    # collection of the JAX heap mid-run (one used to stall the host 120-480 ms), and a late
-    # PRESSURE held by the rig, flagged HOST_LATE, not a fault.
-    record = readme_commands()[0]
-    assert record[:3] == ["python", "-m", "pamjax.validate"], record
-    with busy_processes(), serving(readme_emulator()) as port:
-        monkeypatch.chdir(tmp_path)
-        assert validate.main([port if a == "/dev/ttyUSB0" else a for a in record[3:]]) == 0
-        assert gc.get_freeze_count() > 0  # the heap validate found was frozen before the run
-        out = Path(record[record.index("--out") + 1])
-        report = json.loads((out / "validate.json").read_text())
-        watchdog = float(record[record.index("--watchdog") + 1])
-        assert report["watchdog_s"] == watchdog and report["mode"] == "host"
-        n = round(report["scenario"]["horizon"] / report["scenario"]["T"]) + 1
-        targets = report["targets"]
-        assert [(r["xd"], r["samples"], r["complete"]) for r in report["runs"]] == [
-            (xd, n, True) for xd in targets
-        ]
-        # Every sample logged once, each late command flagged rather than lost.
-        with open(out / "rig.csv", newline="") as fh:
-            rows = list(csv.DictReader(fh))
-        assert len(rows) == n * len(targets)
-        late = sum(int(r["flags"]) & P.FLAG_HOST_LATE != 0 for r in rows)
-        assert late == report["timing"]["host_late_samples"]

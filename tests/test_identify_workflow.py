@@ -7,9 +7,11 @@ validate's simulation from the scenario's start is the pick's prediction, and a 
 lies within the pick's band widened by half its width on each side (a run that starts where
 friction left the joint is marked off start instead, scores below the prediction and lies within
 one band width of its own simulation). Two busy processes run beside it the whole time: a loaded
-host, as a user's desktop is.
+host, as a user's desktop is, on which step 1 still records every sample on time or flagged late.
 """
 
+import csv
+import gc
 import json
 from pathlib import Path
 
@@ -18,6 +20,7 @@ import pytest
 import pamjax.cli
 from benchmarks.rig_pick import readme_commands, readme_emulator, serving
 from pamjax import validate
+from pamjax.hardware import _protocol as P
 
 from helpers import busy_processes
 
@@ -73,7 +76,22 @@ def test_the_readme_workflow_on_the_paper_rig(port, tmp_path, monkeypatch, capsy
     assert record["status"] == "ok" and record["back_offs"] == []
     assert record["targets"] == record["recorded_targets"] == targets
     assert [r["xd"] for r in record["summary"]] == targets
-    assert all(r["complete"] for r in record["runs"]) and len(record["runs"]) == len(targets)
+    # Recorded on time beside the busy processes, by the host itself: no full garbage collection
+    # of the JAX heap mid-run (one used to stall the host 120-480 ms: the heap validate found is
+    # frozen first), and a late PRESSURE held by the rig, flagged HOST_LATE, not a fault.
+    assert gc.get_freeze_count() > 0
+    assert record["mode"] == "host"
+    assert record["watchdog_s"] == _values_after(recorded, "--watchdog")[0]
+    n = round(record["scenario"]["horizon"] / record["scenario"]["T"]) + 1
+    assert [(r["xd"], r["samples"], r["complete"]) for r in record["runs"]] == [
+        (xd, n, True) for xd in targets
+    ]
+    # Every sample logged once, each late command flagged rather than lost.
+    with open(Path(recorded[recorded.index("--out") + 1]) / "rig.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == n * len(targets)
+    late = sum(int(r["flags"]) & P.FLAG_HOST_LATE != 0 for r in rows)
+    assert late == record["timing"]["host_late_samples"]
     assert fit["k"] == k and fit["runs"] == len(targets) and fit["targets"] == targets
     # Each coefficient identified (with a standard error), on its bound, or fixed at its prior.
     statuses = {n: p["status"] for n, p in fit["params"].items()}
