@@ -5,11 +5,12 @@ perturbations of every size."""
 
 import dataclasses
 import math
+import sys
 
 import jax
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import pamjax
@@ -90,12 +91,14 @@ def _output(argv):
 
 @settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
 @given(k0=st.floats(-500, 100), k=st.floats(-50, 600))
+@example(k0=0.0, k=1.11254e-308)  # a subnormal K: XLA on a CPU reads it as 0 (check_spring)
 def test_cost_and_simulate_never_print_the_penalty(k0, k):
-    """`cost` and `simulate` at any (K0, K): a cost below the penalty, or exit 2 naming K."""
+    """`cost` and `simulate` at any (K0, K): a cost below the penalty, or exit 2 naming K.
+    "> 0" is at least the smallest normal float, as `check_spring` says."""
     setting = ["--set", f"K0={k0!r}", "--set", "horizon=0.5", "--json"]
     for command in ("cost", "simulate"):
         code, out, err = _output([command, "--k", repr(k), *setting])
-        if k > 0 and k0 + k > 0:
+        if k >= sys.float_info.min and k0 + k >= sys.float_info.min:
             assert code == 0, err
             if command == "cost":
                 assert "1e+11" not in out and float(out.split('"cost": ')[1].split("}")[0]) < 1e10
