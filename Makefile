@@ -26,8 +26,9 @@ readings-record: $(STAMP)
 	$(BIN)/pamjax readings --record pamjax/presets/readings_record.json
 
 # The README's own-muscle workflow records on an emulated rig in real time: it runs after the rest,
-# beside the two busy processes it starts (a loaded host of known load; the parallel suite's own
-# load is unbounded, and at load ~20 on 2 cores a recording stalled past its 1 s watchdog).
+# its recordings beside the two busy processes it starts (a loaded host of known load; the
+# parallel suite's own load is unbounded, and at load ~20 on 2 cores a recording stalled past its
+# 1 s watchdog).
 test: $(STAMP)
 	$(PYTEST) --ignore=tests/test_identify_workflow.py
 	$(BIN)/python -m pytest -q tests/test_identify_workflow.py

@@ -6,8 +6,9 @@ README shows one such value). Then the pick is judged where the fit never looked
 validate's simulation from the scenario's start is the pick's prediction, and a run from the stop
 lies within the pick's band widened by half its width on each side (a run that starts where
 friction left the joint is marked off start instead, scores below the prediction and lies within
-one band width of its own simulation). Two busy processes run beside it the whole time: a loaded
-host, as a user's desktop is, on which step 1 still records every sample on time or flagged late.
+one band width of its own simulation). Two busy processes run beside each recording (steps 1 and
+4, in real time): a loaded host, as a user's desktop is, on which step 1 still records every
+sample on time or flagged late (beside the fit and the optimisation they would only slow them).
 """
 
 import csv
@@ -27,7 +28,7 @@ from helpers import busy_processes
 
 @pytest.fixture(scope="module")
 def port():
-    with busy_processes(), serving(readme_emulator()) as port:
+    with serving(readme_emulator()) as port:
         yield port
 
 
@@ -42,9 +43,11 @@ def _values_after(argv: list[str], option: str) -> list[float]:
 
 
 def _run(argv: list[str], capsys) -> dict:
-    """One README line, in process; its --json object (validate: its validate.json)."""
+    """One README line, in process; its --json object (validate: its validate.json, recorded beside
+    two busy processes)."""
     if argv[:3] == ["python", "-m", "pamjax.validate"]:
-        assert validate.main(argv[3:]) == 0
+        with busy_processes():
+            assert validate.main(argv[3:]) == 0
         out = Path(argv[argv.index("--out") + 1])
         return json.loads((out / "validate.json").read_text())
     assert argv[0] == "pamjax", argv
