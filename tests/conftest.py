@@ -44,8 +44,8 @@ if "PYTEST_XDIST_WORKER" not in os.environ:
         JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
     )
 
-import jax
-import pytest
+import jax  # noqa: E402 (JAX reads the cache settings above when it is imported)
+import pytest  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
