@@ -20,8 +20,8 @@ os.environ["PAMJAX_COMPILE_CACHE"] = "0"
 
 
 def _kept_cache() -> Path | None:
-    """The checkout's .jaxcache/tests, or None when a fresh one is asked for or it cannot be
-    written."""
+    """The checkout's .jaxcache/tests (its real path: JAX's cache finds none of its entries
+    through a symlink), or None when a fresh one is asked for or it cannot be written."""
     if os.environ.get("PAMJAX_TEST_CACHE", "").strip() == "fresh":
         return None
     path = Path(__file__).resolve().parent.parent / ".jaxcache" / "tests"
@@ -30,7 +30,7 @@ def _kept_cache() -> Path | None:
         tempfile.TemporaryFile(dir=path).close()
     except OSError:
         return None
-    return path
+    return path.resolve()
 
 
 if "PYTEST_XDIST_WORKER" not in os.environ:
