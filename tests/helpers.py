@@ -1,11 +1,12 @@
 """What several test files share: the fixed-gain scenario, central differences, stacking, busy
-processes beside a real-time test.
+processes beside a real-time test, a stream that says it is a terminal.
 
 Imported as `from helpers import ...` (pytest puts tests/ on sys.path through conftest.py).
 """
 
 import contextlib
 import dataclasses
+import io
 import signal
 import subprocess
 
@@ -45,3 +46,10 @@ def busy_processes(n: int = 2):
         for proc in busy:
             proc.send_signal(signal.SIGTERM)
             proc.wait(timeout=10)
+
+
+class Terminal(io.StringIO):
+    """A text stream that says it is a terminal, so that a progress bar draws on it."""
+
+    def isatty(self):
+        return True

@@ -10,10 +10,7 @@ import pytest
 
 from pamjax._output import Progress, jsonable, to_json
 
-
-class _Terminal(io.StringIO):
-    def isatty(self):
-        return True
+from helpers import Terminal
 
 
 def test_progress_is_silent_off_a_terminal():
@@ -26,7 +23,7 @@ def test_progress_is_silent_off_a_terminal():
 
 
 def test_progress_on_a_terminal_ends_with_the_full_count_and_a_newline():
-    stream = _Terminal()
+    stream = Terminal()
     bar = Progress(10, "work", stream=stream)
     for _ in range(10):
         bar.update()
@@ -41,7 +38,7 @@ def test_progress_on_a_terminal_ends_with_the_full_count_and_a_newline():
 
 @pytest.mark.parametrize("enabled, total", [(False, 10), (True, 0)])
 def test_progress_disabled_or_empty_draws_nothing(enabled, total):
-    stream = _Terminal()
+    stream = Terminal()
     bar = Progress(total, "work", enabled=enabled, stream=stream)
     bar.update()
     bar.close()
@@ -77,6 +74,6 @@ def test_jsonable_makes_strict_plain_data():
 
 def test_progress_is_drawn_when_made():
     """The first step may be a compile of seconds: the bar shows 0/N before it."""
-    stream = _Terminal()
+    stream = Terminal()
     Progress(10, "work", stream=stream)
     assert stream.getvalue().split("\r")[-1].startswith("work [" + " " * 30 + "] 0/10")

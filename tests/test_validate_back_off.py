@@ -27,6 +27,8 @@ from pamjax.hardware import _protocol as P
 from pamjax.hardware._back_off import MAX_BACK_OFFS, lower_target, run_steps
 from pamjax.hardware._experiment import RigFault
 
+from helpers import Terminal
+
 STRONG = ["--set", "F1=400"]
 EMULATORS = {"strong": STRONG, "strong-sensor": [*STRONG, "--sensor-fail-at", "55"]}
 ARGS = ["--spring-k", "300", "--set", "horizon=1.0", "--xd", "0.5", "2.5"]
@@ -191,24 +193,8 @@ def test_repeats_after_a_back_off_continue_at_the_lower_target():
     assert (b.step, b.repeat, b.xd, b.retry_xd, b.fault) == (0, 1, 2.5, 1.25, "ANGLE_LIMIT")
 
 
-class _Terminal:
-    """A stderr that says it is a terminal, so that validate draws its progress bar."""
-
-    def __init__(self):
-        self.text = ""
-
-    def isatty(self):
-        return True
-
-    def write(self, s):
-        self.text += s
-
-    def flush(self):
-        pass
-
-
 def test_the_progress_bar_counts_the_runs_a_back_off_adds(emulators, tmp_path, monkeypatch):
-    terminal = _Terminal()
+    terminal = Terminal()
     monkeypatch.setattr(sys, "stderr", terminal)
     out = tmp_path / "rec"
     assert (
@@ -216,5 +202,5 @@ def test_the_progress_bar_counts_the_runs_a_back_off_adds(emulators, tmp_path, m
     )
     report = json.loads((out / "validate.json").read_text())
     logged = sum(r["samples"] for r in report["runs"])  # the planned runs and the faulted one
-    (last,) = [d for d in terminal.text.split("\r") if d.startswith("validate [")][-1:]
+    (last,) = [d for d in terminal.getvalue().split("\r") if d.startswith("validate [")][-1:]
     assert f" {logged}/{logged} " in last, last
