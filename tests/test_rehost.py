@@ -586,11 +586,7 @@ def test_the_valve_step_command_reads_the_gauge_from_stdin(elf, tmp_path):
     (an empty one skips it), the points in BENCH.csv, exit 0; a used --out is bad input."""
     import sys
 
-    log = open(tmp_path / "rehost.log", "w")
-    cmd = [sys.executable, "-m", "pamjax.hardware.rehost", "--elf", str(elf), "--spring-k", "300"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=log, text=True)
-    try:
-        port = proc.stdout.readline().split()[1]
+    with _rehost(tmp_path, ["--elf", str(elf), "--spring-k", "300"], time="real") as port:
         out = tmp_path / "bench.csv"
         argv = [sys.executable, "-m", "pamjax.hardware.valve", "step", "--port", port,
                 "--out", str(out), "--pwm", "0", "50", "100", "--hold", "0.1",
@@ -601,11 +597,6 @@ def test_the_valve_step_command_reads_the_gauge_from_stdin(elf, tmp_path):
         assert run.stderr.count("gauge pressure") == 3
         again = subprocess.run(argv, input="", capture_output=True, text=True, timeout=300)
         assert again.returncode == 2 and "exists" in again.stderr
-    finally:
-        proc.terminate()
-        proc.wait(timeout=30)
-        proc.stdout.close()
-        log.close()
 
 
 def test_a_stopped_bench_run_vents_the_valve(served):
